@@ -1,0 +1,147 @@
+"""Project exceptions: one root, specific subclasses that carry the offending data."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+
+class DeltaArcError(Exception):
+    """Root of every error raised on purpose by delta_arc.
+
+    The CLI catches this class, prints its one-line message and exits non-zero.
+    """
+
+
+class ConfigError(DeltaArcError, ValueError):
+    """A configuration value is outside what is allowed.
+
+    Attributes:
+        field: Dotted name of the offending field (e.g. ``"geometry.lp"``).
+        value: The value that was given.
+        expected: What is allowed, in words (e.g. ``"> 0"``).
+    """
+
+    def __init__(self, field: str, value: Any, expected: str, hint: str = "") -> None:
+        self.field = field
+        self.value = value
+        self.expected = expected
+        self.hint = hint
+        message = f"{field}={value!r} is invalid: expected {expected}"
+        if hint:
+            message += f"; {hint}"
+        super().__init__(message)
+
+
+class UnknownNameError(DeltaArcError, KeyError):
+    """A name (keyframe, joint, scenario key, ...) that does not exist; lists the valid ones.
+
+    Attributes:
+        kind: What kind of name it is (``"keyframe"``, ``"scenario key"``, ...).
+        name: The unknown name.
+        valid: The names that would have been accepted.
+    """
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.valid = tuple(valid)
+        listed = ", ".join(self.valid) if self.valid else "(none)"
+        super().__init__(f"unknown {kind} {name!r}; valid: {listed}")
+
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return str(self.args[0])
+
+
+class ShapeError(DeltaArcError, ValueError):
+    """An array argument has the wrong shape.
+
+    Attributes:
+        name: Argument name.
+        shape: The shape that was given.
+        expected: The expected shape, e.g. ``(3,)``.
+    """
+
+    def __init__(self, name: str, shape: Sequence[int], expected: Sequence[int] | str) -> None:
+        self.name = name
+        self.shape = tuple(shape)
+        self.expected = expected
+        super().__init__(f"{name} has shape {self.shape}, expected {expected}")
+
+
+class UnreachablePoint(DeltaArcError, ValueError):
+    """A Cartesian point that the platform cannot reach.
+
+    Attributes:
+        point: (3,) platform position in the base frame [m].
+        workspace: Description of the workspace the point fell outside of.
+    """
+
+    def __init__(self, point: Any, workspace: str) -> None:
+        self.point = np.asarray(point, dtype=float).copy()
+        self.workspace = workspace
+        p = ", ".join(f"{x:.4f}" for x in np.ravel(self.point))
+        super().__init__(f"point ({p}) m is outside the workspace: {workspace}")
+
+
+class UnassemblableConfiguration(DeltaArcError, ValueError):
+    """Joint angles for which the closed chain cannot be assembled (no forward kinematics).
+
+    Attributes:
+        delta: (3,) active joint angles [rad].
+        reason: Why no assembly exists.
+    """
+
+    def __init__(self, delta: Any, reason: str) -> None:
+        self.delta = np.asarray(delta, dtype=float).copy()
+        self.reason = reason
+        d = ", ".join(f"{x:.4f}" for x in np.ravel(self.delta))
+        super().__init__(f"delta=({d}) rad cannot be assembled: {reason}")
+
+
+class ModelError(DeltaArcError):
+    """A model file lacks what delta_arc needs (joints, sites, constraints) or fails to load.
+
+    Attributes:
+        path: The model file.
+        problem: What is wrong with it.
+    """
+
+    def __init__(self, path: Any, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"model {self.path}: {problem}")
+
+
+class SimulationDiverged(DeltaArcError):
+    """A simulation left the region where its results mean anything.
+
+    Attributes:
+        time: Simulated time at which divergence was detected [s].
+        reason: What was detected (non-finite state, speed limit, closure error, ...).
+    """
+
+    def __init__(self, time: float, reason: str) -> None:
+        self.time = float(time)
+        self.reason = reason
+        super().__init__(f"simulation diverged at t={self.time:.4f} s: {reason}")
+
+
+class RecordingError(DeltaArcError):
+    """A file that should be a Rerun recording (or a video) cannot be read as one.
+
+    Attributes:
+        path: The offending file.
+        problem: What went wrong.
+    """
+
+    def __init__(self, path: Any, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}")
+
+
+class DependencyError(DeltaArcError, ImportError):
+    """An optional dependency or system library is missing; names what to install."""
