@@ -1,0 +1,239 @@
+"""The true plant: the closed-chain MuJoCo Delta robot with the paper's uncertainty injected."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from delta_arc import _validate as v
+from delta_arc import mjcf
+from delta_arc.errors import ModelError, UnknownNameError
+from delta_arc.geometry import DeltaGeometry
+from delta_arc.uncertainty import Uncertainty
+
+
+def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, path: Path) -> int:
+    idx = mujoco.mj_name2id(model, kind, name)
+    if idx < 0:
+        raise ModelError(path, f"no {kind.name.removeprefix('mjOBJ_').lower()} named {name!r}")
+    return idx
+
+
+class DeltaPlant:
+    """MuJoCo model and data of the Delta robot, read and driven by name.
+
+    The uncertainty is applied at every physics step: the platform mass (and inertia) follow
+    mo(t), and the joint load Fe(t) + Mf(delta_dot, t) enters as a generalized force on the active
+    joints (``qfrc_applied``); the motor torques go through ``ctrl``.
+
+    Args:
+        variant: ``"distributed"`` (default true plant) or ``"lumped"``; ignored with ``path``.
+        uncertainty: The injected uncertainty; ``Uncertainty.off()`` for the nominal plant.
+        geometry: The geometry the model was generated from (for kinematics and masses).
+        path: An explicit MJCF file instead of the committed scene.
+    """
+
+    def __init__(
+        self,
+        variant: str = "distributed",
+        uncertainty: Uncertainty | None = None,
+        geometry: DeltaGeometry | None = None,
+        path: str | Path | None = None,
+    ) -> None:
+        self.geometry = geometry or DeltaGeometry()
+        self.uncertainty = uncertainty if uncertainty is not None else Uncertainty()
+        self.variant = v.one_of("variant", variant, mjcf.VARIANTS)
+        self.path = Path(path) if path is not None else mjcf.model_path(variant)
+        try:
+            self.model = mujoco.MjModel.from_xml_path(str(self.path))
+        except (ValueError, OSError) as exc:
+            raise ModelError(self.path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
+        self.data = mujoco.MjData(self.model)
+        m, p = self.model, self.path
+        joint = mujoco.mjtObj.mjOBJ_JOINT
+        active = [_id(m, joint, name, p) for name in mjcf.ACTIVE_JOINTS]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in active])
+        self._dadr = np.array([m.jnt_dofadr[j] for j in active])
+        self._ctrl = np.array(
+            [_id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name, p) for name in mjcf.MOTORS]
+        )
+        slides = [_id(m, joint, name, p) for name in mjcf.PLATFORM_SLIDES]
+        self._slide_qadr = np.array([m.jnt_qposadr[j] for j in slides])
+        self._slide_dadr = np.array([m.jnt_dofadr[j] for j in slides])
+        self._platform = _id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.PLATFORM_BODY, p)
+        site = mujoco.mjtObj.mjOBJ_SITE
+        self._platform_site = _id(m, site, mjcf.PLATFORM_SITE, p)
+        pairs = [(i, s) for i in mjcf.ARMS for s in mjcf.SIDES]
+        self._rod_ends = np.array([_id(m, site, mjcf.rod_end_site(i, s), p) for i, s in pairs])
+        self._anchors = np.array([_id(m, site, mjcf.anchor_site(i, s), p) for i, s in pairs])
+        for name in mjcf.LOOPS:
+            _id(m, mujoco.mjtObj.mjOBJ_EQUALITY, name, p)
+        self._slide_origin = m.body_pos[self._platform].copy()
+        self._mass0 = float(m.body_mass[self._platform])
+        self._inertia0 = m.body_inertia[self._platform].copy()
+        self._torque = np.zeros(3)
+        self.reset()
+
+    # --- state ----------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    @property
+    def physics_dt(self) -> float:
+        """Physics timestep [s]."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def delta(self) -> np.ndarray:
+        """(3,) active joint angles [rad] (a copy)."""
+        return self.data.qpos[self._qadr].copy()
+
+    @property
+    def delta_dot(self) -> np.ndarray:
+        """(3,) active joint rates [rad/s] (a copy)."""
+        return self.data.qvel[self._dadr].copy()
+
+    @property
+    def platform_pos(self) -> np.ndarray:
+        """(3,) platform centre in the base frame [m], from the slide joints (current state)."""
+        return self.data.qpos[self._slide_qadr] + self._slide_origin
+
+    @property
+    def platform_vel(self) -> np.ndarray:
+        """(3,) platform velocity in the base frame [m/s]."""
+        return self.data.qvel[self._slide_dadr].copy()
+
+    @property
+    def platform_mass(self) -> float:
+        """The platform body's current mass in the model [kg]."""
+        return float(self.model.body_mass[self._platform])
+
+    @property
+    def torque(self) -> np.ndarray:
+        """(3,) motor torques currently applied [N m] (a copy)."""
+        return self._torque.copy()
+
+    def keyframes(self) -> list[str]:
+        """Names of the model's keyframes."""
+        m = self.model
+        return [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, k) for k in range(m.nkey)]
+
+    def reset(
+        self,
+        keyframe: str | None = mjcf.HOME_KEY,
+        delta: np.ndarray | None = None,
+        delta_dot: np.ndarray | None = None,
+    ) -> None:
+        """Resets time, state and torques, to a keyframe or to given active joint angles.
+
+        Args:
+            keyframe: Keyframe name (``"home"``); ignored when ``delta`` is given.
+            delta: (3,) active joint angles [rad]; the rest of the chain is completed in closed
+                form.
+            delta_dot: (3,) active joint rates [rad/s]; the passive rates follow from the
+                loop-closure constraint Jacobian. Zero when omitted.
+
+        Raises:
+            UnknownNameError: For a keyframe that does not exist (lists the valid ones).
+            UnassemblableConfiguration: For angles with no assembly.
+        """
+        m, d = self.model, self.data
+        if delta is None:
+            names = self.keyframes()
+            if keyframe not in names:
+                raise UnknownNameError("keyframe", str(keyframe), names)
+            mujoco.mj_resetDataKeyframe(m, d, names.index(keyframe))
+        else:
+            config = mjcf.closed_chain_configuration(self.geometry, v.vector("delta", delta))
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = mjcf.qpos_from_configuration(m, config)
+        if delta_dot is not None:
+            d.qvel[:] = self.consistent_velocity(v.vector("delta_dot", delta_dot))
+        self._torque[:] = 0.0
+        d.ctrl[self._ctrl] = 0.0
+        self._apply_uncertainty()
+        mujoco.mj_forward(m, d)
+
+    def constraint_jacobian(self) -> np.ndarray:
+        """(18, nv) loop-closure Jacobian: rod-end minus anchor site position Jacobians."""
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        rows = []
+        jac_a, jac_b = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        for end, anchor in zip(self._rod_ends, self._anchors, strict=True):
+            mujoco.mj_jacSite(m, d, jac_a, None, int(end))
+            mujoco.mj_jacSite(m, d, jac_b, None, int(anchor))
+            rows.append(jac_a - jac_b)
+        return np.vstack(rows)
+
+    def consistent_velocity(self, delta_dot: np.ndarray) -> np.ndarray:
+        """(nv,) qvel with the given active rates that satisfies the loop-closure constraint."""
+        k = self.constraint_jacobian()
+        passive = np.setdiff1d(np.arange(self.model.nv), self._dadr)
+        qvel = np.zeros(self.model.nv)
+        qvel[self._dadr] = delta_dot
+        rhs = -k[:, self._dadr] @ delta_dot
+        qvel[passive] = np.linalg.lstsq(k[:, passive], rhs, rcond=None)[0]
+        return qvel
+
+    # --- driving --------------------------------------------------------------------------------
+
+    def set_torque(self, joint_torque: np.ndarray) -> None:
+        """Sets the motor torques held until the next call [N m], shape (3,)."""
+        tau = v.vector("joint_torque", joint_torque)
+        self._torque[:] = tau
+        self.data.ctrl[self._ctrl] = tau
+
+    def step(self, nstep: int = 1) -> None:
+        """Advances the physics by ``nstep`` steps, applying the uncertainty before each."""
+        m, d = self.model, self.data
+        for _ in range(nstep):
+            self._apply_uncertainty()
+            mujoco.mj_step(m, d)
+
+    def _apply_uncertainty(self) -> None:
+        m, d, unc = self.model, self.data, self.uncertainty
+        t = d.time
+        if unc.dm:
+            factor = unc.mass_factor(t)
+            m.body_mass[self._platform] = self._mass0 + unc.platform_mass * (factor - 1.0)
+            m.body_inertia[self._platform] = self._inertia0 * (
+                m.body_mass[self._platform] / self._mass0
+            )
+        d.qfrc_applied[self._dadr] = -unc.joint_load(t, d.qvel[self._dadr])
+
+    def joint_load(self) -> np.ndarray:
+        """(3,) Fe + Mf acting on the active joints now [N m] (eq. 3's left-hand side terms)."""
+        return self.uncertainty.joint_load(self.time, self.data.qvel[self._dadr])
+
+    # --- monitoring -----------------------------------------------------------------------------
+
+    def loop_closure_error(self) -> float:
+        """Largest distance between a rod end and its platform anchor, current state [m]."""
+        mujoco.mj_kinematics(self.model, self.data)
+        xpos = self.data.site_xpos
+        gap = xpos[self._rod_ends] - xpos[self._anchors]
+        return float(math.sqrt(np.max(np.einsum("ij,ij->i", gap, gap))))
+
+    def site_platform_pos(self) -> np.ndarray:
+        """(3,) platform centre site position from the body tree (after `loop_closure_error`)."""
+        return self.data.site_xpos[self._platform_site].copy()
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far: name -> count (empty when none)."""
+        out = {}
+        for k, w in enumerate(self.data.warning):
+            if w.number:
+                out[mujoco.mjtWarning(k).name] = int(w.number)
+        return out
+
+    def is_finite(self) -> bool:
+        """Whether qpos and qvel are all finite."""
+        return bool(np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel)))
