@@ -251,10 +251,9 @@ class DeltaGeometry:
         n = np.cross(e1, e2)
         n2 = np.einsum("...i,...i->...", n, n)
         # Circumcentre of the three sphere centres, in their plane.
-        num = (
-            np.einsum("...i,...i->...", e1, e1)[..., None] * np.cross(e2, n)
-            + np.einsum("...i,...i->...", e2, e2)[..., None] * np.cross(n, e1)
-        )
+        num = np.einsum("...i,...i->...", e1, e1)[..., None] * np.cross(e2, n) + np.einsum(
+            "...i,...i->...", e2, e2
+        )[..., None] * np.cross(n, e1)
         with np.errstate(invalid="ignore", divide="ignore"):
             centre = c1 + num / (2.0 * n2[..., None])
             radius2 = np.einsum("...i,...i->...", centre - c1, centre - c1)
@@ -380,7 +379,9 @@ class DeltaGeometry:
         """
         _, jac_dot = self.jacobian_and_rate(delta, delta_dot, platform_pos)
         inv = self.inverse_jacobian(delta, platform_pos)
-        rhs = np.asarray(platform_acc, dtype=float) - np.einsum("...ij,...j->...i", jac_dot, delta_dot)
+        rhs = np.asarray(platform_acc, dtype=float) - np.einsum(
+            "...ij,...j->...i", jac_dot, delta_dot
+        )
         return np.einsum("...ij,...j->...i", inv, rhs)
 
     def home_position(self) -> np.ndarray:

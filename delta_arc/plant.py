@@ -129,6 +129,7 @@ class DeltaPlant:
         keyframe: str | None = mjcf.HOME_KEY,
         delta: np.ndarray | None = None,
         delta_dot: np.ndarray | None = None,
+        time: float = 0.0,
     ) -> None:
         """Resets time, state and torques, to a keyframe or to given active joint angles.
 
@@ -138,6 +139,7 @@ class DeltaPlant:
                 form.
             delta_dot: (3,) active joint rates [rad/s]; the passive rates follow from the
                 loop-closure constraint Jacobian. Zero when omitted.
+            time: Simulated time to start from [s] (the uncertainty signals depend on it).
 
         Raises:
             UnknownNameError: For a keyframe that does not exist (lists the valid ones).
@@ -155,6 +157,7 @@ class DeltaPlant:
             d.qpos[:] = mjcf.qpos_from_configuration(m, config)
         if delta_dot is not None:
             d.qvel[:] = self.consistent_velocity(v.vector("delta_dot", delta_dot))
+        d.time = v.finite("time", time)
         self._torque[:] = 0.0
         d.ctrl[self._ctrl] = 0.0
         self._apply_uncertainty()
@@ -208,6 +211,34 @@ class DeltaPlant:
                 m.body_mass[self._platform] / self._mass0
             )
         d.qfrc_applied[self._dadr] = -unc.joint_load(t, d.qvel[self._dadr])
+
+    def torque_for_acceleration(self, delta_ddot: np.ndarray) -> np.ndarray:
+        """Motor torques with which MuJoCo's forward dynamics gives ``delta_ddot`` in this state.
+
+        The forward dynamics (soft equality constraints only, Newton solver) is affine in the
+        motor torques, so three extra evaluations give the map. Time and state are unchanged; the
+        uncertainty (mass, friction, disturbance) at the current time is included.
+
+        Args:
+            delta_ddot: (3,) wanted active joint accelerations [rad/s^2].
+
+        Returns:
+            (3,) motor torques [N m].
+        """
+        m, d = self.model, self.data
+        target = v.vector("delta_ddot", delta_ddot)
+        self._apply_uncertainty()
+
+        def accel(tau: np.ndarray) -> np.ndarray:
+            d.ctrl[self._ctrl] = tau
+            mujoco.mj_forward(m, d)
+            return d.qacc[self._dadr].copy()
+
+        free = accel(np.zeros(3))
+        gain = np.column_stack([accel(e) - free for e in np.eye(3)])
+        d.ctrl[self._ctrl] = self._torque
+        mujoco.mj_forward(m, d)
+        return np.linalg.solve(gain, target - free)
 
     def joint_load(self) -> np.ndarray:
         """(3,) Fe + Mf acting on the active joints now [N m] (eq. 3's left-hand side terms)."""

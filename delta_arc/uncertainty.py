@@ -1,4 +1,4 @@
-"""The paper's uncertainty (section 5.2): time-varying platform mass, Stribeck friction, disturbance.
+"""The paper's uncertainty (section 5.2): varying platform mass, Stribeck friction, disturbance.
 
 Each uncertain quantity is a nominal part (what the controller knows) times ``1 + D * wave(t)``:
 
