@@ -86,19 +86,23 @@ class UnreachablePoint(DeltaArcError, ValueError):
         super().__init__(f"point ({p}) m is outside the workspace: {workspace}")
 
 
-class UnassemblableConfiguration(DeltaArcError, ValueError):
-    """Joint angles for which the closed chain cannot be assembled (no forward kinematics).
+class ConfigurationOutsideWorkspace(DeltaArcError, ValueError):
+    """Active joint angles outside the workspace (joint range, singularity margin, assembly).
 
     Attributes:
         delta: (3,) active joint angles [rad].
-        reason: Why no assembly exists.
+        reason: What is wrong with them.
     """
 
     def __init__(self, delta: Any, reason: str) -> None:
         self.delta = np.asarray(delta, dtype=float).copy()
         self.reason = reason
         d = ", ".join(f"{x:.4f}" for x in np.ravel(self.delta))
-        super().__init__(f"delta=({d}) rad cannot be assembled: {reason}")
+        super().__init__(f"delta=({d}) rad is outside the workspace: {reason}")
+
+
+class UnassemblableConfiguration(ConfigurationOutsideWorkspace):
+    """Joint angles for which the closed chain cannot be assembled (no forward kinematics)."""
 
 
 class ModelError(DeltaArcError):

@@ -3,11 +3,14 @@
 One body tree hangs under the fixed ``base`` (Pinocchio's MJCF parser reads only the first tree):
 
 - ``upper_arm_i`` on the active hinge ``active_i`` (axis = arm-frame y, angle = delta_i);
-- two rods ``rod_ia`` / ``rod_ib`` per arm, each on a universal joint at the elbow
-  (``elbow_ia_pitch`` about the axis parallel to the active hinge, then ``elbow_ia_roll``); a
-  universal joint leaves a rod no spin about its own axis, so every degree of freedom is physical;
-- ``platform`` on three slides and a ball joint (six degrees of freedom, nothing keeps it level but
-  the parallelograms);
+- two rods ``rod_ia`` / ``rod_ib`` per arm, each on a universal joint at the elbow: the cross
+  ``cross_ia`` turns on ``elbow_ia_pitch`` (axis parallel to the active hinge), the rod on
+  ``elbow_ia_roll``; a universal joint leaves a rod no spin about its own axis, so every degree of
+  freedom is physical;
+- ``platform`` on a chain of three slide carriages and a ball joint (six degrees of freedom,
+  nothing keeps it level but the parallelograms). One joint per body throughout: Pinocchio turns
+  several joints in one body into a composite joint, for which its Coriolis matrix and Jacobian
+  time variation are wrong (pin 4.1);
 - each rod end is tied to its platform anchor by ``<equality><connect site1 site2>`` (``loop_ia``).
 
 The XML's zero configuration (all joint values 0, identity quaternion) is a closed assembly: the
@@ -20,11 +23,13 @@ Mass variants (explicit ``<inertial>`` on every body; Pinocchio ignores ``<geom 
 - ``lumped``: the paper's Appendix-A distribution. Upper arms are thin uniform rods (ma) with half
   of the passive arm mass (mp / 2) at the elbow; the platform carries mo plus the other halves.
   Each rod keeps a small mass ``m_r`` whose inertia is that of two point masses m_r / 2 at its ends
-  (I_perp = m_r lp^2 / 4 about its centre), taken off the elbow and platform shares, so the
-  distribution is exactly the paper's apart from a tiny axial inertia.
-- ``distributed``: uniform solid rods and arms with real inertia and a disc platform: the same
-  masses and centres of mass (so the same gravity load), but a kinetic energy the lumped nominal
-  model does not know.
+  (I_perp = m_r lp^2 / 4 about its centre) and each cross a tiny mass at the elbow, all taken off
+  the elbow and platform shares, so the distribution is exactly the paper's apart from tiny
+  inertias (about 1e-7 of M; the carriages' 1e-7 kg each is bookkeeping mass).
+- ``distributed``: uniform solid rods and arms with real inertia, a 5 g cross per universal joint
+  with a matching bearing mass at the platform, and a disc platform: the same masses at the same
+  centres of mass (so the same gravity load), but a kinetic energy the lumped nominal model does
+  not know.
 """
 
 from __future__ import annotations
@@ -49,9 +54,13 @@ DEFAULT_TIMESTEP = 0.0005
 DEFAULT_SOLREF = (0.001, 1.0)
 DEFAULT_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
 
-#: Small masses/inertias that keep moving bodies positive definite in MuJoCo.
-LUMPED_ROD_MASS = 1e-3  # [kg]
-TINY_INERTIA = 1e-9  # [kg m^2], about axes a body never turns about in the ideal model
+#: Small masses/inertias that keep moving bodies positive definite in MuJoCo [kg], [kg m^2].
+LUMPED_ROD_MASS = 1e-3
+LUMPED_CROSS_MASS = 1e-4
+CARRIAGE_MASS = 1e-7  # the platform's slide carriages: bookkeeping bodies, not hardware
+TINY_INERTIA = 1e-9  # about axes a body never turns about in the ideal model
+DISTRIBUTED_CROSS_MASS = 0.005  # the universal joint's spider in the distributed variant
+CROSS_SIZE = 0.012  # [m]
 
 #: Radii of the solid parts (distributed inertia and drawing) [m].
 UPPER_ARM_RADIUS = 0.01
@@ -84,8 +93,14 @@ def loop(i: int, side: str) -> str:
     return f"loop_{i}{side}"
 
 
+def cross_body(i: int, side: str) -> str:
+    """Name of the universal joint's cross (spider) at the top of a rod."""
+    return f"cross_{i}{side}"
+
+
 PLATFORM_BODY = "platform"
 PLATFORM_SLIDES = ("platform_x", "platform_y", "platform_z")
+PLATFORM_CARRIAGES = ("carriage_x", "carriage_y", "carriage_z")
 PLATFORM_BALL = "platform_ball"
 PLATFORM_SITE = "platform_center"
 HOME_KEY = "home"
@@ -200,39 +215,57 @@ class Inertial:
 
 
 def mass_properties(geometry: DeltaGeometry, variant: str) -> dict[str, Inertial]:
-    """Inertial of the upper arm, a rod and the platform for a mass variant.
+    """Inertials of every kind of body for a mass variant.
+
+    Both variants put the same masses at the same centres of mass (so the same gravity load): per
+    rod, a quarter of mp at the elbow and a quarter at the platform in effect.
 
     Args:
         geometry: The robot.
         variant: ``"lumped"`` or ``"distributed"``.
 
     Returns:
-        ``{"upper_arm": ..., "rod": ..., "platform": ...}``.
+        ``{"upper_arm", "cross", "rod", "carriage", "platform"}`` -> Inertial.
     """
     v.one_of("variant", variant, VARIANTS)
     g = geometry
     la, lp = g.la, g.lp
+    carriage = Inertial(CARRIAGE_MASS, (0.0, 0.0, 0.0), (TINY_INERTIA,) * 3)
     if variant == "lumped":
-        m_rod = LUMPED_ROD_MASS
-        elbow_mass = g.mp / 2 - m_rod  # both rods' top halves (m_rod / 2 each) are in the rods
+        m_cross, m_rod = LUMPED_CROSS_MASS, LUMPED_ROD_MASS
+        cross = Inertial(m_cross, (0.0, 0.0, 0.0), (TINY_INERTIA,) * 3)
+        # Each rod is two point masses m_rod / 2 at its ends (I_perp = m_rod lp^2 / 4); the
+        # crosses sit at the elbow. Both are taken off the elbow and platform shares.
+        elbow_mass = g.mp / 2 - 2 * m_cross - m_rod
         arm_mass = g.ma + elbow_mass
         xc = (g.ma * la / 2 + elbow_mass * la) / arm_mass
         i_bend = g.ma * la**2 / 12 + g.ma * (la / 2 - xc) ** 2 + elbow_mass * (la - xc) ** 2
         upper = Inertial(arm_mass, (xc, 0.0, 0.0), (TINY_INERTIA, i_bend, i_bend))
-        i_rod = m_rod * lp**2 / 4  # two point masses m_rod/2 at the rod ends
+        i_rod = m_rod * lp**2 / 4
         rod_inertial = Inertial(m_rod, (0.0, 0.0, -lp / 2), (i_rod, i_rod, TINY_INERTIA))
-        platform_mass = g.mo + 3 * (g.mp / 2 - m_rod)
+        platform_mass = g.mo + 3 * (g.mp / 2 - m_rod) - 3 * CARRIAGE_MASS
     else:
         r = UPPER_ARM_RADIUS
         i_bend = g.ma * (la**2 / 12 + r**2 / 4)
         upper = Inertial(g.ma, (la / 2, 0.0, 0.0), (g.ma * r**2 / 2, i_bend, i_bend))
-        m_rod = g.mp / 2
+        m_cross = DISTRIBUTED_CROSS_MASS
+        side = CROSS_SIZE
+        cross = Inertial(m_cross, (0.0, 0.0, 0.0), (m_cross * side**2 / 6,) * 3)
+        # Per rod: cross (elbow) + uniform rod + a bearing of the cross's mass at the platform,
+        # which keeps the elbow/platform split of the lumped variant.
+        m_rod = g.mp / 2 - 2 * m_cross
         r = ROD_RADIUS
         i_rod = m_rod * (lp**2 / 12 + r**2 / 4)
         rod_inertial = Inertial(m_rod, (0.0, 0.0, -lp / 2), (i_rod, i_rod, m_rod * r**2 / 2))
-        platform_mass = g.mo
+        platform_mass = g.mo + 6 * m_cross - 3 * CARRIAGE_MASS
     platform = Inertial(platform_mass, (0.0, 0.0, 0.0), platform_inertia(g, platform_mass))
-    return {"upper_arm": upper, "rod": rod_inertial, "platform": platform}
+    return {
+        "upper_arm": upper,
+        "cross": cross,
+        "rod": rod_inertial,
+        "carriage": carriage,
+        "platform": platform,
+    }
 
 
 def platform_inertia(geometry: DeltaGeometry, mass: float) -> tuple[float, float, float]:
@@ -402,24 +435,35 @@ def _robot_tree(
         _sub(arm, "geom", class_="upper_arm", fromto=_vec((g.la, -w2, 0, g.la, w2, 0)))
         _sub(arm, "site", name=f"elbow_{i}", pos=_vec((g.la, 0, 0)))
         for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
-            body = _sub(
+            pitch, roll = rod_joints(i, side)
+            # One joint per body: Pinocchio's composite joints (several joints in one body) get
+            # the Coriolis matrix and Jacobian time variation wrong (checked with pin 4.1).
+            cross = _sub(
                 arm,
                 "body",
-                name=rod(i, side),
+                name=cross_body(i, side),
                 pos=_vec((g.la, sign * w2, 0)),
                 quat=_vec(_quat_y(a0)),
             )
+            _inertial(cross, masses["cross"])
+            _sub(cross, "joint", name=pitch, axis="0 1 0")
+            _sub(cross, "geom", class_="rod", type="sphere", size=_fmt(1.5 * ROD_RADIUS))
+            body = _sub(cross, "body", name=rod(i, side))
             _inertial(body, masses["rod"])
-            pitch, roll = rod_joints(i, side)
-            _sub(body, "joint", name=pitch, axis="0 1 0")
             _sub(body, "joint", name=roll, axis="1 0 0")
             _sub(body, "geom", class_="rod", fromto=_vec((0, 0, 0, 0, 0, -g.lp)))
             _sub(body, "site", name=rod_end_site(i, side), pos=_vec((0, 0, -g.lp)))
     p0 = g.forward_kinematics(np.zeros(3))
-    platform = _sub(base, "body", name=PLATFORM_BODY, pos=_vec(p0))
+    parent, pos = base, p0
+    for name, axis, carriage_name in zip(
+        PLATFORM_SLIDES, ("1 0 0", "0 1 0", "0 0 1"), PLATFORM_CARRIAGES, strict=True
+    ):
+        parent = _sub(parent, "body", name=carriage_name, pos=_vec(pos))
+        _inertial(parent, masses["carriage"])
+        _sub(parent, "joint", name=name, type="slide", axis=axis)
+        pos = (0.0, 0.0, 0.0)
+    platform = _sub(parent, "body", name=PLATFORM_BODY)
     _inertial(platform, masses["platform"])
-    for name, axis in zip(PLATFORM_SLIDES, ("1 0 0", "0 1 0", "0 0 1"), strict=True):
-        _sub(platform, "joint", name=name, type="slide", axis=axis)
     _sub(platform, "joint", name=PLATFORM_BALL, type="ball")
     _sub(
         platform,

@@ -71,7 +71,8 @@ class DeltaPlant:
         self._anchors = np.array([_id(m, site, mjcf.anchor_site(i, s), p) for i, s in pairs])
         for name in mjcf.LOOPS:
             _id(m, mujoco.mjtObj.mjOBJ_EQUALITY, name, p)
-        self._slide_origin = m.body_pos[self._platform].copy()
+        first_carriage = _id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.PLATFORM_CARRIAGES[0], p)
+        self._slide_origin = m.body_pos[first_carriage].copy()
         self._mass0 = float(m.body_mass[self._platform])
         self._inertia0 = m.body_inertia[self._platform].copy()
         self._torque = np.zeros(3)
@@ -111,8 +112,13 @@ class DeltaPlant:
 
     @property
     def platform_mass(self) -> float:
-        """The platform body's current mass in the model [kg]."""
-        return float(self.model.body_mass[self._platform])
+        """The payload mo(t) now in the model [kg].
+
+        The platform body also carries the bearing (distributed) or passive-arm (lumped) shares;
+        only mo varies.
+        """
+        extra = float(self.model.body_mass[self._platform]) - self._mass0
+        return self.uncertainty.platform_mass + extra
 
     @property
     def torque(self) -> np.ndarray:

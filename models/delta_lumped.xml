@@ -31,85 +31,118 @@
       <geom class="base" type="cylinder" size="0.18 0.01" pos="0 0 0.02" />
       <geom class="base" type="box" size="0.025 0.03 0.025" pos="-0.129903810568 0.075 0.015" quat="0.258819045103 0 0 0.965925826289" />
       <body name="upper_arm_1" pos="-0.129903810568 0.075 0" quat="0.258819045103 0 0 0.965925826289">
-        <inertial pos="0.133110367893 0 0" mass="0.299" diaginertia="1e-09 0.00132887402453 0.00132887402453" />
+        <inertial pos="0.133065595716 0 0" mass="0.2988" diaginertia="1e-09 0.00132797858099 0.00132797858099" />
         <joint name="active_1" class="active" />
         <geom class="upper_arm" fromto="0 0 0 0.2 0 0" />
         <geom class="upper_arm" fromto="0.2 -0.025 0 0.2 0.025 0" />
         <site name="elbow_1" pos="0.2 0 0" />
-        <body name="rod_1a" pos="0.2 0.025 0" quat="0.932152811552 0 0.362065099002 0">
-          <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+        <body name="cross_1a" pos="0.2 0.025 0" quat="0.932152811552 0 0.362065099002 0">
+          <inertial pos="0 0 0" mass="0.0001" diaginertia="1e-09 1e-09 1e-09" />
           <joint name="elbow_1a_pitch" axis="0 1 0" />
-          <joint name="elbow_1a_roll" axis="1 0 0" />
-          <geom class="rod" fromto="0 0 0 0 0 -0.4" />
-          <site name="rod_end_1a" pos="0 0 -0.4" />
+          <geom class="rod" type="sphere" size="0.006" />
+          <body name="rod_1a">
+            <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+            <joint name="elbow_1a_roll" axis="1 0 0" />
+            <geom class="rod" fromto="0 0 0 0 0 -0.4" />
+            <site name="rod_end_1a" pos="0 0 -0.4" />
+          </body>
         </body>
-        <body name="rod_1b" pos="0.2 -0.025 0" quat="0.932152811552 0 0.362065099002 0">
-          <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+        <body name="cross_1b" pos="0.2 -0.025 0" quat="0.932152811552 0 0.362065099002 0">
+          <inertial pos="0 0 0" mass="0.0001" diaginertia="1e-09 1e-09 1e-09" />
           <joint name="elbow_1b_pitch" axis="0 1 0" />
-          <joint name="elbow_1b_roll" axis="1 0 0" />
-          <geom class="rod" fromto="0 0 0 0 0 -0.4" />
-          <site name="rod_end_1b" pos="0 0 -0.4" />
+          <geom class="rod" type="sphere" size="0.006" />
+          <body name="rod_1b">
+            <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+            <joint name="elbow_1b_roll" axis="1 0 0" />
+            <geom class="rod" fromto="0 0 0 0 0 -0.4" />
+            <site name="rod_end_1b" pos="0 0 -0.4" />
+          </body>
         </body>
       </body>
       <geom class="base" type="box" size="0.025 0.03 0.025" pos="-2.75545529808e-17 -0.15 0.015" quat="0.707106781187 0 0 -0.707106781187" />
       <body name="upper_arm_2" pos="-2.75545529808e-17 -0.15 0" quat="0.707106781187 0 0 -0.707106781187">
-        <inertial pos="0.133110367893 0 0" mass="0.299" diaginertia="1e-09 0.00132887402453 0.00132887402453" />
+        <inertial pos="0.133065595716 0 0" mass="0.2988" diaginertia="1e-09 0.00132797858099 0.00132797858099" />
         <joint name="active_2" class="active" />
         <geom class="upper_arm" fromto="0 0 0 0.2 0 0" />
         <geom class="upper_arm" fromto="0.2 -0.025 0 0.2 0.025 0" />
         <site name="elbow_2" pos="0.2 0 0" />
-        <body name="rod_2a" pos="0.2 0.025 0" quat="0.932152811552 0 0.362065099002 0">
-          <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+        <body name="cross_2a" pos="0.2 0.025 0" quat="0.932152811552 0 0.362065099002 0">
+          <inertial pos="0 0 0" mass="0.0001" diaginertia="1e-09 1e-09 1e-09" />
           <joint name="elbow_2a_pitch" axis="0 1 0" />
-          <joint name="elbow_2a_roll" axis="1 0 0" />
-          <geom class="rod" fromto="0 0 0 0 0 -0.4" />
-          <site name="rod_end_2a" pos="0 0 -0.4" />
+          <geom class="rod" type="sphere" size="0.006" />
+          <body name="rod_2a">
+            <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+            <joint name="elbow_2a_roll" axis="1 0 0" />
+            <geom class="rod" fromto="0 0 0 0 0 -0.4" />
+            <site name="rod_end_2a" pos="0 0 -0.4" />
+          </body>
         </body>
-        <body name="rod_2b" pos="0.2 -0.025 0" quat="0.932152811552 0 0.362065099002 0">
-          <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+        <body name="cross_2b" pos="0.2 -0.025 0" quat="0.932152811552 0 0.362065099002 0">
+          <inertial pos="0 0 0" mass="0.0001" diaginertia="1e-09 1e-09 1e-09" />
           <joint name="elbow_2b_pitch" axis="0 1 0" />
-          <joint name="elbow_2b_roll" axis="1 0 0" />
-          <geom class="rod" fromto="0 0 0 0 0 -0.4" />
-          <site name="rod_end_2b" pos="0 0 -0.4" />
+          <geom class="rod" type="sphere" size="0.006" />
+          <body name="rod_2b">
+            <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+            <joint name="elbow_2b_roll" axis="1 0 0" />
+            <geom class="rod" fromto="0 0 0 0 0 -0.4" />
+            <site name="rod_end_2b" pos="0 0 -0.4" />
+          </body>
         </body>
       </body>
       <geom class="base" type="box" size="0.025 0.03 0.025" pos="0.129903810568 0.075 0.015" quat="0.965925826289 0 0 0.258819045103" />
       <body name="upper_arm_3" pos="0.129903810568 0.075 0" quat="0.965925826289 0 0 0.258819045103">
-        <inertial pos="0.133110367893 0 0" mass="0.299" diaginertia="1e-09 0.00132887402453 0.00132887402453" />
+        <inertial pos="0.133065595716 0 0" mass="0.2988" diaginertia="1e-09 0.00132797858099 0.00132797858099" />
         <joint name="active_3" class="active" />
         <geom class="upper_arm" fromto="0 0 0 0.2 0 0" />
         <geom class="upper_arm" fromto="0.2 -0.025 0 0.2 0.025 0" />
         <site name="elbow_3" pos="0.2 0 0" />
-        <body name="rod_3a" pos="0.2 0.025 0" quat="0.932152811552 0 0.362065099002 0">
-          <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+        <body name="cross_3a" pos="0.2 0.025 0" quat="0.932152811552 0 0.362065099002 0">
+          <inertial pos="0 0 0" mass="0.0001" diaginertia="1e-09 1e-09 1e-09" />
           <joint name="elbow_3a_pitch" axis="0 1 0" />
-          <joint name="elbow_3a_roll" axis="1 0 0" />
-          <geom class="rod" fromto="0 0 0 0 0 -0.4" />
-          <site name="rod_end_3a" pos="0 0 -0.4" />
+          <geom class="rod" type="sphere" size="0.006" />
+          <body name="rod_3a">
+            <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+            <joint name="elbow_3a_roll" axis="1 0 0" />
+            <geom class="rod" fromto="0 0 0 0 0 -0.4" />
+            <site name="rod_end_3a" pos="0 0 -0.4" />
+          </body>
         </body>
-        <body name="rod_3b" pos="0.2 -0.025 0" quat="0.932152811552 0 0.362065099002 0">
-          <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+        <body name="cross_3b" pos="0.2 -0.025 0" quat="0.932152811552 0 0.362065099002 0">
+          <inertial pos="0 0 0" mass="0.0001" diaginertia="1e-09 1e-09 1e-09" />
           <joint name="elbow_3b_pitch" axis="0 1 0" />
-          <joint name="elbow_3b_roll" axis="1 0 0" />
-          <geom class="rod" fromto="0 0 0 0 0 -0.4" />
-          <site name="rod_end_3b" pos="0 0 -0.4" />
+          <geom class="rod" type="sphere" size="0.006" />
+          <body name="rod_3b">
+            <inertial pos="0 0 -0.2" mass="0.001" diaginertia="4e-05 4e-05 1e-09" />
+            <joint name="elbow_3b_roll" axis="1 0 0" />
+            <geom class="rod" fromto="0 0 0 0 0 -0.4" />
+            <site name="rod_end_3b" pos="0 0 -0.4" />
+          </body>
         </body>
       </body>
-      <body name="platform" pos="5.55111512313e-17 -2.77555756156e-17 -0.295127091267">
-        <inertial pos="0 0 0" mass="0.597" diaginertia="0.000960175 0.000960175 0.0019104" />
+      <body name="carriage_x" pos="5.55111512313e-17 -2.77555756156e-17 -0.295127091267">
+        <inertial pos="0 0 0" mass="1e-07" diaginertia="1e-09 1e-09 1e-09" />
         <joint name="platform_x" type="slide" axis="1 0 0" />
-        <joint name="platform_y" type="slide" axis="0 1 0" />
-        <joint name="platform_z" type="slide" axis="0 0 1" />
-        <joint name="platform_ball" type="ball" />
-        <geom class="platform" type="cylinder" size="0.09 0.005" />
-        <geom class="platform" type="sphere" size="0.012" pos="0 0 -0.015" />
-        <site name="platform_center" pos="0 0 0" />
-        <site name="anchor_1a" pos="-0.0817820323028 0.0183493649054 0" />
-        <site name="anchor_1b" pos="-0.0567820323028 0.0616506350946 0" />
-        <site name="anchor_2a" pos="0.025 -0.08 0" />
-        <site name="anchor_2b" pos="-0.025 -0.08 0" />
-        <site name="anchor_3a" pos="0.0567820323028 0.0616506350946 0" />
-        <site name="anchor_3b" pos="0.0817820323028 0.0183493649054 0" />
+        <body name="carriage_y" pos="0 0 0">
+          <inertial pos="0 0 0" mass="1e-07" diaginertia="1e-09 1e-09 1e-09" />
+          <joint name="platform_y" type="slide" axis="0 1 0" />
+          <body name="carriage_z" pos="0 0 0">
+            <inertial pos="0 0 0" mass="1e-07" diaginertia="1e-09 1e-09 1e-09" />
+            <joint name="platform_z" type="slide" axis="0 0 1" />
+            <body name="platform">
+              <inertial pos="0 0 0" mass="0.5969997" diaginertia="0.0009601745175 0.0009601745175 0.00191039904" />
+              <joint name="platform_ball" type="ball" />
+              <geom class="platform" type="cylinder" size="0.09 0.005" />
+              <geom class="platform" type="sphere" size="0.012" pos="0 0 -0.015" />
+              <site name="platform_center" pos="0 0 0" />
+              <site name="anchor_1a" pos="-0.0817820323028 0.0183493649054 0" />
+              <site name="anchor_1b" pos="-0.0567820323028 0.0616506350946 0" />
+              <site name="anchor_2a" pos="0.025 -0.08 0" />
+              <site name="anchor_2b" pos="-0.025 -0.08 0" />
+              <site name="anchor_3a" pos="0.0567820323028 0.0616506350946 0" />
+              <site name="anchor_3b" pos="0.0817820323028 0.0183493649054 0" />
+            </body>
+          </body>
+        </body>
       </body>
     </body>
   </worldbody>

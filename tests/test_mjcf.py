@@ -88,16 +88,13 @@ def test_pinocchio_sees_the_same_joints_dofs_mass_and_loop_constraints_as_mujoco
     assert (pin_model.nq, pin_model.nv) == (model.nq, model.nv) == (22, 21)
     assert len(point_constraints) == model.neq == 6
     assert len(frame_constraints) == 0
-    mj_joints = {model.joint(j).name for j in range(model.njnt)}
-    # Pinocchio merges the joints of one body into a composite named after the first one.
-    pin_names = set(pin_model.names[1:])
-    assert {n for n in pin_names if not n.startswith("Composite_")} == set(mjcf.ACTIVE_JOINTS)
-    expected_composites = {
-        f"Composite_{mjcf.rod_joints(i, s)[0]}" for i in mjcf.ARMS for s in mjcf.SIDES
-    }
-    expected_composites.add(f"Composite_{mjcf.PLATFORM_SLIDES[0]}")
-    assert {n for n in pin_names if n.startswith("Composite_")} == expected_composites
+    mj_joints = [model.joint(j).name for j in range(model.njnt)]
+    # One joint per body, so Pinocchio has the same joints, in the same order, as MuJoCo.
+    assert list(pin_model.names[1:]) == mj_joints
     assert len(mj_joints) == 3 + 12 + 4
+    for j, name in enumerate(mj_joints, start=1):
+        assert pin_model.idx_qs[j] == model.joint(name).qposadr[0]
+        assert pin_model.idx_vs[j] == model.joint(name).dofadr[0]
     pin_moving = sum(pin_model.inertias[j].mass for j in range(1, pin_model.njoints))
     assert pin_moving == pytest.approx(_moving_mass_mujoco(model), rel=1e-12)
     g = GEOMETRY
