@@ -436,8 +436,7 @@ class ScalarKinematics:
         la, off = self._la, self._offset
         ca, sa = self._cos_alpha, self._sin_alpha
         cs = []
-        for k in range(3):
-            d = float(delta[k])
+        for k, d in enumerate(_floats(delta)):
             radial = off + la * math.cos(d)
             cs.append((ca[k] * radial, sa[k] * radial, -la * math.sin(d)))
         (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = cs
@@ -480,11 +479,9 @@ class ScalarKinematics:
         p, rows = self.forward(delta)
         la, ca, sa = self._la, self._cos_alpha, self._sin_alpha
         inv, det = _inverse3(rows)
-        r0, r1, r2 = float(delta_dot[0]), float(delta_dot[1]), float(delta_dot[2])
-        rate = (r0, r1, r2)
+        r0, r1, r2 = rate = _floats(delta_dot)
         b, sb, sdb = [], [], []
-        for k in range(3):
-            d = float(delta[k])
+        for k, d in enumerate(_floats(delta)):
             s, c = math.sin(d), math.cos(d)
             bk = (-la * s * ca[k], -la * s * sa[k], -la * c)
             dbk = (-la * c * ca[k], -la * c * sa[k], la * s)
@@ -518,10 +515,24 @@ class ScalarKinematics:
         ]
         return p, rows, jac, jac_dot
 
+    def check(self, delta, rows) -> None:
+        """Raises ConfigurationOutsideWorkspace unless delta (with its forearm rows) is inside.
+
+        Args:
+            delta: Three joint angles [rad].
+            rows: The forearm rows from `forward`.
+        """
+        la, ca, sa = self._la, self._cos_alpha, self._sin_alpha
+        sb = []
+        for k, d in enumerate(_floats(delta)):
+            s, c = math.sin(d), math.cos(d)
+            row = rows[k]
+            sb.append(-la * (s * (ca[k] * row[0] + sa[k] * row[1]) + c * row[2]))
+        self._check(delta, sb, _inverse3(rows)[1])
+
     def _check(self, delta, sb: list[float], det: float) -> None:
         g = self.geometry
-        for k in range(3):
-            d = float(delta[k])
+        for k, d in enumerate(_floats(delta)):
             if not g.delta_min <= d <= g.delta_max:
                 raise ConfigurationOutsideWorkspace(
                     delta,
@@ -536,6 +547,11 @@ class ScalarKinematics:
             raise ConfigurationOutsideWorkspace(
                 delta, "the forearms are near coplanar (parallel singularity)"
             )
+
+
+def _floats(x) -> list[float]:
+    """Three numbers as Python floats (numpy scalars are slow in plain arithmetic)."""
+    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
 
 
 def _inverse3(m) -> tuple[list[list[float]], float]:

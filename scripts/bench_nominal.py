@@ -1,0 +1,69 @@
+"""Prints microseconds per evaluation of (M, C, G) for each nominal model, and the bound kappa0.
+
+Each control tick evaluates the nominal model once, so this is the controller's main cost.
+Targets (issue): PinocchioNominal <= 100 us, LumpedNominal <= 20 us on one core.
+
+Usage:
+    python scripts/bench_nominal.py [--repeat N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from delta_arc.geometry import DeltaGeometry
+from delta_arc.nominal import LumpedNominal, PinocchioNominal
+
+
+def per_call_us(model, states, repeat: int) -> float:
+    best = math.inf
+    for _ in range(5):  # best of 5 rounds: the least disturbed by other load
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            for delta, rate in states:
+                model.terms(delta, rate)
+        best = min(best, (time.perf_counter() - t0) / (repeat * len(states)))
+    return best * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=200)
+    args = parser.parse_args()
+    geometry = DeltaGeometry()
+    t = np.linspace(0.0, 10.0, 50)
+    path = np.column_stack([0.1 * np.cos(t), 0.1 * np.sin(t), -(0.4 + 0.02 * t / math.pi)])
+    rng = np.random.default_rng(0)
+    states = [(d, rng.normal(size=3)) for d in geometry.inverse_kinematics(path)]
+    models = [PinocchioNominal("lumped"), PinocchioNominal("distributed"), LumpedNominal()]
+    print(f"{'model':>22} {'us per (M, C, G)':>17}")
+    for model in models:
+        print(f"{model.name:>22} {per_call_us(model, states, args.repeat):17.1f}")
+    samples = np.column_stack(
+        [
+            rng.uniform(-0.2, 0.2, 20000),
+            rng.uniform(-0.2, 0.2, 20000),
+            rng.uniform(-0.5, -0.25, 20000),
+        ]
+    )
+    samples = samples[geometry.is_reachable(samples)]
+    lumped = models[-1]
+    dense_path = np.linspace(0.0, 10.0, 1001)
+    path = np.column_stack(
+        [0.1 * np.cos(dense_path), 0.1 * np.sin(dense_path), -(0.4 + 0.02 * dense_path / math.pi)]
+    )
+    kappa_path = lumped.inertia_bound(geometry.inverse_kinematics(path))
+    batch = lumped.terms_batch(geometry.inverse_kinematics(samples), np.zeros((len(samples), 3)))
+    kappa_ws = float(np.linalg.norm(batch.mass_matrix, 2, axis=(-2, -1)).max())
+    print(
+        f"kappa0 = max |M|: paper path {kappa_path:.4f}, "
+        f"{len(samples)} workspace samples {kappa_ws:.4f} kg m^2 (paper takes 0.1)"
+    )
+
+
+if __name__ == "__main__":
+    main()
