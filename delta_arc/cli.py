@@ -17,6 +17,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_design_parser(sub)
+    _add_inspect_parser(sub)
+    _add_render_parser(sub)
     return parser
 
 
@@ -167,6 +169,103 @@ def _plot_design(result, path: str) -> None:
         raise ConfigError("--plot", path, "a writable PNG path", str(exc)) from None
     finally:
         plt.close(fig)
+
+
+# --- inspect ------------------------------------------------------------------------------------
+
+
+def _add_inspect_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "inspect",
+        help="what a Rerun recording (.rrd) of a run holds",
+        description=(
+            "Reads a .rrd file back and prints its entity paths, the sim_time range, rows per "
+            "entity, the run parameters and the summary metrics."
+        ),
+    )
+    p.add_argument("file", metavar="FILE.rrd", help="a recording written by delta_arc")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_cmd_inspect)
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    import json
+
+    from delta_arc import recording
+
+    info = recording.read_recording(args.file)
+    if args.json:
+        print(json.dumps(info.to_dict(), indent=2, default=str))
+    else:
+        print(recording.format_recording(info))
+    return 0
+
+
+# --- render -------------------------------------------------------------------------------------
+
+
+def _add_render_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render",
+        help="re-render a finished run to an H.264 video without re-simulating",
+        description=(
+            "Replays RUN_DIR/log.npz (its qpos) offscreen with MuJoCo into RUN_DIR/video.mp4, "
+            "real time by default, with the desired path drawn in the scene. The model variant "
+            "comes from the log's meta (default distributed)."
+        ),
+    )
+    p.add_argument(
+        "run_dir", metavar="RUN_DIR", help="a run directory holding log.npz (or the file)"
+    )
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate [Hz] (default: 30)")
+    p.add_argument("--width", type=int, default=640, help="frame width [px], even (default: 640)")
+    p.add_argument("--height", type=int, default=480, help="frame height [px], even (default: 480)")
+    p.add_argument(
+        "--camera",
+        default="overview",
+        help="scene camera: overview, side, top, or free (default: overview)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per video second (default: 1 = real time)",
+    )
+    p.add_argument(
+        "--quality",
+        choices=("fast", "scene"),
+        default="fast",
+        help="fast: small shadow map, no multisampling; scene: the scene's own settings",
+    )
+    p.add_argument("--no-paths", action="store_true", help="do not draw the desired path")
+    p.add_argument("--out", metavar="FILE", help="video file (default: RUN_DIR/video.mp4)")
+    p.set_defaults(func=_cmd_render)
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    import os
+    from pathlib import Path
+
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (see render.py)
+    from delta_arc import render
+    from delta_arc.runlog import RunLog
+
+    source = Path(args.run_dir)
+    log_path = source if source.is_file() else source / "log.npz"
+    log = RunLog.load(log_path)
+    settings = render.VideoSettings(
+        fps=args.fps,
+        width=args.width,
+        height=args.height,
+        camera=args.camera,
+        speed=args.speed,
+        show_paths=not args.no_paths,
+        quality=args.quality,
+    )
+    out = Path(args.out) if args.out else log_path.parent / "video.mp4"
+    path = render.render_video(log, out, settings)
+    print(f"wrote {path}", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":
