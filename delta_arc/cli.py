@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
-from delta_arc.errors import DeltaArcError
+# MuJoCo picks its GL backend when first imported: headless EGL unless the user chose one.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from delta_arc.errors import DeltaArcError  # noqa: E402
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
@@ -16,6 +20,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
         description="Adaptive robust control of a Delta robot under fuzzy uncertainty.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_simulate_parser(sub)
     _add_design_parser(sub)
     _add_inspect_parser(sub)
     _add_render_parser(sub)
@@ -36,7 +41,127 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-# --- design -------------------------------------------------------------------------------------
+# --- simulate ------------------------------------------------------------------------------------
+
+#: Exit status of a run that diverged (its outputs are written first).
+EXIT_DIVERGED = 3
+
+
+def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run a scenario (default: the paper's) and write summary, log, figures, rrd, video",
+        description=(
+            "Simulates a scenario on the chosen plant and writes summary.json, log.npz, figures, "
+            "run.rrd and video.mp4 into --out. With no options but --out: the paper scenario."
+        ),
+    )
+    p.add_argument("--scenario", default="paper", help="shipped scenario name or FILE.toml")
+    p.add_argument("--controller", choices=("arc", "nominal", "pd"), help="sets controller.kind")
+    p.add_argument("--plant", choices=("mujoco", "mujoco-lumped", "ode"), help="sets run.plant")
+    p.add_argument("--duration", type=float, metavar="S", help="sets run.duration [s]")
+    p.add_argument("--control-rate", type=float, metavar="HZ", help="sets run.control_rate_hz")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any scenario value, e.g. --set controller.gamma=12.54 (repeatable)",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary table")
+    p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
+    p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
+    p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
+    p.add_argument("--no-video", action="store_true", help="do not render video.mp4")
+    p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
+    p.add_argument("--video-width", type=int, default=640)
+    p.add_argument("--video-height", type=int, default=480)
+    p.add_argument("--fps", type=float, default=30.0, help="video frames per second")
+    p.add_argument("--speed", type=float, default=1.0, help="video speed-up over real time")
+    p.add_argument("--camera", default="overview", help="camera of scene.xml")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def scenario_from_args(args: argparse.Namespace):
+    """The scenario named by --scenario with the shortcut options and every --set applied."""
+    from delta_arc import scenario as sc
+
+    base = sc.load(args.scenario)
+    overrides = dict(sc.parse_override(text) for text in args.set)
+    for option, key in (
+        ("controller", "controller.kind"),
+        ("plant", "run.plant"),
+        ("duration", "run.duration"),
+        ("control_rate", "run.control_rate_hz"),
+    ):
+        value = getattr(args, option, None)
+        if value is not None:
+            overrides[key] = value
+    return base.with_overrides(overrides)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from delta_arc.experiment import Outputs, simulate_to_directory
+
+    scenario = scenario_from_args(args)
+    outputs = Outputs(
+        figures=not args.no_figures,
+        rrd=not args.no_rrd,
+        spawn=args.spawn,
+        connect=args.connect,
+        video=not args.no_video,
+        video_settings={
+            "width": args.video_width,
+            "height": args.video_height,
+            "fps": args.fps,
+            "speed": args.speed,
+            "camera": args.camera,
+        },
+    )
+    result, written = simulate_to_directory(
+        scenario, args.out, outputs, progress=not args.quiet and sys.stderr.isatty()
+    )
+    if not args.quiet:
+        print(_format_summary(result.summary))
+        for name, path in written.items():
+            print(f"  {name:>8}: {path}")
+    if result.interrupted:
+        print("delta-arc simulate: interrupted; what was logged is written", file=sys.stderr)
+        return 130
+    if result.divergence is not None:
+        print(f"delta-arc simulate: error: {result.divergence}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0
+
+
+def _format_summary(summary: dict) -> str:
+    keys = (
+        "controller",
+        "plant",
+        "gamma",
+        "control_rate_hz",
+        "final_time_s",
+        "rms_joint_error_rad_after_1s",
+        "max_joint_error_rad_after_1s",
+        "max_cartesian_error_m_after_1s",
+        "max_rho_hat",
+        "t_max_rho_hat_s",
+        "max_abs_torque_nm",
+        "max_loop_closure_error_m",
+        "wall_time_s",
+        "realtime_factor",
+        "diverged",
+    )
+    lines = []
+    for key in keys:
+        value = summary.get(key)
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        lines.append(f"{key:>32}  {text}")
+    return "\n".join(lines)
+
+
+# --- design --------------------------------------------------------------------------------------
 
 
 def _add_design_parser(sub: argparse._SubParsersAction) -> None:
@@ -171,7 +296,7 @@ def _plot_design(result, path: str) -> None:
         plt.close(fig)
 
 
-# --- inspect ------------------------------------------------------------------------------------
+# --- inspect -------------------------------------------------------------------------------------
 
 
 def _add_inspect_parser(sub: argparse._SubParsersAction) -> None:
@@ -201,7 +326,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-# --- render -------------------------------------------------------------------------------------
+# --- render --------------------------------------------------------------------------------------
 
 
 def _add_render_parser(sub: argparse._SubParsersAction) -> None:

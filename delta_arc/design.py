@@ -91,7 +91,7 @@ ROOT_METHODS = ("brentq", "roots")
 OMEGA_NAMES = ("w1", "w2", "w3", "w4", "w5", "w6")
 
 
-# --- parameters ---------------------------------------------------------------------------------
+# --- parameters ----------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -297,7 +297,7 @@ class MassModel(Protocol):
         ...
 
 
-# --- Lyapunov constants -------------------------------------------------------------------------
+# --- Lyapunov constants --------------------------------------------------------------------------
 
 
 def lyapunov_constants(
@@ -384,7 +384,7 @@ def kappa0_from_nominal(model: MassModel, configurations: np.ndarray) -> float:
     return float(max(norms))
 
 
-# --- V0 and the omegas --------------------------------------------------------------------------
+# --- V0 and the omegas ---------------------------------------------------------------------------
 
 
 def initial_lyapunov_value(
@@ -538,7 +538,7 @@ def paper_initial_condition(
     )
 
 
-# --- J(gamma) and its minimiser -----------------------------------------------------------------
+# --- J(gamma) and its minimiser ------------------------------------------------------------------
 
 
 def performance_parts(
@@ -639,7 +639,7 @@ def optimal_gain(
     return float(optimize.brentq(quartic, low, high, xtol=1e-14, rtol=4 * np.finfo(float).eps))
 
 
-# --- the whole design ---------------------------------------------------------------------------
+# --- the whole design ----------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
@@ -866,7 +866,7 @@ def plot_performance_index(
     ax.grid(True, which="both", alpha=0.3)
 
 
-# --- private ------------------------------------------------------------------------------------
+# --- private -------------------------------------------------------------------------------------
 
 
 def _positive_diagonal(name: str, value: Any) -> tuple[float, float, float]:

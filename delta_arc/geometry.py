@@ -114,7 +114,7 @@ class DeltaGeometry:
         v.in_range("geometry.singularity_margin", self.singularity_margin, 0.0, 0.5)
         object.__setattr__(self, "_rotations", ARM_ROTATIONS)
 
-    # --- descriptions ---------------------------------------------------------------------------
+    # --- descriptions ----------------------------------------------------------------------------
 
     @property
     def workspace_description(self) -> str:
@@ -125,7 +125,7 @@ class DeltaGeometry:
             f"{self.singularity_margin:g} away from the singularities"
         )
 
-    # --- positions ------------------------------------------------------------------------------
+    # --- positions -------------------------------------------------------------------------------
 
     def offset_elbows(self, delta: np.ndarray) -> np.ndarray:
         """Offset elbow centres c_i (the spheres of radius lp the platform centre lies on).
@@ -172,7 +172,7 @@ class DeltaGeometry:
             np.einsum("ijk,...ik->...ij", rot, db_local),
         )
 
-    # --- inverse kinematics ---------------------------------------------------------------------
+    # --- inverse kinematics ----------------------------------------------------------------------
 
     def inverse_kinematics(self, platform_pos_in_base: np.ndarray) -> np.ndarray:
         """Active joint angles that put the platform centre at a point (elbow-out branch).
@@ -235,7 +235,7 @@ class DeltaGeometry:
         margin = self.singularity_margin
         return np.all(serial > margin, axis=-1) & (parallel > margin)
 
-    # --- forward kinematics ---------------------------------------------------------------------
+    # --- forward kinematics ----------------------------------------------------------------------
 
     def forward_kinematics(self, delta: np.ndarray) -> np.ndarray:
         """Platform centre for given joint angles (assembly below the base).
@@ -275,7 +275,7 @@ class DeltaGeometry:
         sign = np.where(sign == 0.0, 1.0, sign)
         return centre + (sign * np.sqrt(height2))[..., None] * unit_n
 
-    # --- differential kinematics ----------------------------------------------------------------
+    # --- differential kinematics -----------------------------------------------------------------
 
     def _constraint_rows(self, delta: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, ...]:
         rows = p[..., None, :] - self.offset_elbows(delta)

@@ -50,7 +50,7 @@ ARMS = (1, 2, 3)
 SIDES = ("a", "b")
 
 #: Physics settings chosen by measurement (scripts/tune_plant.py; numbers in README).
-DEFAULT_TIMESTEP = 0.0005
+DEFAULT_TIMESTEP = 0.000125
 DEFAULT_SOLREF = (0.001, 1.0)
 DEFAULT_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
 

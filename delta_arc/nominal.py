@@ -119,7 +119,7 @@ class NominalModel(ABC):
         return float(max(norms))
 
 
-# --- the paper's lumped model ------------------------------------------------------------------
+# --- the paper's lumped model --------------------------------------------------------------------
 
 
 class LumpedNominal(NominalModel):
@@ -202,7 +202,7 @@ class LumpedNominal(NominalModel):
         return DynamicsTerms(mass, cor, grav)
 
 
-# --- Pinocchio ---------------------------------------------------------------------------------
+# --- Pinocchio -----------------------------------------------------------------------------------
 
 
 class ConfigurationMap:
@@ -364,7 +364,7 @@ class PinocchioNominal(NominalModel):
         self._s_template = np.zeros((m.nv, 3))
         self._s_template[self._active_v, np.arange(3)] = 1.0
 
-    # --- configuration completion ---------------------------------------------------------------
+    # --- configuration completion ----------------------------------------------------------------
 
     def configuration(self, delta, p=None, rows=None) -> np.ndarray:
         """Pinocchio q (nq,) of the closed chain at active angles delta (closed form).
@@ -396,7 +396,7 @@ class PinocchioNominal(NominalModel):
             q[self._iq_slides[k]] = p[k] - self._p0[k]
         return np.array(q)
 
-    # --- reduction ------------------------------------------------------------------------------
+    # --- reduction -------------------------------------------------------------------------------
 
     def constraint_jacobian(self, q: np.ndarray, rate: np.ndarray | None = None) -> np.ndarray:
         """Loop-closure Jacobian K (18, nv), or its time variation along ``rate`` if given.

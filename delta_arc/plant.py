@@ -76,9 +76,12 @@ class DeltaPlant:
         self._mass0 = float(m.body_mass[self._platform])
         self._inertia0 = m.body_inertia[self._platform].copy()
         self._torque = np.zeros(3)
+        self._closure_cache = (math.nan, 0.0)
         self.reset()
+        eq = mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        self._loop_rows = np.flatnonzero(self.data.efc_type[: self.data.nefc] == eq)
 
-    # --- state ----------------------------------------------------------------------------------
+    # --- state -----------------------------------------------------------------------------------
 
     @property
     def time(self) -> float:
@@ -164,6 +167,7 @@ class DeltaPlant:
         if delta_dot is not None:
             d.qvel[:] = self.consistent_velocity(v.vector("delta_dot", delta_dot))
         d.time = v.finite("time", time)
+        self._closure_cache = (math.nan, 0.0)
         self._torque[:] = 0.0
         d.ctrl[self._ctrl] = 0.0
         self._apply_uncertainty()
@@ -192,7 +196,7 @@ class DeltaPlant:
         qvel[passive] = np.linalg.lstsq(k[:, passive], rhs, rcond=None)[0]
         return qvel
 
-    # --- driving --------------------------------------------------------------------------------
+    # --- driving ---------------------------------------------------------------------------------
 
     def set_torque(self, joint_torque: np.ndarray) -> None:
         """Sets the motor torques held until the next call [N m], shape (3,)."""
@@ -211,12 +215,11 @@ class DeltaPlant:
         m, d, unc = self.model, self.data, self.uncertainty
         t = d.time
         if unc.dm:
-            factor = unc.mass_factor(t)
-            m.body_mass[self._platform] = self._mass0 + unc.platform_mass * (factor - 1.0)
-            m.body_inertia[self._platform] = self._inertia0 * (
-                m.body_mass[self._platform] / self._mass0
-            )
-        d.qfrc_applied[self._dadr] = -unc.joint_load(t, d.qvel[self._dadr])
+            mass = self._mass0 + unc.platform_mass * (unc.mass_factor(t) - 1.0)
+            m.body_mass[self._platform] = mass
+            m.body_inertia[self._platform] = self._inertia0 * (mass / self._mass0)
+        load = unc.joint_load_floats(t, d.qvel[self._dadr].tolist())
+        d.qfrc_applied[self._dadr] = [-x for x in load]
 
     def torque_for_acceleration(self, delta_ddot: np.ndarray) -> np.ndarray:
         """Motor torques with which MuJoCo's forward dynamics gives ``delta_ddot`` in this state.
@@ -250,7 +253,7 @@ class DeltaPlant:
         """(3,) Fe + Mf acting on the active joints now [N m] (eq. 3's left-hand side terms)."""
         return self.uncertainty.joint_load(self.time, self.data.qvel[self._dadr])
 
-    # --- monitoring -----------------------------------------------------------------------------
+    # --- monitoring ------------------------------------------------------------------------------
 
     def loop_closure_error(self) -> float:
         """Largest distance between a rod end and its platform anchor, current state [m]."""
@@ -258,6 +261,21 @@ class DeltaPlant:
         xpos = self.data.site_xpos
         gap = xpos[self._rod_ends] - xpos[self._anchors]
         return float(math.sqrt(np.max(np.einsum("ij,ij->i", gap, gap))))
+
+    def last_loop_closure_error(self) -> float:
+        """`loop_closure_error` as of the start of the last physics step (no extra kinematics).
+
+        MuJoCo's equality residuals ``efc_pos`` from the last ``mj_step``: one physics step
+        stale, and cheap enough to log every control tick [m].
+        """
+        d = self.data
+        if self._closure_cache[0] != d.time:
+            gaps = d.efc_pos[self._loop_rows].reshape(-1, 3)
+            worst = (
+                float(math.sqrt(np.max(np.einsum("ij,ij->i", gaps, gaps)))) if gaps.size else 0.0
+            )
+            self._closure_cache = (d.time, worst)
+        return self._closure_cache[1]
 
     def site_platform_pos(self) -> np.ndarray:
         """(3,) platform centre site position from the body tree (after `loop_closure_error`)."""
@@ -272,5 +290,5 @@ class DeltaPlant:
         return out
 
     def is_finite(self) -> bool:
-        """Whether qpos and qvel are all finite."""
-        return bool(np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel)))
+        """Whether qpos and qvel are all finite (a sum is non-finite if any element is)."""
+        return math.isfinite(float(self.data.qpos.sum()) + float(self.data.qvel.sum()))

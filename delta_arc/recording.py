@@ -429,7 +429,7 @@ class RunRecorder:
         self._last_time: float | None = None
         self._closed = False
 
-    # --- lifecycle ------------------------------------------------------------------------------
+    # --- lifecycle -------------------------------------------------------------------------------
 
     def __enter__(self) -> RunRecorder:
         return self

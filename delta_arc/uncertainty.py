@@ -120,7 +120,7 @@ class Uncertainty:
         """The nominal plant: every bound 0 (nominal friction and disturbance still present)."""
         return cls(**{"dm": 0.0, "dfn": 0.0, "dfe": 0.0, **overrides})
 
-    # --- time signals ---------------------------------------------------------------------------
+    # --- time signals ----------------------------------------------------------------------------
 
     def mass_factor(self, t: float) -> float:
         """1 + Dm sin(t + phase_m) [-]."""
@@ -147,6 +147,25 @@ class Uncertainty:
         load = self.disturbance_at(t)
         if self.friction_on:
             load = load + self.friction.torque(delta_dot, self.normal_force_at(t))
+        return load
+
+    def joint_load_floats(self, t: float, rates: list[float]) -> list[float]:
+        """`joint_load` for one state in plain floats (the plant calls it every physics step)."""
+        if self.disturbance_on:
+            scale = 1.0 + self.dfe * math.cos(2.0 * t + self.phase_e)
+            load = [fe * scale for fe in self.disturbance]
+        else:
+            load = [0.0, 0.0, 0.0]
+        if self.friction_on:
+            f = self.friction
+            fn = self.normal_force_at(t)
+            coulomb, static = f.mu_d * fn, f.mu_s * fn
+            inv_vs = 1.0 / f.stribeck_velocity
+            for k, rate in enumerate(rates):
+                if rate != 0.0:
+                    x = rate * inv_vs
+                    level = coulomb + (static - coulomb) * math.exp(-x * x)
+                    load[k] += (math.copysign(level, rate) + f.mu_v * rate) * f.friction_arm
         return load
 
     def nominal(self) -> Uncertainty:

@@ -68,7 +68,7 @@ def drive(plant: DeltaPlant, duration: float) -> dict:
 def settings_grid(quick: bool) -> list[mjcf.PhysicsSettings]:
     base = mjcf.PhysicsSettings()
     grid = []
-    timesteps = (0.0005,) if quick else (0.00025, 0.0005, 0.001)
+    timesteps = (0.000125,) if quick else (0.000125, 0.00025, 0.0005, 0.001)
     solimps = ((0.9, 0.95, 0.001, 0.5, 2.0), (0.99, 0.999, 0.001, 0.5, 2.0), base.solimp)
     for dt in timesteps:
         # MuJoCo clamps the time constant to >= 2 timesteps: 2 dt is the stiffest available.

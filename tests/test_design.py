@@ -28,7 +28,7 @@ def initial() -> dz.InitialCondition:
     return dz.paper_initial_condition()
 
 
-# --- Lyapunov constants -------------------------------------------------------------------------
+# --- Lyapunov constants --------------------------------------------------------------------------
 
 
 def test_lyapunov_constants_match_the_paper_for_kappa0_0_1(
@@ -110,7 +110,7 @@ def test_kappa0_from_nominal_rejects_a_bad_mass_matrix() -> None:
         dz.kappa0_from_nominal(Bad(), np.zeros((2, 3)))
 
 
-# --- omegas -------------------------------------------------------------------------------------
+# --- omegas --------------------------------------------------------------------------------------
 
 
 def test_paper_mode_omegas_match_the_printed_ones_to_their_rounding(
@@ -218,7 +218,7 @@ def test_invalid_initial_condition_raises(kwargs: dict, error: type) -> None:
         dz.InitialCondition(**{**base, **kwargs})
 
 
-# --- the optimal gain ---------------------------------------------------------------------------
+# --- the optimal gain ----------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(("beta", "paper_gamma", "paper_j"), dz.PAPER_TABLE2, ids=str)

@@ -43,7 +43,7 @@ def triangles(draw: st.DrawFn) -> Triangular:
     return Triangular(low, low + frac * width, low + width)
 
 
-# --- closed forms -------------------------------------------------------------------------------
+# --- closed forms --------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -101,7 +101,7 @@ def test_methods_agree_on_a_smooth_function(fuzzy_set: FuzzySet) -> None:
     assert values == pytest.approx([values[0]] * 3, abs=1e-6)
 
 
-# --- membership and alpha cuts ------------------------------------------------------------------
+# --- membership and alpha cuts -------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("fuzzy_set", SETS, ids=repr)
@@ -148,7 +148,7 @@ def test_quadrature_weights_are_a_probability_vector_and_read_only() -> None:
         w[0] = 1.0
 
 
-# --- D-operation properties ---------------------------------------------------------------------
+# --- D-operation properties ----------------------------------------------------------------------
 
 
 @given(value=finite, a=finite, b=finite)
@@ -203,7 +203,7 @@ def test_product_grid_too_large_raises_with_a_hint() -> None:
         d_operation_product(lambda *x: 0.0, [PAPER_RHO] * 6, nodes=16)
 
 
-# --- errors -------------------------------------------------------------------------------------
+# --- errors --------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(

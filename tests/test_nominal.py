@@ -40,7 +40,7 @@ def rel(a, b):
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
-# --- 1. Pinocchio on the lumped variant equals the paper's model ----------------------------------
+# --- 1. Pinocchio on the lumped variant equals the paper's model ---------------------------------
 
 
 def test_pinocchio_on_lumped_variant_equals_appendix_a_model(lumped_pin):
@@ -66,7 +66,7 @@ def test_lumped_batch_equals_one_configuration_at_a_time():
             np.testing.assert_allclose(x[k], y, rtol=1e-12, atol=1e-15)
 
 
-# --- 2. Against MuJoCo ----------------------------------------------------------------------------
+# --- 2. Against MuJoCo ---------------------------------------------------------------------------
 
 
 def mujoco_inverse_dynamics(plant, delta, rate, accel):
@@ -126,7 +126,7 @@ def test_nominal_torque_produces_that_acceleration_on_the_mujoco_plant(variant, 
         # centripetal part of the constraint acceleration (off by up to 0.6 N m on the light-rod
         # lumped variant). Drive 20 ms with the nominal computed torque so the constraint
         # settles (time constant 1 ms), then compare at the state reached.
-        for _ in range(40):
+        for _ in range(int(round(0.02 / plant.physics_dt))):
             plant.set_torque(nominal.inverse_dynamics(plant.delta, plant.delta_dot, accel))
             plant.step()
         needed = plant.torque_for_acceleration(accel)
@@ -169,7 +169,7 @@ def test_completed_configuration_closes_the_loops_in_pinocchio(lumped_pin):
             assert np.linalg.norm(gap) < 1e-12
 
 
-# --- 3. Properties --------------------------------------------------------------------------------
+# --- 3. Properties -------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("model_name", ["pin", "lumped"])
@@ -228,7 +228,7 @@ def test_gravity_is_the_gradient_of_the_potential_energy(model_name, lumped_pin,
         np.testing.assert_allclose(model.gravity(delta), grad, rtol=1e-7, atol=1e-9)
 
 
-# --- 4. The bound kappa0 --------------------------------------------------------------------------
+# --- 4. The bound kappa0 -------------------------------------------------------------------------
 
 
 def paper_path_angles(n=201):
@@ -256,7 +256,7 @@ def test_inertia_bound_over_path_and_workspace_bounds_every_sample(lumped_pin):
     )
 
 
-# --- bad input ------------------------------------------------------------------------------------
+# --- bad input -----------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("model_name", ["pin", "lumped"])

@@ -91,7 +91,7 @@ def test_unloadable_model_file_is_refused(tmp_path):
         DeltaPlant(path=path)
 
 
-# --- uncertainty ------------------------------------------------------------------------------
+# --- uncertainty ---------------------------------------------------------------------------------
 
 
 def test_with_all_bounds_zero_the_plant_is_the_nominal_one():

@@ -65,3 +65,13 @@ def test_invalid_uncertainty_is_named(field, value):
 def test_invalid_friction_constant_is_named():
     with pytest.raises(ConfigError, match="friction.stribeck_velocity="):
         StribeckFriction(stribeck_velocity=0.0)
+
+
+def test_float_fast_path_equals_the_array_joint_load():
+    unc = Uncertainty(phase_e=0.3, phase_n=1.1)
+    rng = np.random.default_rng(0)
+    for t in rng.uniform(0, 10, 20):
+        rates = rng.normal(0, 0.3, 3)
+        rates[0] = 0.0
+        fast = unc.joint_load_floats(t, rates.tolist())
+        np.testing.assert_allclose(fast, unc.joint_load(t, rates), rtol=1e-14)

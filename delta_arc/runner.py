@@ -1,0 +1,423 @@
+"""The fixed-rate control loop: the runner owns the clock, the controller is called per tick.
+
+Every control period the runner reads the plant, asks the controller for a torque and holds it
+(zero-order hold) over ``n_substeps = control_dt / physics_dt`` physics steps, a whole number or
+the scenario is refused. The MuJoCo plant applies the uncertainty at every physics step. Two ways
+of driving MuJoCo are implemented and measured by scripts/bench_sim.py: ``python`` (the runner's
+own loop over ``mj_step``, the default: faster here) and ``callback`` (``mujoco.set_mjcb_control``
+fires on every step and runs the controller on ticks).
+
+A run that diverges (non-finite state, joint speed or loop-closure error past its limit, the state
+leaving the workspace) stops with `SimulationDiverged` naming the time and the reason; the log up
+to then is kept. Ctrl-C stops a run the same way. Same scenario, same log, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from delta_arc import mjcf
+from delta_arc.control import ARC, ARCParameters, Controller, NominalControl, Observation, PDGravity
+from delta_arc.errors import ConfigurationOutsideWorkspace, SimulationDiverged
+from delta_arc.geometry import DeltaGeometry
+from delta_arc.nominal import LumpedNominal, NominalModel, PinocchioNominal
+from delta_arc.ode import OdePlant
+from delta_arc.plant import DeltaPlant
+from delta_arc.runlog import RunLog
+from delta_arc.scenario import Scenario
+from delta_arc.trajectory import FixedPoint, Helix, JointReference, PickAndPlace, Trajectory
+from delta_arc.uncertainty import Uncertainty
+
+# --- building a scenario's parts -----------------------------------------------------------------
+
+
+def build_uncertainty(scenario: Scenario) -> Uncertainty:
+    """The plant's uncertainty from the ``[uncertainty]`` section."""
+    return scenario.uncertainty.build()
+
+
+def build_trajectory(scenario: Scenario) -> Trajectory:
+    """The desired path from the ``[trajectory]`` section."""
+    t = scenario.trajectory
+    if t.kind == "helix":
+        return Helix(t.radius, t.omega, t.depth, t.descent)
+    if t.kind == "pick_and_place":
+        return PickAndPlace(t.pick, t.place, t.lift, t.leg_time, t.dwell)
+    return FixedPoint(t.point)
+
+
+def build_nominal(scenario: Scenario, geometry: DeltaGeometry | None = None) -> NominalModel:
+    """The controller's nominal model (payload = the nominal platform mass)."""
+    name = scenario.controller.nominal_model
+    mass = scenario.uncertainty.platform_mass
+    if name == "lumped":
+        return LumpedNominal(geometry, platform_mass=mass)
+    return PinocchioNominal(name.removeprefix("pinocchio-"), platform_mass=mass, geometry=geometry)
+
+
+def resolve_gamma(scenario: Scenario) -> tuple[float, dict[str, Any]]:
+    """Gamma for the controller: the given number, or gamma_opt of the design for beta.
+
+    Returns:
+        ``(gamma, info)``; info records where gamma came from.
+    """
+    c = scenario.controller
+    if not isinstance(c.gamma, str):
+        return float(c.gamma), {"gamma_source": "given"}
+    from delta_arc import design
+
+    result = design.design(design.Weights.of(c.beta), mode=c.design_mode)
+    return float(result.gamma_opt), {
+        "gamma_source": f"design({c.design_mode}) for beta={list(c.beta)}",
+        "J_min": float(result.j_min),
+    }
+
+
+def build_controller(
+    scenario: Scenario, model: NominalModel, uncertainty: Uncertainty, gamma: float
+) -> Controller:
+    """The controller named by ``controller.kind``."""
+    c = scenario.controller
+    limit = c.torque_limit or None
+    if c.kind == "pd":
+        return PDGravity(model, c.kp, c.kd, torque_limit=limit)
+    params = ARCParameters(
+        a=c.a,
+        b=c.b,
+        d=c.d,
+        gamma=gamma,
+        eps=c.eps,
+        v1=c.v1,
+        v2=c.v2,
+        v3=c.v3,
+        rho_hat0=c.rho_hat0,
+        leakage_exponent=c.leakage_exponent,
+        dead_zone=c.dead_zone,
+        gamma_form=c.gamma_form,
+        adaptation_integrator=c.adaptation_integrator,
+    )
+    cls = ARC if c.kind == "arc" else NominalControl
+    return cls(model, params, uncertainty, torque_limit=limit)
+
+
+def build_plant(scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry):
+    """The plant named by ``run.plant``, its physics timestep set from the scenario."""
+    run = scenario.run
+    if run.plant == "ode":
+        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol)
+    variant = "lumped" if run.plant == "mujoco-lumped" else "distributed"
+    plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
+    plant.model.opt.timestep = run.physics_dt
+    return plant
+
+
+# --- results -------------------------------------------------------------------------------------
+
+
+@dataclass
+class RunResult:
+    """What a run produced.
+
+    Attributes:
+        log: The per-tick log (partial if the run stopped early).
+        summary: Metrics and run parameters (see `summarize`).
+        divergence: The divergence that stopped the run, if any.
+        interrupted: Whether Ctrl-C stopped the run.
+    """
+
+    log: RunLog
+    summary: dict[str, Any]
+    divergence: SimulationDiverged | None = None
+    interrupted: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def summarize(log: RunLog, settle_time: float = 1.0) -> dict[str, Any]:
+    """Tracking, adaptation and effort metrics of a log (errors after ``settle_time``).
+
+    Returns:
+        A dict of floats (nan where a metric has no samples).
+    """
+    t = log["t"]
+    n = len(t)
+    dt = float(log.meta.get("control_dt_s", t[1] - t[0] if n > 1 else math.nan))
+    late = t >= settle_time - 1e-12
+    r = log.r
+    cart = np.linalg.norm(log["platform_pos"] - log["platform_pos_d"], axis=1)
+    rho = log["rho_hat"]
+    tau = log["tau"]
+
+    def stat(fn, x):
+        return float(fn(x)) if x.size else math.nan
+
+    rho_valid = np.where(np.isfinite(rho), rho, -np.inf)
+    k_rho = int(np.argmax(rho_valid)) if n and np.isfinite(rho).any() else None
+    return {
+        "rms_joint_error_rad_after_1s": stat(lambda x: np.sqrt(np.mean(x**2)), r[late]),
+        "max_joint_error_rad_after_1s": stat(np.max, np.abs(r[late])),
+        "max_cartesian_error_m_after_1s": stat(np.max, cart[late]),
+        "max_joint_error_rad": stat(np.max, np.abs(r)),
+        "final_joint_error_rad": float(np.max(np.abs(r[-1]))) if n else math.nan,
+        "max_rho_hat": float(rho[k_rho]) if k_rho is not None else math.nan,
+        "t_max_rho_hat_s": float(t[k_rho]) if k_rho is not None else math.nan,
+        "final_rho_hat": float(rho[-1]) if n else math.nan,
+        "max_abs_torque_nm": stat(np.max, np.abs(tau)),
+        "torque_l2_integral": float(np.sum(tau**2) * dt) if n else math.nan,
+        "max_loop_closure_error_m": stat(np.max, log["loop_closure_error"]),
+    }
+
+
+# --- the loop ------------------------------------------------------------------------------------
+
+
+class _Divergence(Exception):
+    def __init__(self, time: float, reason: str) -> None:
+        self.time, self.reason = time, reason
+
+
+def run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True) -> RunResult:
+    """Simulates a scenario with single-threaded BLAS (see `_run`)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _run(scenario, progress=progress, record_qpos=record_qpos)
+
+
+def _run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True) -> RunResult:
+    """Simulates a scenario; never raises for divergence or Ctrl-C (see `RunResult`).
+
+    Args:
+        scenario: What to run.
+        progress: Show a progress bar on stderr.
+        record_qpos: Log the MuJoCo qpos every tick (needed for 3-D views and video).
+
+    Raises:
+        ConfigError: For a control rate that is not a whole number of physics steps.
+        UnreachablePath: If the desired path leaves the workspace (checked before running).
+    """
+    geometry = DeltaGeometry()
+    rs = scenario.run
+    plant_is_ode = rs.plant == "ode"
+    substeps = 1 if plant_is_ode else rs.substeps()
+    dt = rs.control_dt
+    ticks = int(math.floor(rs.duration / dt + 1e-9))
+    reference = build_trajectory(scenario).joints(np.arange(ticks) * dt, geometry)
+    uncertainty = build_uncertainty(scenario)
+    model = build_nominal(scenario, geometry)
+    gamma, gamma_info = resolve_gamma(scenario)
+    controller = build_controller(scenario, model, uncertainty, gamma)
+    plant = build_plant(scenario, uncertainty, geometry)
+    qpos_model = plant.model if not plant_is_ode else None
+    nq = qpos_model.nq if qpos_model is not None else _robot_nq()
+    meta = {
+        "scenario": scenario.to_dict(),
+        "controller": controller.name,
+        "nominal_model": model.name,
+        "plant": rs.plant,
+        "variant": "lumped" if rs.plant != "mujoco" else "distributed",
+        "gamma": gamma,
+        **gamma_info,
+        "control_rate_hz": rs.control_rate_hz,
+        "control_dt_s": dt,
+        "physics_dt_s": None if plant_is_ode else rs.physics_dt,
+        "n_substeps": substeps,
+        "loop": None if plant_is_ode else rs.loop,
+    }
+    log = RunLog.allocate(ticks, nq, meta)
+    controller.reset()
+    plant.reset(
+        delta=np.array(scenario.initial.delta), delta_dot=np.array(scenario.initial.delta_dot)
+    )
+    bar = _progress(ticks, progress)
+    divergence: SimulationDiverged | None = None
+    interrupted = False
+    wall0 = _time.perf_counter()
+    try:
+        if rs.loop == "callback" and not plant_is_ode:
+            _loop_callback(plant, controller, reference, log, dt, substeps, rs, record_qpos, bar)
+        else:
+            _loop_python(plant, controller, reference, log, dt, substeps, rs, record_qpos, bar)
+    except _Divergence as exc:
+        divergence = SimulationDiverged(exc.time, exc.reason)
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = _time.perf_counter() - wall0
+    if bar is not None:
+        bar.close()
+    if plant_is_ode and record_qpos and log.size:
+        log.arrays["qpos"][: log.size] = closed_chain_qpos(geometry, log["delta"])
+    final_time = log.size * dt if divergence is None else divergence.time
+    summary = {
+        "scenario": scenario.name,
+        "controller": controller.name,
+        "plant": rs.plant,
+        "nominal_model": model.name,
+        "gamma": gamma,
+        "control_rate_hz": rs.control_rate_hz,
+        "physics_dt_s": None if plant_is_ode else rs.physics_dt,
+        "final_time_s": final_time,
+        **summarize(log),
+        "wall_time_s": wall,
+        "realtime_factor": final_time / wall if wall > 0 else math.nan,
+        "diverged": divergence is not None,
+        "diverged_at_s": divergence.time if divergence else None,
+        "divergence_reason": divergence.reason if divergence else None,
+        "interrupted": interrupted,
+        "mujoco_warnings": plant.warnings() if not plant_is_ode else {},
+    }
+    log.meta["summary"] = summary
+    return RunResult(log, summary, divergence, interrupted)
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="tick", desc="simulate", mininterval=0.5, leave=False)
+
+
+def _write_row(log, k, t, plant, ref: JointReference, tau, rho, gamma_bound, record_qpos):
+    a = log.arrays
+    a["t"][k] = t
+    a["delta"][k] = plant.delta
+    a["delta_dot"][k] = plant.delta_dot
+    a["delta_d"][k] = ref.delta[k]
+    a["delta_d_dot"][k] = ref.delta_dot[k]
+    a["delta_d_ddot"][k] = ref.delta_ddot[k]
+    a["tau"][k] = tau
+    a["rho_hat"][k] = rho
+    a["gamma_bound"][k] = gamma_bound
+    a["platform_pos"][k] = plant.platform_pos
+    a["platform_pos_d"][k] = ref.p[k]
+    a["loop_closure_error"][k] = plant.last_loop_closure_error()
+    unc = plant.uncertainty
+    a["platform_mass"][k] = unc.platform_mass_at(t)
+    a["normal_force"][k] = unc.normal_force_at(t)
+    a["disturbance"][k] = unc.disturbance_at(t)
+    if record_qpos and isinstance(plant, DeltaPlant):
+        a["qpos"][k] = plant.data.qpos
+    log.size = k + 1
+
+
+def _control_tick(plant, controller, ref, k, t, dt) -> np.ndarray:
+    obs = Observation(
+        t, plant.delta, plant.delta_dot, ref.delta[k], ref.delta_dot[k], ref.delta_ddot[k]
+    )
+    try:
+        return controller.step(obs, dt)
+    except ConfigurationOutsideWorkspace as exc:
+        raise _Divergence(t, f"left the workspace: {exc.reason}") from None
+
+
+def _check_torque(tau: np.ndarray, t: float, rs) -> None:
+    peak = max(abs(x) for x in tau.tolist())
+    if not peak <= rs.max_torque:  # also catches nan
+        raise _Divergence(t, f"torque {peak:.3g} N m > run.max_torque={rs.max_torque:g}")
+
+
+def _check(plant, t: float, rs) -> None:
+    if not plant.is_finite():
+        raise _Divergence(t, "non-finite state")
+    speed = max(abs(x) for x in plant.delta_dot.tolist())
+    if speed > rs.max_joint_speed:
+        raise _Divergence(
+            t, f"joint speed {speed:.3g} rad/s > run.max_joint_speed={rs.max_joint_speed:g}"
+        )
+    closure = plant.last_loop_closure_error()
+    if closure > rs.max_loop_closure_error:
+        raise _Divergence(
+            t,
+            f"loop-closure error {closure:.3g} m > "
+            f"run.max_loop_closure_error={rs.max_loop_closure_error:g}",
+        )
+
+
+def _loop_python(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar) -> None:
+    ode = isinstance(plant, OdePlant)
+    for k in range(len(ref.t)):
+        t = float(ref.t[k])
+        rho = controller.rho_hat
+        tau = _control_tick(plant, controller, ref, k, t, dt)
+        _write_row(log, k, t, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
+        _check_torque(tau, t, rs)
+        plant.set_torque(tau)
+        try:
+            if ode:
+                plant.advance(dt)
+            else:
+                plant.step(substeps)
+        except ConfigurationOutsideWorkspace as exc:  # the ode plant's model left its domain
+            raise _Divergence(t + dt, f"left the workspace: {exc.reason}") from None
+        _check(plant, t + dt, rs)
+        if bar is not None and k % 200 == 0:
+            bar.update(min(200, len(ref.t) - bar.n))
+
+
+def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar) -> None:
+    import mujoco
+
+    state = {"step": 0, "error": None}
+    ticks = len(ref.t)
+
+    def callback(m, d) -> None:
+        try:
+            step = state["step"]
+            state["step"] = step + 1
+            if step % substeps == 0:
+                k = step // substeps
+                if k > 0:
+                    _check(plant, k * dt, rs)
+                if k < ticks:
+                    t = float(ref.t[k])
+                    rho = controller.rho_hat
+                    tau = _control_tick(plant, controller, ref, k, t, dt)
+                    _write_row(log, k, t, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
+                    _check_torque(tau, t, rs)
+                    plant.set_torque(tau)
+                    if bar is not None and k % 200 == 0:
+                        bar.update(min(200, ticks - bar.n))
+            plant._apply_uncertainty()
+        except BaseException as exc:  # MuJoCo swallows exceptions raised inside its callbacks
+            state["error"] = exc
+            d.qpos[:] = math.nan  # makes mj_step bail out quickly
+
+    mujoco.set_mjcb_control(callback)
+    try:
+        m, d = plant.model, plant.data
+        for _ in range(ticks):
+            mujoco.mj_step(m, d, substeps)
+            if state["error"] is not None:
+                raise state["error"]
+        if state["error"] is None:
+            _check(plant, ticks * dt, rs)
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+# --- qpos for the ode plant ----------------------------------------------------------------------
+
+
+def _robot_nq() -> int:
+    import mujoco
+
+    return mujoco.MjModel.from_xml_path(str(mjcf.model_path("lumped", scene=False))).nq
+
+
+def closed_chain_qpos(geometry: DeltaGeometry, delta: np.ndarray) -> np.ndarray:
+    """(T, nq) MuJoCo qpos of the closed chain for (T, 3) active angles (closed form)."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(mjcf.model_path("lumped", scene=False)))
+    config = mjcf.closed_chain_configuration(geometry, delta)
+    qpos = np.tile(model.qpos0, (len(delta), 1))
+    for name, values in config.joint_values().items():
+        qpos[:, model.joint(name).qposadr[0]] = values
+    ball = model.joint(mjcf.PLATFORM_BALL).qposadr[0]
+    qpos[:, ball : ball + 4] = (1.0, 0.0, 0.0, 0.0)
+    return qpos

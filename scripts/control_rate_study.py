@@ -1,0 +1,89 @@
+"""Finds the lowest control rate at which the paper scenario tracks as well as the ode reference.
+
+The ARC design is continuous-time and stiff (gamma Gamma^2 / M reaches ~1e3-1e4 1/s), so a
+sampled controller needs a high rate. For each control rate this runs the paper scenario (10 s)
+on the MuJoCo plant and on the ``ode`` plant (the paper's lumped equations, same controller,
+same zero-order hold), and compares ``max_joint_error_rad_after_1s`` with the ode plant at the
+highest rate (the near-continuous reference). Prints a markdown table for the README.
+
+Usage:
+    python scripts/control_rate_study.py [--duration 10] [--rates 2000,2500,...] [--no-ode]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from delta_arc import runner
+from delta_arc import scenario as sc
+
+DEFAULT_RATES = (1000.0, 2000.0, 2500.0, 10000.0 / 3.0, 4000.0, 5000.0, 8000.0, 10000.0)
+
+
+def physics_dt_for(rate: float) -> float:
+    """The largest physics step <= 0.25 ms that divides the control period."""
+    period = 1.0 / rate
+    for k in range(1, 100):
+        dt = period / k
+        if dt <= 0.00025 + 1e-12:
+            return dt
+    raise ValueError(rate)
+
+
+def one(base: sc.Scenario, plant: str, rate: float) -> dict:
+    s = base.with_overrides(
+        {"run.plant": plant, "run.control_rate_hz": rate, "run.physics_dt": physics_dt_for(rate)}
+    )
+    return runner.run(s, record_qpos=False).summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--rates", default=",".join(f"{r:.10g}" for r in DEFAULT_RATES))
+    parser.add_argument("--no-ode", action="store_true", help="skip the ode plant at each rate")
+    parser.add_argument("--json", help="also write the rows to this file")
+    args = parser.parse_args()
+    rates = sorted(float(r) for r in args.rates.split(","))
+    base = sc.load("paper").with_overrides({"run.duration": args.duration})
+    reference = one(base, "ode", rates[-1])
+    ref_err = reference["max_joint_error_rad_after_1s"]
+    print(f"reference: ode plant at {rates[-1]:g} Hz, max |r| after 1 s = {ref_err:.5f} rad\n")
+    print(
+        "| control rate [Hz] | physics dt [ms] | MuJoCo max abs r after 1 s [rad] | vs reference |"
+        " ode at this rate [rad] | MuJoCo realtime factor | note |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---|")
+    rows = []
+    for rate in rates:
+        m = one(base, "mujoco", rate)
+        o = None if args.no_ode else (reference if rate == rates[-1] else one(base, "ode", rate))
+        err = m["max_joint_error_rad_after_1s"]
+        ratio = err / ref_err - 1.0 if math.isfinite(err) else math.nan
+        note = f"diverged at {m['diverged_at_s']:.3f} s" if m["diverged"] else ""
+        if not m["diverged"] and abs(ratio) <= 0.10:
+            note = note or "within 10 %"
+        ode_err = (
+            "-"
+            if o is None
+            else (
+                f"diverged at {o['diverged_at_s']:.3f} s"
+                if o["diverged"]
+                else f"{o['max_joint_error_rad_after_1s']:.5f}"
+            )
+        )
+        print(
+            f"| {rate:g} | {physics_dt_for(rate) * 1e3:.4g} | {err:.5f} | {ratio:+.1%} |"
+            f" {ode_err} | {m['realtime_factor']:.2f} | {note} |",
+            flush=True,
+        )
+        rows.append({"rate_hz": rate, "mujoco": m, "ode": o})
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"reference": reference, "rows": rows}, f, indent=1, default=str)
+
+
+if __name__ == "__main__":
+    main()
