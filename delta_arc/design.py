@@ -526,10 +526,13 @@ def paper_initial_condition(
     Returns:
         The initial condition, with the inertia at delta(t0).
     """
-    geo = _default_geometry() if geometry is None else geometry
+    from delta_arc.geometry import DeltaGeometry
+    from delta_arc.nominal import LumpedNominal
+
+    geo = DeltaGeometry() if geometry is None else geometry
     delta_d, delta_d_dot = _desired_joint_state(geo, 0.0)
     delta0 = np.full(3, PAPER_INITIAL_DELTA)
-    model = _AppendixAMassModel(geo) if mass_model is None else mass_model
+    model = LumpedNominal(geo) if mass_model is None else mass_model
     return InitialCondition(
         r=delta0 - delta_d,
         r_dot=np.zeros(3) - delta_d_dot,
@@ -895,41 +898,9 @@ def _inertia(name: str, value: Any) -> np.ndarray:
     return m
 
 
-def _paper_desired_path(time: float) -> tuple[np.ndarray, np.ndarray]:
-    """Section 5.1's p_d(t) [m] and p_d_dot(t) [m/s] (z drifts down, paper-notes reading)."""
-    c, s = math.cos(time), math.sin(time)
-    pos = np.array([0.1 * c, 0.1 * s, -(0.4 + 0.02 * time / math.pi)])
-    vel = np.array([-0.1 * s, 0.1 * c, -0.02 / math.pi])
-    return pos, vel
-
-
-# The seam to the kinematics: everything below goes through a DeltaGeometry-like object with
-# inverse_kinematics(p), inverse_jacobian(delta, p), jacobian(delta, p), forward_kinematics(delta)
-# and the attributes la, ma, mp, mo.
-
-
-def _default_geometry() -> Any:
-    from delta_arc.geometry import DeltaGeometry
-
-    return DeltaGeometry()
-
-
 def _desired_joint_state(geometry: Any, time: float) -> tuple[np.ndarray, np.ndarray]:
-    """delta_d(t) [rad] and delta_d_dot(t) = J^-1 p_d_dot(t) [rad/s] on the paper's path."""
-    pos, vel = _paper_desired_path(time)
-    delta_d = np.asarray(geometry.inverse_kinematics(pos), dtype=float)
-    return delta_d, np.asarray(geometry.inverse_jacobian(delta_d, pos), dtype=float) @ vel
+    """delta_d(t) [rad] and delta_d_dot(t) [rad/s] on the paper's helix (section 5.1)."""
+    from delta_arc.trajectory import Helix
 
-
-@dataclass(frozen=True)
-class _AppendixAMassModel:
-    """The lumped inertia of the paper's Appendix A (nominal masses), until `nominal` exists."""
-
-    geometry: Any
-
-    def mass_matrix(self, delta: np.ndarray) -> np.ndarray:
-        geo = self.geometry
-        q = np.asarray(delta, dtype=float)
-        jac = np.asarray(geo.jacobian(q, geo.forward_kinematics(q)), dtype=float)
-        arm = (geo.ma / 3 + geo.mp / 2) * geo.la**2
-        return arm * np.eye(3) + (geo.mo + 1.5 * geo.mp) * jac.T @ jac
+    ref = Helix().joints(np.array([time]), geometry)
+    return ref.delta[0], ref.delta_dot[0]
