@@ -136,25 +136,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _format_summary(summary: dict) -> str:
-    keys = (
-        "controller",
-        "plant",
-        "gamma",
-        "control_rate_hz",
-        "final_time_s",
-        "rms_joint_error_rad_after_1s",
-        "max_joint_error_rad_after_1s",
-        "max_cartesian_error_m_after_1s",
-        "max_rho_hat",
-        "t_max_rho_hat_s",
-        "max_abs_torque_nm",
-        "max_loop_closure_error_m",
-        "wall_time_s",
-        "realtime_factor",
-        "diverged",
-    )
+    from delta_arc.runner import SUMMARY_KEYS
+
     lines = []
-    for key in keys:
+    for key in SUMMARY_KEYS:
         value = summary.get(key)
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
         lines.append(f"{key:>32}  {text}")

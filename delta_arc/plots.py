@@ -95,42 +95,35 @@ def paths_3d(logs: Mapping[str, RunLog], title: str = "End-effector paths") -> p
     return fig
 
 
-def compare_errors(logs: Mapping[str, RunLog], rate: bool = False, title: str = "") -> plt.Figure:
-    """Figures 10-11: |r| (or |r_dot|) of several runs over time, one panel per arm."""
+def _compare_per_arm(logs: Mapping[str, RunLog], values, ylabel, title: str) -> plt.Figure:
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     for k, (label, log) in enumerate(logs.items()):
-        values = log.r_dot if rate else log.r
         for arm in range(3):
             axes[arm].plot(
-                log["t"], values[:, arm], ls=LINESTYLES[k % len(LINESTYLES)], label=label
+                log["t"], values(log)[:, arm], ls=LINESTYLES[k % len(LINESTYLES)], label=label
             )
-    name = r"$\dot r" if rate else "$r"
     for arm, ax in enumerate(axes):
-        ax.set_ylabel(f"{name}_{arm + 1}$ [rad{'/s' if rate else ''}]")
+        ax.set_ylabel(ylabel(arm + 1))
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, ncol=2)
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title(title)
     fig.tight_layout()
     return fig
+
+
+def compare_errors(logs: Mapping[str, RunLog], rate: bool = False, title: str = "") -> plt.Figure:
+    """Figures 10-11: r (or r_dot) of several runs over time, one panel per arm."""
+    if rate:
+        return _compare_per_arm(
+            logs, lambda log: log.r_dot, lambda i: rf"$\dot r_{i}$ [rad/s]", title
+        )
+    return _compare_per_arm(logs, lambda log: log.r, lambda i: f"$r_{i}$ [rad]", title)
 
 
 def compare_torques(logs: Mapping[str, RunLog], title: str = "") -> plt.Figure:
     """Figure 12: torques of several runs, one panel per motor."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    for k, (label, log) in enumerate(logs.items()):
-        for arm in range(3):
-            axes[arm].plot(
-                log["t"], log["tau"][:, arm], ls=LINESTYLES[k % len(LINESTYLES)], label=label
-            )
-    for arm, ax in enumerate(axes):
-        ax.set_ylabel(rf"$\tau_{arm + 1}$ [N m]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=2)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title)
-    fig.tight_layout()
-    return fig
+    return _compare_per_arm(logs, lambda log: log["tau"], lambda i: rf"$\tau_{i}$ [N m]", title)
 
 
 def heatmap(

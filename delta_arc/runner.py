@@ -14,6 +14,7 @@ to then is kept. Ctrl-C stops a run the same way. Same scenario, same log, bit f
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from dataclasses import dataclass, field
@@ -86,21 +87,9 @@ def build_controller(
     limit = c.torque_limit or None
     if c.kind == "pd":
         return PDGravity(model, c.kp, c.kd, torque_limit=limit)
-    params = ARCParameters(
-        a=c.a,
-        b=c.b,
-        d=c.d,
-        gamma=gamma,
-        eps=c.eps,
-        v1=c.v1,
-        v2=c.v2,
-        v3=c.v3,
-        rho_hat0=c.rho_hat0,
-        leakage_exponent=c.leakage_exponent,
-        dead_zone=c.dead_zone,
-        gamma_form=c.gamma_form,
-        adaptation_integrator=c.adaptation_integrator,
-    )
+    # ControllerSettings carries every ARCParameters field under the same name.
+    shared = {f.name: getattr(c, f.name) for f in dataclasses.fields(ARCParameters)}
+    params = ARCParameters(**{**shared, "gamma": gamma})
     cls = ARC if c.kind == "arc" else NominalControl
     return cls(model, params, uncertainty, torque_limit=limit)
 
@@ -173,6 +162,30 @@ def summarize(log: RunLog, settle_time: float = 1.0) -> dict[str, Any]:
 
 
 # --- the loop ------------------------------------------------------------------------------------
+
+
+#: The documented keys of a run's summary.json (more may be present).
+SUMMARY_KEYS = (
+    "controller",
+    "plant",
+    "gamma",
+    "control_rate_hz",
+    "physics_dt_s",
+    "final_time_s",
+    "rms_joint_error_rad_after_1s",
+    "max_joint_error_rad_after_1s",
+    "max_cartesian_error_m_after_1s",
+    "max_rho_hat",
+    "t_max_rho_hat_s",
+    "max_abs_torque_nm",
+    "torque_l2_integral",
+    "max_loop_closure_error_m",
+    "wall_time_s",
+    "realtime_factor",
+    "diverged",
+    "diverged_at_s",
+    "divergence_reason",
+)
 
 
 class _Divergence(Exception):
@@ -305,14 +318,22 @@ def _write_row(log, k, t, plant, ref: JointReference, tau, rho, gamma_bound, rec
     log.size = k + 1
 
 
-def _control_tick(plant, controller, ref, k, t, dt) -> np.ndarray:
+def _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar) -> None:
+    """One control tick: observe, compute and log the torque, check it, hold it."""
+    t = float(ref.t[k])
     obs = Observation(
         t, plant.delta, plant.delta_dot, ref.delta[k], ref.delta_dot[k], ref.delta_ddot[k]
     )
+    rho = controller.rho_hat  # the estimate this tick's torque uses
     try:
-        return controller.step(obs, dt)
+        tau = controller.step(obs, dt)
     except ConfigurationOutsideWorkspace as exc:
         raise _Divergence(t, f"left the workspace: {exc.reason}") from None
+    _write_row(log, k, t, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
+    _check_torque(tau, t, rs)
+    plant.set_torque(tau)
+    if bar is not None and k % 200 == 0:
+        bar.update(min(200, len(ref.t) - bar.n))
 
 
 def _check_torque(tau: np.ndarray, t: float, rs) -> None:
@@ -341,22 +362,16 @@ def _check(plant, t: float, rs) -> None:
 def _loop_python(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar) -> None:
     ode = isinstance(plant, OdePlant)
     for k in range(len(ref.t)):
-        t = float(ref.t[k])
-        rho = controller.rho_hat
-        tau = _control_tick(plant, controller, ref, k, t, dt)
-        _write_row(log, k, t, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
-        _check_torque(tau, t, rs)
-        plant.set_torque(tau)
+        _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar)
+        t_next = (k + 1) * dt
         try:
             if ode:
                 plant.advance(dt)
             else:
                 plant.step(substeps)
         except ConfigurationOutsideWorkspace as exc:  # the ode plant's model left its domain
-            raise _Divergence(t + dt, f"left the workspace: {exc.reason}") from None
-        _check(plant, t + dt, rs)
-        if bar is not None and k % 200 == 0:
-            bar.update(min(200, len(ref.t) - bar.n))
+            raise _Divergence(t_next, f"left the workspace: {exc.reason}") from None
+        _check(plant, t_next, rs)
 
 
 def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar) -> None:
@@ -374,14 +389,7 @@ def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, b
                 if k > 0:
                     _check(plant, k * dt, rs)
                 if k < ticks:
-                    t = float(ref.t[k])
-                    rho = controller.rho_hat
-                    tau = _control_tick(plant, controller, ref, k, t, dt)
-                    _write_row(log, k, t, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
-                    _check_torque(tau, t, rs)
-                    plant.set_torque(tau)
-                    if bar is not None and k % 200 == 0:
-                        bar.update(min(200, ticks - bar.n))
+                    _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar)
             plant._apply_uncertainty()
         except BaseException as exc:  # MuJoCo swallows exceptions raised inside its callbacks
             state["error"] = exc

@@ -2,31 +2,12 @@ import json
 
 import numpy as np
 
+from delta_arc import runner
 from delta_arc.cli import EXIT_DIVERGED, main
 from delta_arc.runlog import RunLog
 
 FAST = ["--set", "run.control_rate_hz=4000", "--set", "run.physics_dt=0.00025"]
-SUMMARY_KEYS = {
-    "controller",
-    "plant",
-    "gamma",
-    "control_rate_hz",
-    "physics_dt_s",
-    "final_time_s",
-    "rms_joint_error_rad_after_1s",
-    "max_joint_error_rad_after_1s",
-    "max_cartesian_error_m_after_1s",
-    "max_rho_hat",
-    "t_max_rho_hat_s",
-    "max_abs_torque_nm",
-    "torque_l2_integral",
-    "max_loop_closure_error_m",
-    "wall_time_s",
-    "realtime_factor",
-    "diverged",
-    "diverged_at_s",
-    "divergence_reason",
-}
+SUMMARY_KEYS = set(runner.SUMMARY_KEYS)
 LOG_ARRAYS = {
     "t",
     "delta",

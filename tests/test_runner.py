@@ -128,26 +128,6 @@ def test_interrupted_run_keeps_what_was_logged(monkeypatch):
 
 def test_summary_has_every_documented_key():
     result = runner.run(paper(**{"run.duration": 0.05}), record_qpos=False)
-    keys = {
-        "controller",
-        "plant",
-        "gamma",
-        "control_rate_hz",
-        "physics_dt_s",
-        "final_time_s",
-        "rms_joint_error_rad_after_1s",
-        "max_joint_error_rad_after_1s",
-        "max_cartesian_error_m_after_1s",
-        "max_rho_hat",
-        "t_max_rho_hat_s",
-        "max_abs_torque_nm",
-        "torque_l2_integral",
-        "max_loop_closure_error_m",
-        "wall_time_s",
-        "realtime_factor",
-        "diverged",
-        "diverged_at_s",
-        "divergence_reason",
-    }
+    keys = set(runner.SUMMARY_KEYS)
     assert keys <= set(result.summary)
     assert result.summary["gamma"] == pytest.approx(6.7754, abs=1e-4)  # design for beta = (1, 1, 1)
