@@ -21,6 +21,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_simulate_parser(sub)
+    _add_sweep_parser(sub)
     _add_design_parser(sub)
     _add_inspect_parser(sub)
     _add_render_parser(sub)
@@ -178,6 +179,13 @@ def _add_design_parser(sub: argparse._SubParsersAction) -> None:
         help="paper: rho's fuzzy mean and the paper's D[V0] (reproduces Table 2); "
         "full: D-operation over the fuzzy rho with V0 from the initial state (default: paper)",
     )
+    p.add_argument(
+        "--kappa0",
+        default="0.1",
+        metavar="K",
+        help="bound on |M| [kg m^2]: a number (paper: 0.1), or 'path' / 'workspace' to compute "
+        "it from the nominal model over the paper's path or the reachable workspace",
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of J(gamma) and its parts")
     p.set_defaults(func=_cmd_design)
@@ -194,13 +202,13 @@ def _cmd_design(args: argparse.Namespace) -> int:
             raise ConfigError(
                 "--plot", args.plot, "no --table2", "a plot shows one weight set: use --beta"
             )
-        rows = design.compare_table2(mode=args.mode)
+        rows = design.compare_table2(mode=args.mode, kappa0=_kappa0(args.kappa0))
         if args.json:
             print(json.dumps([row.to_dict() for row in rows], indent=2))
         else:
             print(_format_table2(rows, args.mode))
         return 0
-    result = design.design(args.beta, mode=args.mode)
+    result = design.design(args.beta, mode=args.mode, kappa0=_kappa0(args.kappa0))
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
@@ -209,6 +217,20 @@ def _cmd_design(args: argparse.Namespace) -> int:
         _plot_design(result, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0
+
+
+def _kappa0(text: str) -> float:
+    """--kappa0: a number, or the bound computed from the nominal model over path/workspace."""
+    from delta_arc.errors import ConfigError
+
+    if text in ("path", "workspace"):
+        from delta_arc.nominal import kappa0_estimates
+
+        return kappa0_estimates()[text]
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError("--kappa0", text, 'a number, "path" or "workspace"') from None
 
 
 def _format_design(result) -> str:
@@ -279,6 +301,116 @@ def _plot_design(result, path: str) -> None:
         raise ConfigError("--plot", path, "a writable PNG path", str(exc)) from None
     finally:
         plt.close(fig)
+
+
+# --- sweep ---------------------------------------------------------------------------------------
+
+
+def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="run a grid or list of scenario overrides and collect one results table",
+        description=(
+            "Runs one simulation per point of a sweep (a base scenario, [set] overrides, a "
+            "[grid] and/or [[points]]) and writes results.csv, results.parquet and "
+            "points/<id>/summary.json into --out. A failing or diverging point is recorded and "
+            "the sweep goes on. Exit status: 0 when every point ran (diverged ones included), "
+            "1 when a point failed, 2 for bad input, 130 when interrupted."
+        ),
+    )
+    p.add_argument(
+        "spec",
+        nargs="?",
+        metavar="SPEC",
+        help="sweep spec: a shipped name (figure6, table2_gammas) or FILE.toml; "
+        "optional with --grid",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--base",
+        metavar="SCENARIO",
+        help="base scenario, shipped name or FILE.toml (default: the spec's, else paper)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override every point, e.g. --set run.duration=2 (repeatable)",
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a grid axis, e.g. --grid uncertainty.dm=0,0.4,0.8 (repeatable; replaces the "
+        "spec's axis of that key)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        help="where the points run (default: process, one worker per core; dask with --dask)",
+    )
+    p.add_argument(
+        "--dask",
+        metavar="ADDR",
+        help="'local' for a LocalCluster on this machine, or tcp://HOST:PORT of a running "
+        "scheduler (its workers need delta_arc installed)",
+    )
+    p.add_argument(
+        "--workers", type=int, metavar="N", help="processes or local Dask workers (default: cores)"
+    )
+    p.add_argument("--resume", action="store_true", help="skip the points already done in --out")
+    p.add_argument("--save-logs", action="store_true", help="keep each point's log.npz")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from delta_arc import sweep
+    from delta_arc.errors import ConfigError
+    from delta_arc.scenario import parse_override
+
+    if args.spec is None and not args.grid:
+        shipped = ", ".join(sweep.shipped_specs())
+        raise ConfigError("SPEC", None, f"a sweep spec ({shipped} or FILE.toml) or a --grid")
+    spec = sweep.load_spec(args.spec) if args.spec else sweep.SweepSpec()
+    outputs = spec.outputs
+    if args.save_logs:
+        outputs = dataclasses.replace(outputs, save_logs=True)
+    spec = spec.extended(
+        base=args.base,
+        set=dict(parse_override(text) for text in args.set),
+        grid=dict(sweep.parse_grid_option(text) for text in args.grid),
+        outputs=outputs,
+    )
+    executor = args.executor or ("dask" if args.dask else "process")
+    address = args.dask or ("local" if executor == "dask" else None)
+    result = sweep.run_sweep(
+        spec,
+        args.out,
+        executor=executor,
+        dask=address,
+        resume=args.resume,
+        progress=not args.quiet,
+        max_workers=args.workers,
+    )
+    if not args.quiet:
+        print(sweep.format_result(result))
+    if result.interrupted:
+        print(
+            "delta-arc sweep: interrupted; the finished points are in the table "
+            "(rerun with --resume)",
+            file=sys.stderr,
+        )
+        return 130
+    failed = result.counts()["failed"]
+    if failed:
+        print(f"delta-arc sweep: {failed} points failed (see results.csv)", file=sys.stderr)
+        return 1
+    return 0
 
 
 # --- inspect -------------------------------------------------------------------------------------

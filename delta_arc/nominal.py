@@ -119,6 +119,42 @@ class NominalModel(ABC):
         return float(max(norms))
 
 
+def kappa0_estimates(
+    model: NominalModel | None = None, samples: int = 20000, seed: int = 0
+) -> dict[str, float]:
+    """The bound kappa0 >= |M|_2 (Assumption 2) over the paper's path and the workspace.
+
+    Args:
+        model: Nominal model (the paper's lumped one by default).
+        samples: Random points drawn in the box [-0.2, 0.2]^2 x [-0.5, -0.25] m; the reachable
+            ones are kept.
+        seed: Seed of the draw.
+
+    Returns:
+        ``{"path": ..., "workspace": ...}`` [kg m^2]; the paper takes 0.1.
+    """
+    from delta_arc.trajectory import Helix
+
+    model = model or LumpedNominal()
+    g = model.geometry
+    path = Helix().joints(np.linspace(0.0, 10.0, 1001), g).delta
+    rng = np.random.default_rng(seed)
+    box = np.column_stack(
+        [
+            rng.uniform(-0.2, 0.2, samples),
+            rng.uniform(-0.2, 0.2, samples),
+            rng.uniform(-0.5, -0.25, samples),
+        ]
+    )
+    reachable = g.inverse_kinematics(box[g.is_reachable(box)])
+    if isinstance(model, LumpedNominal):  # batched: the whole workspace in one call
+        mass = model.terms_batch(reachable, np.zeros_like(reachable)).mass_matrix
+        workspace = float(np.linalg.norm(mass, 2, axis=(-2, -1)).max())
+    else:
+        workspace = model.inertia_bound(reachable)
+    return {"path": model.inertia_bound(path), "workspace": workspace}
+
+
 # --- the paper's lumped model --------------------------------------------------------------------
 
 

@@ -307,3 +307,17 @@ def test_platform_mass_changes_the_nominal_model(lumped_pin):
     np.testing.assert_allclose(
         heavy.mass_matrix(delta), LumpedNominal(platform_mass=0.5).mass_matrix(delta), rtol=1e-6
     )
+
+
+def test_kappa0_estimates_cover_path_and_workspace_and_feed_the_design(capsys):
+    import json
+
+    from delta_arc.cli import main
+    from delta_arc.nominal import kappa0_estimates
+
+    est = kappa0_estimates(samples=2000)
+    assert est["path"] == pytest.approx(LumpedNominal().inertia_bound(paper_path_angles(1001)))
+    assert est["workspace"] > est["path"]
+    assert main(["design", "--beta", "1", "1", "1", "--kappa0", "path", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["constants"]["kappa0"] == pytest.approx(est["path"])
