@@ -367,8 +367,6 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from delta_arc import sweep
     from delta_arc.errors import ConfigError
     from delta_arc.scenario import parse_override
@@ -377,14 +375,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         shipped = ", ".join(sweep.shipped_specs())
         raise ConfigError("SPEC", None, f"a sweep spec ({shipped} or FILE.toml) or a --grid")
     spec = sweep.load_spec(args.spec) if args.spec else sweep.SweepSpec()
-    outputs = spec.outputs
-    if args.save_logs:
-        outputs = dataclasses.replace(outputs, save_logs=True)
     spec = spec.extended(
         base=args.base,
         set=dict(parse_override(text) for text in args.set),
         grid=dict(sweep.parse_grid_option(text) for text in args.grid),
-        outputs=outputs,
+        save_logs=True if args.save_logs else None,
     )
     executor = args.executor or ("dask" if args.dask else "process")
     address = args.dask or ("local" if executor == "dask" else None)
