@@ -22,6 +22,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_simulate_parser(sub)
     _add_sweep_parser(sub)
+    _add_reproduce_parser(sub)
     _add_design_parser(sub)
     _add_inspect_parser(sub)
     _add_render_parser(sub)
@@ -405,6 +406,58 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if failed:
         print(f"delta-arc sweep: {failed} points failed (see results.csv)", file=sys.stderr)
         return 1
+    return 0
+
+
+# --- reproduce -----------------------------------------------------------------------------------
+
+
+def _add_reproduce_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper in one command: Table 2, figures 3-12, report.md with every claim",
+        description=(
+            "Runs the paper's simulations (main run, C1+C2, five gammas, uncertainty grids, a "
+            "Monte Carlo over the fuzzy sets) and writes figures, tables and report.md."
+        ),
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--quick", action="store_true", help="coarse grids and short runs (~1 min)")
+    p.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        default="process",
+        help="sweeps' executor",
+    )
+    p.add_argument(
+        "--dask", metavar="ADDR", help="tcp://HOST:PORT or 'local' (with --executor dask)"
+    )
+    p.add_argument("--no-video", action="store_true", help="skip the main run's video")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from delta_arc.reproduce import ReproduceSettings, reproduce
+
+    settings = ReproduceSettings.quick() if args.quick else ReproduceSettings()
+    if args.no_video:
+        settings = dataclasses.replace(settings, video=False)
+    executor = "dask" if args.dask and args.executor == "process" else args.executor
+    result = reproduce(
+        args.out,
+        settings,
+        executor=executor,
+        dask=args.dask,
+        progress=not args.quiet and sys.stderr.isatty(),
+    )
+    held = sum(c.holds for c in result.claims)
+    print(f"{held} of {len(result.claims)} claims hold; wall time {result.wall_time_s:.1f} s")
+    for c in result.claims:
+        print(f"  [{'holds' if c.holds else 'FAILS'}] {c.source}: {c.claim}")
+    print(f"report: {result.out_dir / 'report.md'}")
     return 0
 
 
