@@ -606,7 +606,8 @@ def scene_xml(robot_file: str = "delta.xml") -> str:
     # Cameras that frame the whole workspace (platform between z = -0.2 and -0.5 m).
     _sub(world, "camera", name="overview", pos="0.95 -0.95 0.15", xyaxes="1 1 0 -0.25 0.25 0.93")
     _sub(world, "camera", name="side", pos="0 -1.35 -0.25", xyaxes="1 0 0 0 0 1")
-    _sub(world, "camera", name="top", pos="0 0 0.9", xyaxes="1 0 0 0 1 0")
+    # From below: a camera above the base sees only the base plate.
+    _sub(world, "camera", name="bottom", pos="0 -0.42 -0.62", xyaxes="-1 0 0 0 0.568 -0.823")
     return _to_text(root)
 
 

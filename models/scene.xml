@@ -17,6 +17,6 @@
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.65" material="groundplane" contype="0" conaffinity="0" />
     <camera name="overview" pos="0.95 -0.95 0.15" xyaxes="1 1 0 -0.25 0.25 0.93" />
     <camera name="side" pos="0 -1.35 -0.25" xyaxes="1 0 0 0 0 1" />
-    <camera name="top" pos="0 0 0.9" xyaxes="1 0 0 0 1 0" />
+    <camera name="bottom" pos="0 -0.42 -0.62" xyaxes="-1 0 0 0 0.568 -0.823" />
   </worldbody>
 </mujoco>

@@ -122,7 +122,7 @@ def test_an_unknown_camera_lists_the_scene_cameras(tmp_path) -> None:
     log = synthetic_log(0.05, 2000.0)
     with pytest.raises(UnknownNameError, match="overview") as raised:
         render.render_video(log, tmp_path / "v.mp4", render.VideoSettings(camera="nadir"))
-    assert set(raised.value.valid) == {"overview", "side", "top", "free"}
+    assert set(raised.value.valid) == {"overview", "side", "bottom", "free"}
 
 
 def test_a_log_without_qpos_is_refused_with_the_fix(tmp_path) -> None:
