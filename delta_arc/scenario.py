@@ -207,24 +207,10 @@ class UncertaintySettings:
         self.build()  # validates every field through the Uncertainty it describes
 
     def build(self) -> Uncertainty:
-        """The plant's `Uncertainty` with these values."""
-        friction = StribeckFriction(
-            self.mu_d, self.mu_s, self.mu_v, self.stribeck_velocity, self.friction_arm
-        )
-        return Uncertainty(
-            dm=self.dm,
-            dfn=self.dfn,
-            dfe=self.dfe,
-            platform_mass=self.platform_mass,
-            normal_force=self.normal_force,
-            disturbance=self.disturbance,
-            friction_on=self.friction_on,
-            disturbance_on=self.disturbance_on,
-            phase_m=self.phase_m,
-            phase_n=self.phase_n,
-            phase_e=self.phase_e,
-            friction=friction,
-        )
+        """The plant's `Uncertainty` with these values (the field names are the same)."""
+        values = dataclasses.asdict(self)
+        friction = {f.name: values.pop(f.name) for f in dataclasses.fields(StribeckFriction)}
+        return Uncertainty(**values, friction=StribeckFriction(**friction))
 
 
 @dataclass(frozen=True)

@@ -19,15 +19,19 @@ import math
 from delta_arc import runner
 from delta_arc import scenario as sc
 
-DEFAULT_RATES = (1000.0, 2000.0, 2500.0, 10000.0 / 3.0, 4000.0, 5000.0, 8000.0, 10000.0)
+DEFAULT_RATES = (1000.0, 2000.0, 2500.0, 3000.0, 10000.0 / 3.0, 4000.0, 5000.0, 8000.0, 10000.0)
+
+
+#: Physics steps no longer than the default scenario's (0.125 ms), so rates compare alike.
+MAX_PHYSICS_DT = 0.000125
 
 
 def physics_dt_for(rate: float) -> float:
-    """The largest physics step <= 0.25 ms that divides the control period."""
+    """The largest physics step <= MAX_PHYSICS_DT that divides the control period."""
     period = 1.0 / rate
-    for k in range(1, 100):
+    for k in range(1, 1000):
         dt = period / k
-        if dt <= 0.00025 + 1e-12:
+        if dt <= MAX_PHYSICS_DT * (1 + 1e-9):
             return dt
     raise ValueError(rate)
 
