@@ -78,8 +78,9 @@ def main() -> None:
                 else f"{o['max_joint_error_rad_after_1s']:.5f}"
             )
         )
+        err_text, ratio_text = ("-", "-") if m["diverged"] else (f"{err:.5f}", f"{ratio:+.1%}")
         print(
-            f"| {rate:g} | {physics_dt_for(rate) * 1e3:.4g} | {err:.5f} | {ratio:+.1%} |"
+            f"| {rate:g} | {physics_dt_for(rate) * 1e3:.4g} | {err_text} | {ratio_text} |"
             f" {ode_err} | {m['realtime_factor']:.2f} | {note} |",
             flush=True,
         )

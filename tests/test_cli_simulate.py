@@ -2,7 +2,7 @@ import json
 
 import numpy as np
 
-from delta_arc import runner
+from delta_arc import recording, runner
 from delta_arc.cli import EXIT_DIVERGED, main
 from delta_arc.runlog import RunLog
 
@@ -98,4 +98,25 @@ def test_diverging_run_exits_non_zero_and_keeps_its_outputs(tmp_path, capsys):
     assert summary["diverged"] is True and summary["diverged_at_s"] > 0
     log = RunLog.load(out / "log.npz")
     assert 0 < log.size and np.all(np.isfinite(log["delta"]))
-    assert (out / "run.rrd").exists()
+    info = recording.read_recording(out / "run.rrd")  # the partial run's recording reads back
+    assert info.entity("plots/torque/tau").rows == log.size
+
+
+def test_interrupted_run_exits_130_and_leaves_a_readable_recording(tmp_path, monkeypatch):
+    from delta_arc.plant import DeltaPlant
+
+    calls = {"n": 0}
+    original = DeltaPlant.step
+
+    def step(self, nstep=1):
+        calls["n"] += 1
+        if calls["n"] == 100:
+            raise KeyboardInterrupt  # as Ctrl-C would, mid-run
+        original(self, nstep)
+
+    monkeypatch.setattr(DeltaPlant, "step", step)
+    out = tmp_path / "run"
+    code = main(["simulate", "--out", str(out), "--duration", "1", "--no-video", "--quiet", *FAST])
+    assert code == 130
+    assert RunLog.load(out / "log.npz").size == 100
+    assert recording.read_recording(out / "run.rrd").entity("plots/torque/tau").rows == 100
