@@ -75,7 +75,12 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
     p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
-    p.add_argument("--no-video", action="store_true", help="do not render video.mp4")
+    p.add_argument(
+        "--video",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="render video.mp4 (default: on; --no-video to skip)",
+    )
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     p.add_argument("--video-width", type=int, default=640)
     p.add_argument("--video-height", type=int, default=480)
@@ -112,7 +117,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         rrd=not args.no_rrd,
         spawn=args.spawn,
         connect=args.connect,
-        video=not args.no_video,
+        video=args.video,
         video_settings={
             "width": args.video_width,
             "height": args.video_height,

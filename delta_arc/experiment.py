@@ -76,14 +76,14 @@ def simulate_to_directory(
     if outputs.rrd or outputs.spawn or outputs.connect:
         from delta_arc.recording import write_recording
 
-        path = write_recording(
+        rrd = write_recording(
             result.log,
             out / "run.rrd" if outputs.rrd else None,
             spawn=outputs.spawn,
             connect=outputs.connect,
         )
-        if path is not None:
-            written["rrd"] = path
+        if rrd is not None:
+            written["rrd"] = rrd
     if outputs.video:
         from delta_arc.render import VideoSettings, render_video
 

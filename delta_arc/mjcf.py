@@ -454,7 +454,7 @@ def _robot_tree(
             _sub(body, "geom", class_="rod", fromto=_vec((0, 0, 0, 0, 0, -g.lp)))
             _sub(body, "site", name=rod_end_site(i, side), pos=_vec((0, 0, -g.lp)))
     p0 = g.forward_kinematics(np.zeros(3))
-    parent, pos = base, p0
+    parent, pos = base, tuple(p0)
     for name, axis, carriage_name in zip(
         PLATFORM_SLIDES, ("1 0 0", "0 1 0", "0 0 1"), PLATFORM_CARRIAGES, strict=True
     ):

@@ -424,7 +424,7 @@ class RunRecorder:
         self.pose_rate_hz = float(pose_rate_hz)
         self._recording_name = recording_name
         self._rr, _ = _import_rerun()
-        self._rec = None
+        self._rec: _Streams | None = None
         self._sent = 0  # rows of the log already sent
         self._last_time: float | None = None
         self._closed = False
@@ -536,13 +536,13 @@ class RunRecorder:
         self._send_rows(log, start, stop)
         self._sent = stop
         self._last_time = float(log["t"][stop - 1])
-        self._rec.flush(wait_for_viewers=False)
+        self._streams().flush(wait_for_viewers=False)
         return stop - start
 
     def _send_rows(self, log: RunLog, start: int, stop: int) -> None:
         import mujoco
 
-        rr, rec = self._rr, self._rec
+        rr, rec = self._rr, self._streams()
         t = log["t"][start:stop]
         index = [rr.TimeColumn(TIMELINE, duration=t)]
         for series in TIME_SERIES:
@@ -605,11 +605,11 @@ class RunRecorder:
                     raise ConfigError("log", "0 rows", "at least one tick to record")
                 self.append(log)
                 self._log_paths(log)
-                self._log_meta(self._rec, log.meta)
+                self._log_meta(self._streams(), log.meta)
         finally:
             self._closed = True
             viewer_error = self._rec.close() if self._rec is not None else None
-            if self._tmp is not None and self._tmp.is_file():
+            if self._tmp is not None and self.path is not None and self._tmp.is_file():
                 self._tmp.replace(self.path)
         if viewer_error:
             written = f"; {self.path} is complete" if self.path is not None else ""
@@ -617,6 +617,11 @@ class RunRecorder:
                 viewer_error[0], f"no Rerun viewer reached ({viewer_error[1]}){written}"
             )
         return self.path if self.path is not None and self.path.is_file() else None
+
+    def _streams(self) -> _Streams:
+        if self._rec is None:
+            raise RuntimeError("RunRecorder used before its first append")
+        return self._rec
 
     def _log_paths(self, log: RunLog) -> None:
         rr = self._rr
@@ -626,7 +631,7 @@ class RunRecorder:
         ):
             strip = _decimated(log[channel], MAX_PATH_POINTS)
             if len(strip) >= 2:
-                self._rec.log(
+                self._streams().log(
                     entity, rr.LineStrips3D([strip], radii=radius, colors=[color]), static=True
                 )
 
@@ -883,8 +888,8 @@ def read_recording(path: str | Path) -> RecordingInfo:
             recordings = reader.recordings()
             blueprints = reader.blueprints()
         except (RuntimeError, ValueError, OSError) as exc:
-            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise RecordingError(path, f"not a Rerun recording ({first})") from None
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise RecordingError(path, f"not a Rerun recording ({reason})") from None
     has_footer = not any("footer" in str(w.message) for w in caught)
     if not recordings:
         raise RecordingError(path, "a Rerun file without a recording (only a blueprint?)")

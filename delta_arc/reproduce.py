@@ -143,11 +143,19 @@ def _batch(
     labels = list(points)
     spec = sweep.SweepSpec(base=base, points=[points[k] for k in labels], save_logs=save_logs)
     result = sweep.run_sweep(spec, out_dir, executor=executor, dask=dask, progress=progress)
-    out = {}
+    out: dict[str, tuple[dict[str, Any], RunLog | None]] = {}
     for label, row in zip(labels, result.rows_in_spec_order(), strict=True):
-        log = result.log(row) if save_logs else None
-        out[label] = (row, log)
+        if row is None:  # interrupted before this point ran
+            out[label] = ({"status": "not run", "diverged": False}, None)
+            continue
+        out[label] = (row, result.log(row) if save_logs and row.get("status") != "failed" else None)
     return out
+
+
+def _kept(log: RunLog | None) -> RunLog:
+    if log is None:
+        raise RuntimeError("the sweep did not keep a log it was asked to keep")
+    return log
 
 
 def monte_carlo_points(n: int, seed: int, duration: float) -> dict[str, dict[str, Any]]:
@@ -196,7 +204,17 @@ def reproduce(
     base = sc.load("paper")
     figures: dict[str, Path] = {}
     extra: dict[str, Any] = {}
-    batch = {"executor": executor, "dask": dask, "progress": progress}
+
+    def batch(points: dict[str, dict[str, Any]], name: str, save_logs: bool):
+        return _batch(
+            base,
+            points,
+            out / name,
+            executor=executor,
+            dask=dask,
+            progress=progress,
+            save_logs=save_logs,
+        )
 
     # Table 2 and the Lyapunov constants (design only).
     table2 = design.compare_table2()
@@ -225,8 +243,8 @@ def reproduce(
     gammas = {f"gamma={row.gamma_opt:.4g}": row for row in table2}
     for label, row in gammas.items():
         runs[label] = {"run.duration": settings.duration, "controller.gamma": row.gamma_opt}
-    done = _batch(base, runs, out / "runs", save_logs=True, **batch)
-    nominal_summary, nominal_log = done["nominal"]
+    done = batch(runs, "runs", save_logs=True)
+    nominal_summary, nominal_log = done["nominal"][0], _kept(done["nominal"][1])
     figures |= _save(
         out,
         {
@@ -236,7 +254,7 @@ def reproduce(
             )
         },
     )
-    gamma_logs = {k: done[k][1] for k in gammas}
+    gamma_logs = {k: _kept(done[k][1]) for k in gammas}
     gamma_summaries = {k: done[k][0] for k in gammas}
     figures |= _save(
         out,
@@ -254,7 +272,8 @@ def reproduce(
     )
 
     # Figures 6-8: rho_hat_max over pairs of bounds, the third at 0.8.
-    grid_points, grid_index = {}, {}
+    grid_points: dict[str, dict[str, Any]] = {}
+    grid_index: dict[tuple, str] = {}
     for xk, yk, fixed in FIGURE_GRIDS.values():
         for x in settings.grid:
             for y in settings.grid:
@@ -262,7 +281,7 @@ def reproduce(
                 key = tuple(sorted(over.items()))
                 label = grid_index.setdefault(key, f"g{len(grid_index):03d}")
                 grid_points[label] = over
-    grid_done = _batch(base, grid_points, out / "grid", save_logs=False, **batch)
+    grid_done = batch(grid_points, "grid", save_logs=False)
     grids = {}
     for fig, (xk, yk, fixed) in FIGURE_GRIDS.items():
         values = np.full((len(settings.grid), len(settings.grid)), np.nan)
@@ -292,15 +311,12 @@ def reproduce(
     extra["grids"] = {f: v[2].tolist() for f, v in grids.items()}
 
     # Beyond the paper: Monte Carlo over the fuzzy sets, and Theorem 1's bound.
-    mc = {}
+    mc: dict[str, tuple[dict[str, Any], RunLog | None]] = {}
     if settings.monte_carlo:
-        mc = _batch(
-            base,
-            monte_carlo_points(settings.monte_carlo, settings.seed, settings.monte_carlo_duration),
-            out / "monte_carlo",
-            save_logs=False,
-            **batch,
+        draws = monte_carlo_points(
+            settings.monte_carlo, settings.seed, settings.monte_carlo_duration
         )
+        mc = batch(draws, "monte_carlo", save_logs=False)
     extra["monte_carlo"] = _monte_carlo_stats(mc)
     if mc:
         figures |= _save(out, {"monte_carlo": _monte_carlo_figure(mc)})

@@ -102,7 +102,7 @@ class RunLog:
         """Writes the valid rows and ``meta`` to an ``.npz`` file; returns the path."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        data = {name: self[name] for name in self.arrays}
+        data: dict[str, Any] = {name: self[name] for name in self.arrays}
         data["meta_json"] = np.array(json.dumps(self.meta, default=_jsonable))
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez_compressed(tmp, **data)

@@ -377,13 +377,14 @@ def _loop_python(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar
 def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar) -> None:
     import mujoco
 
-    state = {"step": 0, "error": None}
+    step_count = [0]
+    errors: list[BaseException] = []
     ticks = len(ref.t)
 
     def callback(m, d) -> None:
         try:
-            step = state["step"]
-            state["step"] = step + 1
+            step = step_count[0]
+            step_count[0] = step + 1
             if step % substeps == 0:
                 k = step // substeps
                 if k > 0:
@@ -392,7 +393,7 @@ def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, b
                     _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar)
             plant._apply_uncertainty()
         except BaseException as exc:  # MuJoCo swallows exceptions raised inside its callbacks
-            state["error"] = exc
+            errors.append(exc)
             d.qpos[:] = math.nan  # makes mj_step bail out quickly
 
     mujoco.set_mjcb_control(callback)
@@ -400,10 +401,9 @@ def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, b
         m, d = plant.model, plant.data
         for _ in range(ticks):
             mujoco.mj_step(m, d, substeps)
-            if state["error"] is not None:
-                raise state["error"]
-        if state["error"] is None:
-            _check(plant, ticks * dt, rs)
+            if errors:
+                raise errors[0]
+        _check(plant, ticks * dt, rs)
     finally:
         mujoco.set_mjcb_control(None)
 

@@ -54,7 +54,8 @@ def drive(plant: DeltaPlant, duration: float) -> dict:
         step_time += time.perf_counter() - t0
         if k % 10 == 0:
             worst = max(worst, plant.loop_closure_error())
-            worst_track = max(worst_track, float(np.max(np.abs(target - plant.delta))))
+            if t > 0.5:  # past the start-up step (the sinusoids start off the home pose)
+                worst_track = max(worst_track, float(np.max(np.abs(target - plant.delta))))
         if not plant.is_finite():
             return {"closure": math.inf, "warnings": {"diverged": 1}, "steps_per_s": 0.0}
     return {
@@ -97,7 +98,7 @@ def main() -> None:
     args = parser.parse_args()
     print(
         f"{'dt [ms]':>7} {'integrator':>12} {'solver':>7} {'solref':>14} {'solimp (d0,dmax)':>17}"
-        f" {'max closure [m]':>16} {'max |e| [rad]':>13} {'steps/s':>9} warnings"
+        f" {'max closure [m]':>16} {'|e| t>0.5s':>13} {'steps/s':>9} warnings"
     )
     with tempfile.TemporaryDirectory() as tmp:
         for settings in settings_grid(args.quick):
@@ -108,7 +109,7 @@ def main() -> None:
             solref = f"({settings.solref[0]:g}, {settings.solref[1]:g})"
             solimp = f"({settings.solimp[0]:g}, {settings.solimp[1]:g})"
             print(
-                f"{settings.timestep * 1e3:7.2f} {settings.integrator:>12} {settings.solver:>7}"
+                f"{settings.timestep * 1e3:7.3f} {settings.integrator:>12} {settings.solver:>7}"
                 f" {solref:>14} {solimp:>17} {r['closure']:16.2e} {r.get('tracking', 0):13.3f}"
                 f" {r['steps_per_s']:9.0f} {r['warnings'] or '-'}",
                 flush=True,
