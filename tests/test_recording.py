@@ -42,8 +42,8 @@ def info(rrd: Path) -> recording.RecordingInfo:
 def _rerun_cli() -> str:
     beside = Path(sys.executable).parent / "rerun"
     found = str(beside) if beside.is_file() else shutil.which("rerun")
-    if found is None:
-        pytest.skip("the rerun CLI is not installed")
+    # rerun-sdk installs the CLI beside the interpreter: its absence is a broken install.
+    assert found is not None, "the rerun CLI (part of rerun-sdk) is missing"
     return found
 
 
