@@ -43,8 +43,6 @@ class OdePlant:
         rtol: Relative tolerance of the integrator.
     """
 
-    variant = "lumped"
-
     def __init__(
         self,
         uncertainty: Uncertainty | None = None,
@@ -58,7 +56,7 @@ class OdePlant:
         self._x = np.zeros(6)
         self._t = 0.0
         self._torque = np.zeros(3)
-        self.evaluations = 0
+        self.evaluations = 0  # right-hand-side calls so far (integrator cost)
 
     @property
     def time(self) -> float:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -123,7 +123,6 @@ class RunResult:
     summary: dict[str, Any]
     divergence: SimulationDiverged | None = None
     interrupted: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def summarize(log: RunLog, settle_time: float = 1.0) -> dict[str, Any]:
