@@ -277,7 +277,9 @@ class DeltaGeometry:
 
     # --- differential kinematics -----------------------------------------------------------------
 
-    def _constraint_rows(self, delta: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _constraint_rows(self, delta: np.ndarray, p: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """Forearm rows s_i, b_i, d b_i / d delta_i and s_i . b_i; p by FK when None."""
+        p = self.forward_kinematics(delta) if p is None else np.asarray(p, dtype=float)
         rows = p[..., None, :] - self.offset_elbows(delta)
         b, db = self._elbow_tangents(delta)
         sb = np.einsum("...ij,...ij->...i", rows, b)
@@ -295,8 +297,7 @@ class DeltaGeometry:
             (..., 3, 3) J [m/rad].
         """
         d = v.batch_of_vectors("delta", delta)
-        p = self.forward_kinematics(d) if platform_pos_in_base is None else platform_pos_in_base
-        rows, _, _, sb = self._constraint_rows(d, np.asarray(p, dtype=float))
+        rows, _, _, sb = self._constraint_rows(d, platform_pos_in_base)
         return np.linalg.solve(rows, _diag(sb))
 
     def inverse_jacobian(self, delta: np.ndarray, platform_pos_in_base: np.ndarray | None = None):
@@ -311,8 +312,7 @@ class DeltaGeometry:
             (..., 3, 3) J^-1 [rad/m].
         """
         d = v.batch_of_vectors("delta", delta)
-        p = self.forward_kinematics(d) if platform_pos_in_base is None else platform_pos_in_base
-        rows, _, _, sb = self._constraint_rows(d, np.asarray(p, dtype=float))
+        rows, _, _, sb = self._constraint_rows(d, platform_pos_in_base)
         return rows / sb[..., None]
 
     def jacobian_and_rate(
@@ -337,8 +337,7 @@ class DeltaGeometry:
         """
         d = v.batch_of_vectors("delta", delta)
         dd = v.batch_of_vectors("delta_dot", delta_dot)
-        p = self.forward_kinematics(d) if platform_pos_in_base is None else platform_pos_in_base
-        rows, b, db, sb = self._constraint_rows(d, np.asarray(p, dtype=float))
+        rows, b, db, sb = self._constraint_rows(d, platform_pos_in_base)
         jac = np.linalg.solve(rows, _diag(sb))
         p_dot = np.einsum("...ij,...j->...i", jac, dd)
         rows_dot = p_dot[..., None, :] - b * dd[..., :, None]

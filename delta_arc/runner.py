@@ -294,11 +294,14 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="tick", desc="simulate", mininterval=0.5, leave=False)
 
 
-def _write_row(log, k, t, plant, ref: JointReference, tau, rho, gamma_bound, record_qpos):
+def _write_row(
+    log, k, obs: Observation, plant, ref: JointReference, tau, rho, gamma_bound, record_qpos
+):
     a = log.arrays
+    t = obs.t
     a["t"][k] = t
-    a["delta"][k] = plant.delta
-    a["delta_dot"][k] = plant.delta_dot
+    a["delta"][k] = obs.delta  # the state the controller saw, read from the plant once
+    a["delta_dot"][k] = obs.delta_dot
     a["delta_d"][k] = ref.delta[k]
     a["delta_d_dot"][k] = ref.delta_dot[k]
     a["delta_d_ddot"][k] = ref.delta_ddot[k]
@@ -328,7 +331,7 @@ def _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar) -> N
         tau = controller.step(obs, dt)
     except ConfigurationOutsideWorkspace as exc:
         raise _Divergence(t, f"left the workspace: {exc.reason}") from None
-    _write_row(log, k, t, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
+    _write_row(log, k, obs, plant, ref, tau, rho, controller.gamma_bound, record_qpos)
     _check_torque(tau, t, rs)
     plant.set_torque(tau)
     if bar is not None and k % 200 == 0:
