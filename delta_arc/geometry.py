@@ -402,23 +402,24 @@ class DeltaGeometry:
 
 
 class ScalarKinematics:
-    """FK, J and J_dot of one configuration in plain Python floats.
+    """FK, J and J_dot of one configuration, computed by the compiled kernels (`kernels`).
 
     The batched numpy functions above cost tens of microseconds for a single 3-vector (call
-    overhead); a control tick needs one configuration, and plain float arithmetic does it in a few
-    microseconds. Results equal the batched ones to rounding (tested).
+    overhead); a control tick needs one configuration. Results equal the batched ones to rounding
+    (tested); the runner's compiled loop calls the same kernels directly.
 
     Args:
         geometry: The robot.
     """
 
     def __init__(self, geometry: DeltaGeometry) -> None:
+        from delta_arc import kernels
+
         self.geometry = geometry
+        self._k = kernels
+        self.params = kernels.geometry_params(geometry)
         self._cos_alpha = [math.cos(a) for a in ARM_AZIMUTHS]
         self._sin_alpha = [math.sin(a) for a in ARM_AZIMUTHS]
-        self._offset = geometry.rf - geometry.rm
-        self._la = geometry.la
-        self._lp2 = geometry.lp**2
 
     def forward(self, delta) -> tuple[list[float], list[list[float]]]:
         """Platform position and the forearm rows s_i = p - c_i for one configuration.
@@ -432,31 +433,11 @@ class ScalarKinematics:
         Raises:
             UnassemblableConfiguration: If the forearm spheres do not meet.
         """
-        la, off = self._la, self._offset
-        ca, sa = self._cos_alpha, self._sin_alpha
-        cs = []
-        for k, d in enumerate(_floats(delta)):
-            radial = off + la * math.cos(d)
-            cs.append((ca[k] * radial, sa[k] * radial, -la * math.sin(d)))
-        (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = cs
-        ax, ay, az = x2 - x1, y2 - y1, z2 - z1
-        bx, by, bz = x3 - x1, y3 - y1, z3 - z1
-        nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-        n2 = nx * nx + ny * ny + nz * nz
-        aa, bb = ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz
-        scale = 0.5 / n2 if n2 > 0.0 else math.inf
-        dx = (aa * (by * nz - bz * ny) + bb * (ny * az - nz * ay)) * scale
-        dy = (aa * (bz * nx - bx * nz) + bb * (nz * ax - nx * az)) * scale
-        dz = (aa * (bx * ny - by * nx) + bb * (nx * ay - ny * ax)) * scale
-        h2 = self._lp2 - (dx * dx + dy * dy + dz * dz)
-        if not h2 >= 0.0:
-            raise UnassemblableConfiguration(delta, "the forearm spheres do not intersect")
-        f = math.sqrt(h2 / n2)
-        if nz > 0.0:
-            f = -f
-        p = [x1 + dx + f * nx, y1 + dy + f * ny, z1 + dz + f * nz]
-        rows = [[p[0] - c[0], p[1] - c[1], p[2] - c[2]] for c in cs]
-        return p, rows
+        d = _vec3(delta)
+        p, rows = np.empty(3), np.empty((3, 3))
+        if not self._k.forward(d, self.params, p, rows):
+            raise self.error(self._k.STATUS_UNASSEMBLABLE, d)
+        return p.tolist(), rows.tolist()
 
     def jacobians(
         self, delta, delta_dot, check: bool = True
@@ -475,44 +456,12 @@ class ScalarKinematics:
         Raises:
             ConfigurationOutsideWorkspace: With ``check``, for angles outside the workspace.
         """
-        p, rows = self.forward(delta)
-        la, ca, sa = self._la, self._cos_alpha, self._sin_alpha
-        inv, det = _inverse3(rows)
-        r0, r1, r2 = rate = _floats(delta_dot)
-        b, sb, sdb = [], [], []
-        for k, d in enumerate(_floats(delta)):
-            s, c = math.sin(d), math.cos(d)
-            bk = (-la * s * ca[k], -la * s * sa[k], -la * c)
-            dbk = (-la * c * ca[k], -la * c * sa[k], la * s)
-            row = rows[k]
-            b.append(bk)
-            sb.append(row[0] * bk[0] + row[1] * bk[1] + row[2] * bk[2])
-            sdb.append(row[0] * dbk[0] + row[1] * dbk[1] + row[2] * dbk[2])
-        if check:
-            self._check(delta, sb, det)
-        # J = S^-1 diag(s_i . b_i): column k of S^-1 scaled by s_k . b_k.
-        jac = [[inv[i][0] * sb[0], inv[i][1] * sb[1], inv[i][2] * sb[2]] for i in range(3)]
-        p_dot = [j[0] * r0 + j[1] * r1 + j[2] * r2 for j in jac]
-        # J_dot = S^-1 (diag(sb_dot) - S_dot J), s_dot_k = p_dot - b_k rate_k.
-        rhs = []
-        for k in range(3):
-            bk, rk = b[k], rate[k]
-            e0, e1, e2 = p_dot[0] - bk[0] * rk, p_dot[1] - bk[1] * rk, p_dot[2] - bk[2] * rk
-            row = [
-                -(e0 * jac[0][0] + e1 * jac[1][0] + e2 * jac[2][0]),
-                -(e0 * jac[0][1] + e1 * jac[1][1] + e2 * jac[2][1]),
-                -(e0 * jac[0][2] + e1 * jac[1][2] + e2 * jac[2][2]),
-            ]
-            row[k] += e0 * bk[0] + e1 * bk[1] + e2 * bk[2] + rk * sdb[k]
-            rhs.append(row)
-        jac_dot = [
-            [
-                inv[i][0] * rhs[0][m] + inv[i][1] * rhs[1][m] + inv[i][2] * rhs[2][m]
-                for m in range(3)
-            ]
-            for i in range(3)
-        ]
-        return p, rows, jac, jac_dot
+        d = _vec3(delta)
+        p, rows, jac, jac_dot = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        status = self._k.jacobians(d, _vec3(delta_dot), self.params, check, p, rows, jac, jac_dot)
+        if status:
+            raise self.error(status, d)
+        return p.tolist(), rows.tolist(), jac.tolist(), jac_dot.tolist()
 
     def check(self, delta, rows) -> None:
         """Raises ConfigurationOutsideWorkspace unless delta (with its forearm rows) is inside.
@@ -521,48 +470,36 @@ class ScalarKinematics:
             delta: Three joint angles [rad].
             rows: The forearm rows from `forward`.
         """
-        la, ca, sa = self._la, self._cos_alpha, self._sin_alpha
-        sb = []
-        for k, d in enumerate(_floats(delta)):
-            s, c = math.sin(d), math.cos(d)
-            row = rows[k]
-            sb.append(-la * (s * (ca[k] * row[0] + sa[k] * row[1]) + c * row[2]))
-        self._check(delta, sb, _inverse3(rows)[1])
+        d = _vec3(delta)
+        status = self._k.workspace_status(d, np.asarray(rows, dtype=float), self.params)
+        if status:
+            raise self.error(status, d)
 
-    def _check(self, delta, sb: list[float], det: float) -> None:
-        g = self.geometry
-        for k, d in enumerate(_floats(delta)):
-            if not g.delta_min <= d <= g.delta_max:
-                raise ConfigurationOutsideWorkspace(
-                    delta,
-                    f"delta_{k + 1}={d:.4f} rad is outside the joint range "
-                    f"[{g.delta_min:.4f}, {g.delta_max:.4f}]",
-                )
-            if abs(sb[k]) <= g.singularity_margin * g.lp * g.la:
-                raise ConfigurationOutsideWorkspace(
-                    delta, f"arm {k + 1} is at its serial singularity (forearm along the arm)"
-                )
-        if abs(det) <= g.singularity_margin * g.lp**3:
-            raise ConfigurationOutsideWorkspace(
+    def error(self, status: int, delta) -> ConfigurationOutsideWorkspace:
+        """The exception for a kernel's non-zero `kernels` ``STATUS_*`` code at ``delta``."""
+        k, g = self._k, self.geometry
+        if status == k.STATUS_UNASSEMBLABLE:
+            return UnassemblableConfiguration(delta, "the forearm spheres do not intersect")
+        if status == k.STATUS_PARALLEL:
+            return ConfigurationOutsideWorkspace(
                 delta, "the forearms are near coplanar (parallel singularity)"
             )
+        arm = status % 10
+        if status - arm == k.STATUS_SERIAL:
+            return ConfigurationOutsideWorkspace(
+                delta, f"arm {arm + 1} is at its serial singularity (forearm along the arm)"
+            )
+        return ConfigurationOutsideWorkspace(
+            delta,
+            f"delta_{arm + 1}={float(delta[arm]):.4f} rad is outside the joint range "
+            f"[{g.delta_min:.4f}, {g.delta_max:.4f}]",
+        )
 
 
-def _floats(x) -> list[float]:
-    """Three numbers as Python floats (numpy scalars are slow in plain arithmetic)."""
-    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
-
-
-def _inverse3(m) -> tuple[list[list[float]], float]:
-    (a, b, c), (d, e, f), (g, h, i) = m
-    co = [e * i - f * h, f * g - d * i, d * h - e * g]
-    det = a * co[0] + b * co[1] + c * co[2]
-    r = 1.0 / det if det != 0.0 else math.inf
-    return [
-        [co[0] * r, (c * h - b * i) * r, (b * f - c * e) * r],
-        [co[1] * r, (a * i - c * g) * r, (c * d - a * f) * r],
-        [co[2] * r, (b * g - a * h) * r, (a * e - b * d) * r],
-    ], det
+def _vec3(x) -> np.ndarray:
+    """Three numbers as a contiguous float64 array (what the kernels take)."""
+    arr = np.asarray(x, dtype=np.float64)
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
 
 
 def _diag(x: np.ndarray) -> np.ndarray:

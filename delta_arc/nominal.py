@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import lapack as _lapack
 
-from delta_arc import mjcf
+from delta_arc import kernels, mjcf
 from delta_arc.errors import ConfigurationOutsideWorkspace, ModelError, ShapeError
 from delta_arc.geometry import GRAVITY, DeltaGeometry
 
@@ -203,20 +203,17 @@ class LumpedNominal(NominalModel):
             platform_mass: Payload to use instead of the model's (the ``ode`` plant's mo(t)).
         """
         d, dd = _as3("delta", delta), _as3("delta_dot", delta_dot)
-        _, _, jac, jac_dot = self._kernel.jacobians(d, dd)
+        mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+        lump = self.params(platform_mass)
+        status = kernels.lumped_terms(d, dd, self._kernel.params, lump, mass, cor, grav)
+        if status:
+            raise self._kernel.error(status, d)
+        return DynamicsTerms(mass, cor, grav)
+
+    def params(self, platform_mass: float | None = None) -> np.ndarray:
+        """The kernel's ``lump`` array: arm inertia, arm gravity, moving mass, g."""
         m = self._moving_mass(platform_mass)
-        a = self._arm_inertia
-        mg = m * self.gravity_accel
-        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = jac
-        cols = ((j00, j10, j20), (j01, j11, j21), (j02, j12, j22))
-        mass = [[m * (ci[0] * cj[0] + ci[1] * cj[1] + ci[2] * cj[2]) for cj in cols] for ci in cols]
-        for i in range(3):
-            mass[i][i] += a
-        dcols = list(zip(*jac_dot, strict=True))
-        cor = [[m * (ci[0] * dj[0] + ci[1] * dj[1] + ci[2] * dj[2]) for dj in dcols] for ci in cols]
-        ag = self._arm_gravity
-        grav = [-ag * math.cos(x) + mg * cols[i][2] for i, x in enumerate(d.tolist())]
-        return DynamicsTerms(np.array(mass), np.array(cor), np.array(grav))
+        return np.array([self._arm_inertia, self._arm_gravity, m, self.gravity_accel])
 
     def terms_batch(self, delta, delta_dot, platform_mass=None) -> DynamicsTerms:
         """M, C, G for a batch of configurations (numpy, shapes (..., 3, 3) and (..., 3)).

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from delta_arc import _validate as v
-from delta_arc import mjcf
+from delta_arc import kernels, mjcf
 from delta_arc.errors import ModelError, UnknownNameError
 from delta_arc.geometry import DeltaGeometry
 from delta_arc.uncertainty import Uncertainty
@@ -212,14 +212,11 @@ class DeltaPlant:
             mujoco.mj_step(m, d)
 
     def _apply_uncertainty(self) -> None:
-        m, d, unc = self.model, self.data, self.uncertainty
-        t = d.time
-        if unc.dm:
-            mass = self._mass0 + unc.platform_mass * (unc.mass_factor(t) - 1.0)
-            m.body_mass[self._platform] = mass
-            m.body_inertia[self._platform] = self._inertia0 * (mass / self._mass0)
-        load = unc.joint_load_floats(t, d.qvel[self._dadr].tolist())
-        d.qfrc_applied[self._dadr] = [-x for x in load]
+        m, d = self.model, self.data
+        kernels.apply_uncertainty(
+            d.time, d.qvel, self._dadr, self.uncertainty.params, self._platform, self._mass0,
+            self._inertia0, m.body_mass, m.body_inertia, d.qfrc_applied,
+        )  # fmt: skip
 
     def torque_for_acceleration(self, delta_ddot: np.ndarray) -> np.ndarray:
         """Motor torques with which MuJoCo's forward dynamics gives ``delta_ddot`` in this state.
@@ -270,10 +267,7 @@ class DeltaPlant:
         """
         d = self.data
         if self._closure_cache[0] != d.time:
-            gaps = d.efc_pos[self._loop_rows].reshape(-1, 3)
-            worst = (
-                float(math.sqrt(np.max(np.einsum("ij,ij->i", gaps, gaps)))) if gaps.size else 0.0
-            )
+            worst = float(kernels.closure_error(d.efc_pos, self._loop_rows))
             self._closure_cache = (d.time, worst)
         return self._closure_cache[1]
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from delta_arc import _validate as v
+from delta_arc import kernels
 from delta_arc.errors import ConfigError
 
 
@@ -149,24 +150,21 @@ class Uncertainty:
             load = load + self.friction.torque(delta_dot, self.normal_force_at(t))
         return load
 
-    def joint_load_floats(self, t: float, rates: list[float]) -> list[float]:
-        """`joint_load` for one state in plain floats (the plant calls it every physics step)."""
-        if self.disturbance_on:
-            scale = 1.0 + self.dfe * math.cos(2.0 * t + self.phase_e)
-            load = [fe * scale for fe in self.disturbance]
-        else:
-            load = [0.0, 0.0, 0.0]
-        if self.friction_on:
-            f = self.friction
-            fn = self.normal_force_at(t)
-            coulomb, static = f.mu_d * fn, f.mu_s * fn
-            inv_vs = 1.0 / f.stribeck_velocity
-            for k, rate in enumerate(rates):
-                if rate != 0.0:
-                    x = rate * inv_vs
-                    level = coulomb + (static - coulomb) * math.exp(-x * x)
-                    load[k] += (math.copysign(level, rate) + f.mu_v * rate) * f.friction_arm
-        return load
+    def joint_load_floats(self, t: float, rates) -> list[float]:
+        """`joint_load` for one state in plain floats (the compiled kernel `kernels.joint_load`)."""
+        out = np.empty(3)
+        kernels.joint_load(float(t), np.asarray(rates, dtype=float), self.params, out)
+        return out.tolist()
+
+    @property
+    def params(self) -> np.ndarray:
+        """The `kernels.UNCERTAINTY_FIELDS` array of this uncertainty (read-only)."""
+        arr = self.__dict__.get("_params")
+        if arr is None:
+            arr = kernels.uncertainty_params(self)
+            arr.setflags(write=False)
+            object.__setattr__(self, "_params", arr)
+        return arr
 
     def nominal(self) -> Uncertainty:
         """The same plant with every bound set to 0: what the controller's model assumes."""

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from delta_arc import _validate as v
+from delta_arc import kernels
 from delta_arc.control.base import Controller, Observation
 from delta_arc.nominal import NominalModel
 from delta_arc.uncertainty import Uncertainty
@@ -94,6 +95,7 @@ class ARC(Controller):
     """
 
     name = "arc"
+    _kind = kernels.KIND_ARC
 
     def __init__(
         self,
@@ -107,6 +109,8 @@ class ARC(Controller):
         self.params = params or ARCParameters()
         # Bounds zeroed: the nominal load does not depend on time.
         self.nominal = (uncertainty or Uncertainty()).nominal()
+        # The limit is applied by Controller.step, not in the kernel.
+        self._prm = kernels.controller_params(self._kind, self.params)
         self.reset()
 
     def reset(self) -> None:
@@ -115,60 +119,38 @@ class ARC(Controller):
         self.gamma_bound = math.nan
 
     def parts(self, o: Observation) -> tuple[list[float], list[float], list[float], float]:
-        """C1, C2, s and the bound factor g = Gamma_rho at a tick (no state change).
-
-        Plain float arithmetic on the 3-vectors: a tick costs a few microseconds instead of the
-        tens that numpy's per-call overhead adds on arrays this small.
-        """
-        p = self.params
-        a = p.a
-        delta, rate = o.delta.tolist(), o.delta_dot.tolist()
-        d_d, d_dot, d_ddot = o.delta_d.tolist(), o.delta_d_dot.tolist(), o.delta_d_ddot.tolist()
-        r = [delta[k] - d_d[k] for k in range(3)]
-        r_dot = [rate[k] - d_dot[k] for k in range(3)]
-        acc_ref = [d_ddot[k] - a * r_dot[k] for k in range(3)]  # delta_d_ddot - A r_dot
-        vel_ref = [d_dot[k] - a * r[k] for k in range(3)]  # delta_d_dot - A r
-        mass, coriolis, gravity = (x.tolist() for x in self.model.terms(o.delta, o.delta_dot))
+        """C1, C2, s and the bound factor g = Gamma_rho at a tick (no state change)."""
+        mass, cor, grav = self.model.terms(o.delta, o.delta_dot)
+        c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
+        d, rate, d_d, d_dot, d_ddot = _arrays(o)
         load = self._nominal_load(rate)
-        c1 = [
-            sum(mass[i][j] * acc_ref[j] + coriolis[i][j] * vel_ref[j] for j in range(3))
-            + gravity[i]
-            + load[i]
-            for i in range(3)
-        ]
-        c2 = [-p.b * r[k] - p.d * r_dot[k] for k in range(3)]
-        s = [r_dot[k] + a * r[k] for k in range(3)]
-        norm_vel = math.sqrt(sum(x * x for x in vel_ref))
-        g = math.sqrt(sum(x * x for x in acc_ref)) + norm_vel + 1.0
-        if p.gamma_form == "quadratic":
-            g += norm_vel * norm_vel
-        return c1, c2, s, g
+        g = kernels.arc_parts(
+            mass, cor, grav, load, d, rate, d_d, d_dot, d_ddot, self._prm, c1, c2, s
+        )
+        return c1.tolist(), c2.tolist(), s.tolist(), float(g)
 
-    def _nominal_load(self, rate: list[float]) -> list[float]:
+    def _nominal_load(self, rate: np.ndarray) -> np.ndarray:
         """Fe_bar + Mf_bar(delta_dot): the nominal disturbance and friction C1 cancels [N m]."""
-        return self.nominal.joint_load_floats(0.0, rate)
+        out = np.empty(3)
+        kernels.joint_load(0.0, rate, self.nominal.params, out)
+        return out
 
     def compute(self, observation: Observation, dt: float) -> np.ndarray:
-        """C1 + C2 + C3, then advances rho_hat over the period ``dt``."""
-        p = self.params
-        c1, c2, s, g = self.parts(observation)
-        gamma_bound = self.rho_hat * g
-        self.gamma_bound = gamma_bound
-        gain = -p.gamma * gamma_bound * gamma_bound
-        self._adapt(math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]), g, dt)
-        return np.array([c1[k] + c2[k] + gain * s[k] for k in range(3)])
+        """C1 + C2 + C3, then advances rho_hat over the period ``dt`` (`kernels.control_torque`)."""
+        o = observation
+        mass, cor, grav = self.model.terms(o.delta, o.delta_dot)
+        state = np.array([self.rho_hat, self.gamma_bound])
+        tau = np.empty(3)
+        d, rate, d_d, d_dot, d_ddot = _arrays(o)
+        load = self._nominal_load(rate)
+        kernels.control_torque(
+            mass, cor, grav, load, d, rate, d_d, d_dot, d_ddot, self._prm, state, float(dt), tau
+        )
+        if self._kind == kernels.KIND_ARC:
+            self.rho_hat, self.gamma_bound = float(state[0]), float(state[1])
+        return tau
 
-    def _adapt(self, s_norm: float, g: float, dt: float) -> None:
-        p = self.params
-        exponent = -s_norm if p.leakage_exponent == "negative" else s_norm
-        leak = p.v2 * math.exp(exponent) + p.v3
-        adapting = p.dead_zone == "off" or s_norm * g > p.eps
-        drive = p.v1 * s_norm * g if adapting else 0.0
-        rho = self.rho_hat
-        if p.adaptation_integrator == "euler" or leak == 0.0:
-            rho = rho + dt * (drive - leak * rho)
-        else:
-            # rho_dot = drive - leak rho with both held: rho -> drive/leak exponentially.
-            target = drive / leak
-            rho = target + (rho - target) * math.exp(-leak * dt)
-        self.rho_hat = rho
+
+def _arrays(o: Observation) -> list[np.ndarray]:
+    """Delta, delta_dot and the reference of an observation as float64 arrays (kernel inputs)."""
+    return [np.asarray(x, dtype=float) for x in o[1:]]
