@@ -2,10 +2,16 @@
 
 Every control period the runner reads the plant, asks the controller for a torque and holds it
 (zero-order hold) over ``n_substeps = control_dt / physics_dt`` physics steps, a whole number or
-the scenario is refused. The MuJoCo plant applies the uncertainty at every physics step. Two ways
-of driving MuJoCo are implemented and measured by scripts/bench_sim.py: ``python`` (the runner's
-own loop over ``mj_step``, the default: faster here) and ``callback`` (``mujoco.set_mjcb_control``
-fires on every step and runs the controller on ticks).
+the scenario is refused. The MuJoCo plant applies the uncertainty at every physics step. Three ways
+of driving MuJoCo are implemented and measured by scripts/bench_sim.py:
+
+- ``compiled``: one compiled kernel per tick (`kernels.tick`) observes, computes the torque, logs
+  and applies the uncertainty; Python only calls it and ``mj_step``. It covers the MuJoCo plants
+  with the lumped (Appendix-A) nominal model and any of the three controllers, and is what
+  ``auto`` (the default) picks for them. Same kernels as the Python loop: same log, bit for bit.
+- ``python``: the runner's own loop over ``mj_step`` calling the controller objects (any nominal
+  model, e.g. Pinocchio's); ``auto`` picks it where ``compiled`` does not apply.
+- ``callback``: ``mujoco.set_mjcb_control`` fires on every step and runs the controller on ticks.
 
 A run that diverges (non-finite state, joint speed or loop-closure error past its limit, the state
 leaving the workspace) stops with `SimulationDiverged` naming the time and the reason; the log up
@@ -22,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc import mjcf
+from delta_arc import kernels, mjcf
 from delta_arc.control import ARC, ARCParameters, Controller, NominalControl, Observation, PDGravity
-from delta_arc.errors import ConfigurationOutsideWorkspace, SimulationDiverged
+from delta_arc.errors import ConfigError, ConfigurationOutsideWorkspace, SimulationDiverged
 from delta_arc.geometry import DeltaGeometry
 from delta_arc.nominal import LumpedNominal, NominalModel, PinocchioNominal
 from delta_arc.ode import OdePlant
@@ -238,19 +244,27 @@ def _run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True
         "control_dt_s": dt,
         "physics_dt_s": None if plant_is_ode else rs.physics_dt,
         "n_substeps": substeps,
-        "loop": None if plant_is_ode else rs.loop,
     }
+    loop = resolve_loop(rs.loop, plant, model, controller)
+    meta["loop"] = loop
     log = RunLog.allocate(ticks, nq, meta)
     controller.reset()
     plant.reset(
         delta=np.array(scenario.initial.delta), delta_dot=np.array(scenario.initial.delta_dot)
     )
+    compiled = (
+        _CompiledLoop(plant, controller, model, reference, log, dt, substeps, rs, record_qpos)
+        if loop == "compiled"
+        else None
+    )  # built (and its kernels compiled or loaded from cache) before the clock starts
     bar = _progress(ticks, progress)
     divergence: SimulationDiverged | None = None
     interrupted = False
     wall0 = _time.perf_counter()
     try:
-        if rs.loop == "callback" and not plant_is_ode:
+        if compiled is not None:
+            compiled.run(bar)
+        elif loop == "callback":
             _loop_callback(plant, controller, reference, log, dt, substeps, rs, record_qpos, bar)
         else:
             _loop_python(plant, controller, reference, log, dt, substeps, rs, record_qpos, bar)
@@ -272,6 +286,7 @@ def _run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True
         "gamma": gamma,
         "control_rate_hz": rs.control_rate_hz,
         "physics_dt_s": None if plant_is_ode else rs.physics_dt,
+        "loop": loop,
         "final_time_s": final_time,
         **summarize(log),
         "wall_time_s": wall,
@@ -341,7 +356,22 @@ def _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar) -> N
 def _check_torque(tau: np.ndarray, t: float, rs) -> None:
     peak = max(abs(x) for x in tau.tolist())
     if not peak <= rs.max_torque:  # also catches nan
-        raise _Divergence(t, f"torque {peak:.3g} N m > run.max_torque={rs.max_torque:g}")
+        raise _Divergence(t, _torque_reason(peak, rs))
+
+
+def _torque_reason(peak: float, rs) -> str:
+    return f"torque {peak:.3g} N m > run.max_torque={rs.max_torque:g}"
+
+
+def _speed_reason(speed: float, rs) -> str:
+    return f"joint speed {speed:.3g} rad/s > run.max_joint_speed={rs.max_joint_speed:g}"
+
+
+def _closure_reason(closure: float, rs) -> str:
+    return (
+        f"loop-closure error {closure:.3g} m > "
+        f"run.max_loop_closure_error={rs.max_loop_closure_error:g}"
+    )
 
 
 def _check(plant, t: float, rs) -> None:
@@ -349,16 +379,10 @@ def _check(plant, t: float, rs) -> None:
         raise _Divergence(t, "non-finite state")
     speed = max(abs(x) for x in plant.delta_dot.tolist())
     if speed > rs.max_joint_speed:
-        raise _Divergence(
-            t, f"joint speed {speed:.3g} rad/s > run.max_joint_speed={rs.max_joint_speed:g}"
-        )
+        raise _Divergence(t, _speed_reason(speed, rs))
     closure = plant.last_loop_closure_error()
     if closure > rs.max_loop_closure_error:
-        raise _Divergence(
-            t,
-            f"loop-closure error {closure:.3g} m > "
-            f"run.max_loop_closure_error={rs.max_loop_closure_error:g}",
-        )
+        raise _Divergence(t, _closure_reason(closure, rs))
 
 
 def _loop_python(plant, controller, ref, log, dt, substeps, rs, record_qpos, bar) -> None:
@@ -408,6 +432,183 @@ def _loop_callback(plant, controller, ref, log, dt, substeps, rs, record_qpos, b
         _check(plant, ticks * dt, rs)
     finally:
         mujoco.set_mjcb_control(None)
+
+
+def resolve_loop(requested: str, plant, model: NominalModel, controller: Controller) -> str:
+    """The loop a run uses: ``"compiled"``, ``"python"`` or ``"callback"`` (``"python"`` for ode).
+
+    Raises:
+        ConfigError: For ``"compiled"`` where it does not apply (says why).
+    """
+    if isinstance(plant, OdePlant):
+        return "python"
+    why_not = _compiled_unsupported(model, controller)
+    if requested == "auto":
+        return "python" if why_not else "compiled"
+    if requested == "compiled" and why_not:
+        raise ConfigError("run.loop", requested, "'auto' or 'python' for this scenario", why_not)
+    return requested
+
+
+def _compiled_unsupported(model: NominalModel, controller: Controller) -> str | None:
+    if type(model) is not LumpedNominal:
+        return (
+            f"the compiled loop has the lumped nominal model only, not {model.name!r} "
+            "(set controller.nominal_model=lumped)"
+        )
+    if type(controller) not in (ARC, NominalControl, PDGravity):
+        return f"the compiled loop has no kernel for controller {type(controller).__name__}"
+    return None
+
+
+class _CompiledLoop:
+    """The ``compiled`` loop: `kernels.tick` per control period, then the physics steps.
+
+    Python calls the tick kernel, ``mj_step`` and, between the physics steps of a period and after
+    them, `kernels.apply_uncertainty` and `kernels.check`. The kernel writes a row buffer that is
+    copied into the log at the end (also after a divergence or Ctrl-C); the channels that depend on
+    time only (reference, uncertainty signals) are filled there as in `_write_row`.
+    """
+
+    def __init__(
+        self, plant: DeltaPlant, controller, model: NominalModel, ref, log, dt, substeps, rs,
+        record_qpos,
+    ) -> None:  # fmt: skip
+        import numba
+
+        assert isinstance(model, LumpedNominal)  # resolve_loop picks this loop only for it
+        self.plant, self.controller, self.model = plant, controller, model
+        self.ref, self.log, self.dt, self.substeps, self.rs = ref, log, dt, substeps, rs
+        self.record_qpos = record_qpos
+        m, d = plant.model, plant.data
+        p = plant
+        self.idx = np.array(
+            [*p._qadr, *p._dadr, *p._slide_qadr, *p._ctrl, p._platform, int(record_qpos)],
+            dtype=np.int64,
+        )
+        self.plant_f = np.array(
+            [p._mass0, *p._inertia0, *p._slide_origin, rs.max_torque, rs.max_joint_speed,
+             rs.max_loop_closure_error],
+            dtype=float,
+        )  # fmt: skip
+        self.loop_rows = np.asarray(p._loop_rows, dtype=np.int64)
+        self.ref10 = np.ascontiguousarray(
+            np.column_stack([ref.t, ref.delta, ref.delta_dot, ref.delta_ddot])
+        )
+        self.rows = np.zeros((len(ref.t), kernels.ROW_QPOS + m.nq))
+        self.out = np.zeros(1)
+        c = controller
+        limit = c.torque_limit
+        if isinstance(c, PDGravity):
+            self.prm = kernels.controller_params(kernels.KIND_PD, None, limit, c.kp, c.kd)
+            self.u_nominal = Uncertainty().nominal().params  # unused by PD
+        else:
+            self.prm = kernels.controller_params(c._kind, c.params, limit)
+            self.u_nominal = c.nominal.params
+        self.state = np.array([c.rho_hat, c.gamma_bound], dtype=float)
+        self.geo = model._kernel.params
+        self.lump = model.params()
+        self.size = 0
+        tick_args = self._tick_args(0)
+        check_args = (d.qpos, d.qvel, d.efc_pos, self.loop_rows, self.idx, self.plant_f, self.out)
+        for fn, args in ((kernels.tick, tick_args), (kernels.check, check_args)):
+            fn.compile(tuple(numba.typeof(a) for a in args))
+
+    def _tick_args(self, k: int) -> tuple:
+        m, d = self.plant.model, self.plant.data
+        return (
+            k, d.time, d.qpos, d.qvel, d.efc_pos, self.loop_rows, d.ctrl, d.qfrc_applied,
+            m.body_mass, m.body_inertia, self.idx, self.plant_f, self.ref10, self.geo, self.lump,
+            self.prm, self.plant.uncertainty.params, self.u_nominal, self.state, self.dt,
+            self.rows, self.out,
+        )  # fmt: skip
+
+    def run(self, bar) -> None:
+        """Runs every tick; raises `_Divergence` (the log is kept either way)."""
+        try:
+            self._run(bar)
+        finally:
+            self._finish()
+
+    def _run(self, bar) -> None:
+        import mujoco
+
+        plant, m, d = self.plant, self.plant.model, self.plant.data
+        idx, plant_f, loop_rows, out = self.idx, self.plant_f, self.loop_rows, self.out
+        qpos, qvel, ctrl, qfrc = d.qpos, d.qvel, d.ctrl, d.qfrc_applied
+        body_mass, body_inertia = m.body_mass, m.body_inertia
+        ref10, geo, lump, prm = self.ref10, self.geo, self.lump, self.prm
+        u_plant, u_nominal, state, rows = (
+            plant.uncertainty.params,
+            self.u_nominal,
+            self.state,
+            self.rows,
+        )
+        dadr, platform, mass0, inertia0 = idx[3:6], int(idx[12]), plant_f[0], plant_f[1:4]
+        tick, check, apply, step = (
+            kernels.tick,
+            kernels.check,
+            kernels.apply_uncertainty,
+            mujoco.mj_step,
+        )
+        dt, extra_steps = self.dt, self.substeps - 1
+        ticks = len(ref10)
+        for k in range(ticks):
+            status = tick(
+                k, d.time, qpos, qvel, d.efc_pos, loop_rows, ctrl, qfrc, body_mass, body_inertia,
+                idx, plant_f, ref10, geo, lump, prm, u_plant, u_nominal, state, dt, rows, out,
+            )  # fmt: skip
+            if status:
+                self._raise_tick(status, k)
+            self.size = k + 1
+            step(m, d)
+            for _ in range(extra_steps):
+                apply(d.time, qvel, dadr, u_plant, platform, mass0, inertia0, body_mass,
+                      body_inertia, qfrc)  # fmt: skip
+                step(m, d)
+            status = check(qpos, qvel, d.efc_pos, loop_rows, idx, plant_f, out)
+            if status:
+                self._raise_check(status, (k + 1) * dt)
+            if bar is not None and k % 200 == 0:
+                bar.update(min(200, ticks - bar.n))
+
+    def _raise_tick(self, status: int, k: int) -> None:
+        t = float(self.ref.t[k])
+        if status == kernels.STATUS_TORQUE:
+            self.size = k + 1  # the row is written, as in the python loop
+            raise _Divergence(t, _torque_reason(float(self.out[0]), self.rs))
+        kinematics = self.model._kernel
+        exc = kinematics.error(status, self.plant.delta)
+        raise _Divergence(t, f"left the workspace: {exc.reason}")
+
+    def _raise_check(self, status: int, t: float) -> None:
+        value = float(self.out[0])
+        if status == kernels.STATUS_NONFINITE:
+            raise _Divergence(t, "non-finite state")
+        if status == kernels.STATUS_SPEED:
+            raise _Divergence(t, _speed_reason(value, self.rs))
+        raise _Divergence(t, _closure_reason(value, self.rs))
+
+    def _finish(self) -> None:
+        """Copies the rows written into the log; fills the time-only channels; syncs the objects."""
+        n, a, ref, rows = self.size, self.log.arrays, self.ref, self.rows
+        for name, (lo, hi) in kernels.ROW_FIELDS.items():
+            a[name][:n] = rows[:n, lo] if hi == lo + 1 else rows[:n, lo:hi]
+        if self.record_qpos:
+            a["qpos"][:n] = rows[:n, kernels.ROW_QPOS :]
+        a["t"][:n] = ref.t[:n]
+        a["delta_d"][:n], a["delta_d_dot"][:n] = ref.delta[:n], ref.delta_dot[:n]
+        a["delta_d_ddot"][:n], a["platform_pos_d"][:n] = ref.delta_ddot[:n], ref.p[:n]
+        unc = self.plant.uncertainty
+        times = ref.t[:n].tolist()
+        a["platform_mass"][:n] = [unc.platform_mass_at(t) for t in times]
+        a["normal_force"][:n] = [unc.normal_force_at(t) for t in times]
+        if n:
+            a["disturbance"][:n] = [unc.disturbance_at(t) for t in times]
+        self.log.size = n
+        if isinstance(self.controller, ARC) and self.controller._kind == kernels.KIND_ARC:
+            self.controller.rho_hat, self.controller.gamma_bound = map(float, self.state)
+        self.plant._torque[:] = self.plant.data.ctrl[self.plant._ctrl]
 
 
 # --- qpos for the ode plant ----------------------------------------------------------------------

@@ -28,7 +28,7 @@ from delta_arc.uncertainty import StribeckFriction, Uncertainty
 PLANTS = ("mujoco", "mujoco-lumped", "ode")
 CONTROLLERS = ("arc", "nominal", "pd")
 NOMINAL_MODELS = ("pinocchio-lumped", "pinocchio-distributed", "lumped")
-LOOPS = ("python", "callback")
+LOOPS = ("auto", "compiled", "python", "callback")
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,11 @@ class RunSettings:
         physics_dt: MuJoCo timestep [s] (ignored by the ``ode`` plant).
         plant: ``"mujoco"`` (distributed masses, the true plant), ``"mujoco-lumped"`` or
             ``"ode"`` (the paper's lumped equations integrated by scipy).
-        loop: How the MuJoCo plant is driven: ``"python"`` (the runner's own loop over physics
-            steps) or ``"callback"`` (``mujoco.set_mjcb_control``); see scripts/bench_sim.py.
+        loop: How the MuJoCo plant is driven: ``"compiled"`` (one compiled kernel per tick:
+            MuJoCo plant with the lumped nominal model only), ``"python"`` (the runner's own
+            loop over physics steps, any controller and model), ``"callback"``
+            (``mujoco.set_mjcb_control``), or ``"auto"`` (default: compiled where it applies,
+            else python); see scripts/bench_sim.py.
         ode_rtol: Relative tolerance of the ``ode`` plant's integrator.
         max_joint_speed: Divergence limit on |delta_dot| [rad/s].
         max_loop_closure_error: Divergence limit on the loop-closure error [m].
@@ -55,7 +58,7 @@ class RunSettings:
     control_rate_hz: float = 4000.0
     physics_dt: float = 0.000125
     plant: str = "mujoco"
-    loop: str = "python"
+    loop: str = "auto"
     ode_rtol: float = 1e-7
     max_joint_speed: float = 100.0
     max_loop_closure_error: float = 1e-3
@@ -107,7 +110,9 @@ class ControllerSettings:
         kind: ``"arc"`` (C1 + C2 + C3), ``"nominal"`` (C1 + C2) or ``"pd"``.
         nominal_model: The model the controller believes in: ``"pinocchio-lumped"`` (paper's
             masses, derived from the MJCF), ``"pinocchio-distributed"`` (the plant's own
-            masses) or ``"lumped"`` (Appendix A in closed form).
+            masses) or ``"lumped"`` (Appendix A in closed form, equal to ``"pinocchio-lumped"``
+            to 3e-7 and compiled: the ``paper`` scenario's choice and what ``run.loop =
+            "compiled"`` needs).
         gamma: Robust gain, or ``"design"`` to take gamma_opt for ``beta``.
         beta: Weights (beta1, beta2, beta3) of the fuzzy performance index.
         design_mode: Omega mode of the design: ``"paper"`` or ``"full"``.

@@ -103,18 +103,18 @@ def test_diverging_run_exits_non_zero_and_keeps_its_outputs(tmp_path, capsys):
 
 
 def test_interrupted_run_exits_130_and_leaves_a_readable_recording(tmp_path, monkeypatch):
-    from delta_arc.plant import DeltaPlant
+    import mujoco
 
     calls = {"n": 0}
-    original = DeltaPlant.step
+    original = mujoco.mj_step
 
-    def step(self, nstep=1):
+    def step(m, d, nstep=1):
         calls["n"] += 1
         if calls["n"] == 100:
             raise KeyboardInterrupt  # as Ctrl-C would, mid-run
-        original(self, nstep)
+        original(m, d, nstep)
 
-    monkeypatch.setattr(DeltaPlant, "step", step)
+    monkeypatch.setattr(mujoco, "mj_step", step)
     out = tmp_path / "run"
     code = main(["simulate", "--out", str(out), "--duration", "1", "--no-video", "--quiet", *FAST])
     assert code == 130

@@ -1,10 +1,12 @@
+import json
+
+import mujoco
 import numpy as np
 import pytest
 
 from delta_arc import runner
 from delta_arc import scenario as sc
 from delta_arc.errors import ConfigError
-from delta_arc.plant import DeltaPlant
 from delta_arc.trajectory import UnreachablePath
 
 FAST = {"run.control_rate_hz": 4000.0, "run.physics_dt": 0.00025}
@@ -110,20 +112,102 @@ def test_callback_loop_matches_the_python_loop():
     np.testing.assert_allclose(a["delta"], b["delta"], atol=1e-5)
 
 
-def test_interrupted_run_keeps_what_was_logged(monkeypatch):
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_interrupted_run_keeps_what_was_logged(monkeypatch, loop):
     calls = {"n": 0}
-    original = DeltaPlant.step
+    original = mujoco.mj_step
 
-    def step(self, nstep=1):
+    def step(m, d, nstep=1):
         calls["n"] += 1
         if calls["n"] == 50:
             raise KeyboardInterrupt
-        original(self, nstep)
+        original(m, d, nstep)
 
-    monkeypatch.setattr(DeltaPlant, "step", step)
-    result = runner.run(paper(**{"run.duration": 0.1}))
+    monkeypatch.setattr(mujoco, "mj_step", step)
+    result = runner.run(paper(**{"run.duration": 0.1, "run.loop": loop}))
+    assert result.summary["loop"] == loop
     assert result.interrupted and result.log.size == 50
     assert result.summary["final_time_s"] == pytest.approx(50 * 0.00025)
+    assert np.all(result.log["qpos"][:50].any(axis=1))  # every kept row is filled in
+    assert np.all(result.log["platform_mass"][:50] > 0)
+
+
+# --- the compiled loop ---------------------------------------------------------------------------
+
+TWO_STEPS = {"run.physics_dt": 0.000125}  # the default: uncertainty applied between the steps
+
+
+def both_loops(s):
+    compiled = runner.run(s.with_overrides({"run.loop": "compiled"}))
+    python = runner.run(s.with_overrides({"run.loop": "python"}))
+    assert compiled.summary["loop"] == "compiled" and python.summary["loop"] == "python"
+    return compiled, python
+
+
+def assert_same_logs(a, b):
+    assert a.size == b.size
+    for name in a.arrays:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"controller.kind": "arc"},
+        {"controller.kind": "arc", "run.plant": "mujoco-lumped"},
+        {"controller.kind": "arc", "controller.torque_limit": 5.0},  # clips the first transient
+        {"controller.kind": "arc", "controller.adaptation_integrator": "euler",
+         "controller.dead_zone": "off", "controller.gamma_form": "quadratic",
+         "controller.leakage_exponent": "positive", "uncertainty.phase_m": 0.3},
+        {"controller.kind": "nominal"},
+        {"controller.kind": "pd"},
+    ],
+)  # fmt: skip
+def test_compiled_loop_gives_the_python_loops_log_bit_for_bit(overrides):
+    s = paper(**{"run.duration": 0.05, **TWO_STEPS, **overrides})
+    compiled, python = both_loops(s)
+    assert compiled.log.size == 200
+    assert_same_logs(compiled.log, python.log)
+    if "controller.torque_limit" in overrides:
+        assert np.abs(compiled.log["tau"]).max() == 5.0
+    keys = sorted(set(compiled.summary) - {"wall_time_s", "realtime_factor", "loop"})
+    same = [json.dumps(r.summary[k]) for k in keys for r in (compiled, python)]  # nan == nan
+    assert same[0::2] == same[1::2]
+
+
+def test_compiled_loop_reports_a_divergence_like_the_python_loop():
+    s = paper(**{"run.duration": 1.0, "run.control_rate_hz": 1000.0, **TWO_STEPS})
+    compiled, python = both_loops(s)
+    assert compiled.summary["diverged"] and python.summary["diverged"]
+    assert compiled.summary["diverged_at_s"] == python.summary["diverged_at_s"]
+    assert compiled.summary["divergence_reason"] == python.summary["divergence_reason"]
+    assert_same_logs(compiled.log, python.log)
+
+
+def test_compiled_loop_reports_leaving_the_workspace_like_the_python_loop():
+    # C1 + C2 alone loses the path (the paper's figure 9) and the arms leave the workspace.
+    s = paper(**{"run.duration": 1.0, "controller.kind": "nominal"})
+    compiled, python = both_loops(s)
+    reason = compiled.summary["divergence_reason"]
+    assert reason is not None and reason.startswith("left the workspace")
+    assert reason == python.summary["divergence_reason"]
+    assert compiled.summary["diverged_at_s"] == python.summary["diverged_at_s"]
+    assert_same_logs(compiled.log, python.log)
+
+
+def test_auto_loop_compiles_the_lumped_model_and_falls_back_for_pinocchio():
+    s = paper(**{"run.duration": 0.01})
+    assert s.run.loop == "auto"
+    assert runner.run(s).summary["loop"] == "compiled"
+    pin = s.with_overrides({"controller.nominal_model": "pinocchio-lumped"})
+    assert runner.run(pin).summary["loop"] == "python"
+    assert runner.run(s.with_overrides({"run.plant": "ode"})).summary["loop"] == "python"
+
+
+def test_compiled_loop_with_a_pinocchio_model_is_refused_with_the_fix():
+    s = paper(**{"run.duration": 0.01, "run.loop": "compiled"})
+    with pytest.raises(ConfigError, match="controller.nominal_model=lumped"):
+        runner.run(s.with_overrides({"controller.nominal_model": "pinocchio-distributed"}))
 
 
 def test_summary_has_every_documented_key():
