@@ -257,6 +257,8 @@ def _run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True
         if loop == "compiled"
         else None
     )  # built (and its kernels compiled or loaded from cache) before the clock starts
+    if compiled is None:
+        _warm_up(plant, controller, reference, dt)
     bar = _progress(ticks, progress)
     divergence: SimulationDiverged | None = None
     interrupted = False
@@ -299,6 +301,23 @@ def _run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True
     }
     log.meta["summary"] = summary
     return RunResult(log, summary, divergence, interrupted)
+
+
+def _warm_up(plant, controller, ref: JointReference, dt: float) -> None:
+    """Compiles (or loads from cache) the kernels the Python loop calls, before the clock starts.
+
+    One controller step on the first observation, then a reset; the ``ode`` plant's load too.
+    """
+    obs = Observation(
+        0.0, plant.delta, plant.delta_dot, ref.delta[0], ref.delta_dot[0], ref.delta_ddot[0]
+    )
+    try:
+        controller.step(obs, dt)
+    except ConfigurationOutsideWorkspace:
+        pass  # the run itself reports it, at its time
+    finally:
+        controller.reset()
+    plant.uncertainty.joint_load_floats(0.0, obs.delta_dot)
 
 
 def _progress(total: int, enabled: bool):
