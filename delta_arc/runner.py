@@ -173,6 +173,8 @@ def summarize(log: RunLog, settle_time: float = 1.0) -> dict[str, Any]:
 SUMMARY_KEYS = (
     "controller",
     "plant",
+    "nominal_model",
+    "loop",
     "gamma",
     "control_rate_hz",
     "physics_dt_s",

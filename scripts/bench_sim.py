@@ -145,8 +145,8 @@ def main() -> None:
     kernels_us = sum(us for name, us in pieces.items() if "kernel" in name and "apply" not in name)
     kernels_us += pieces["apply_uncertainty kernel (between physics steps)"] * (n - 1)
     print(
-        f"  per tick: {parts:.1f} physics + {kernels_us:.1f} kernels; the rest of the measured"
-        " tick is the Python loop itself"
+        f"  per tick: {parts:.1f} us physics + {kernels_us:.1f} us kernels = "
+        f"{parts + kernels_us:.1f} us (the closed-loop row above is the whole loop, measured)"
     )
     profiler = cProfile.Profile()
     pin = base.with_overrides({"controller.nominal_model": "pinocchio-lumped"})
