@@ -29,6 +29,7 @@ from delta_arc import _validate as v
 from delta_arc.errors import (
     ConfigError,
     ConfigurationOutsideWorkspace,
+    ShapeError,
     UnassemblableConfiguration,
     UnreachablePoint,
 )
@@ -433,7 +434,7 @@ class ScalarKinematics:
         Raises:
             UnassemblableConfiguration: If the forearm spheres do not meet.
         """
-        d = _vec3(delta)
+        d = vec3("delta", delta)
         p, rows = np.empty(3), np.empty((3, 3))
         if not self._k.forward(d, self.params, p, rows):
             raise self.error(self._k.STATUS_UNASSEMBLABLE, d)
@@ -456,9 +457,10 @@ class ScalarKinematics:
         Raises:
             ConfigurationOutsideWorkspace: With ``check``, for angles outside the workspace.
         """
-        d = _vec3(delta)
+        d = vec3("delta", delta)
         p, rows, jac, jac_dot = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-        status = self._k.jacobians(d, _vec3(delta_dot), self.params, check, p, rows, jac, jac_dot)
+        rate = vec3("delta_dot", delta_dot)
+        status = self._k.jacobians(d, rate, self.params, check, p, rows, jac, jac_dot)
         if status:
             raise self.error(status, d)
         return p.tolist(), rows.tolist(), jac.tolist(), jac_dot.tolist()
@@ -470,8 +472,11 @@ class ScalarKinematics:
             delta: Three joint angles [rad].
             rows: The forearm rows from `forward`.
         """
-        d = _vec3(delta)
-        status = self._k.workspace_status(d, np.asarray(rows, dtype=float), self.params)
+        d = vec3("delta", delta)
+        rows = np.asarray(rows, dtype=float)
+        if rows.shape != (3, 3):
+            raise ShapeError("rows", rows.shape, (3, 3))
+        status = self._k.workspace_status(d, np.ascontiguousarray(rows), self.params)
         if status:
             raise self.error(status, d)
 
@@ -496,9 +501,15 @@ class ScalarKinematics:
         )
 
 
-def _vec3(x) -> np.ndarray:
-    """Three numbers as a contiguous float64 array (what the kernels take)."""
+def vec3(name: str, x) -> np.ndarray:
+    """Three numbers as a contiguous float64 array, what the kernels take (they check no shape).
+
+    Raises:
+        ShapeError: Unless x has shape (3,).
+    """
     arr = np.asarray(x, dtype=np.float64)
+    if arr.shape != (3,):
+        raise ShapeError(name, arr.shape, (3,))
     return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
 
 

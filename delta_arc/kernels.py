@@ -436,7 +436,9 @@ def closure_error(efc_pos, loop_rows):  # pragma: no cover - compiled
     worst = 0.0
     for i in range(0, loop_rows.shape[0], 3):
         g0, g1, g2 = efc_pos[loop_rows[i]], efc_pos[loop_rows[i + 1]], efc_pos[loop_rows[i + 2]]
-        worst = max(worst, g0 * g0 + g1 * g1 + g2 * g2)
+        gap2 = g0 * g0 + g1 * g1 + g2 * g2
+        if gap2 > worst or gap2 != gap2:  # a nan becomes and stays the result
+            worst = gap2
     return math.sqrt(worst)
 
 

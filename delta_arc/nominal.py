@@ -30,8 +30,8 @@ import numpy as np
 from scipy.linalg import lapack as _lapack
 
 from delta_arc import kernels, mjcf
-from delta_arc.errors import ConfigurationOutsideWorkspace, ModelError, ShapeError
-from delta_arc.geometry import GRAVITY, DeltaGeometry
+from delta_arc.errors import ConfigurationOutsideWorkspace, ModelError
+from delta_arc.geometry import GRAVITY, DeltaGeometry, vec3
 
 
 class DynamicsTerms(NamedTuple):
@@ -46,13 +46,6 @@ class DynamicsTerms(NamedTuple):
     mass_matrix: np.ndarray
     coriolis: np.ndarray
     gravity: np.ndarray
-
-
-def _as3(name: str, x) -> np.ndarray:
-    arr = np.asarray(x, dtype=float)
-    if arr.shape != (3,):
-        raise ShapeError(name, arr.shape, (3,))
-    return arr
 
 
 class NominalModel(ABC):
@@ -109,7 +102,7 @@ class NominalModel(ABC):
         """(3,) tau = M delta_ddot + C delta_dot + G [N m] (no friction or disturbance)."""
         t = self.terms(delta, delta_dot)
         rate = np.asarray(delta_dot, dtype=float)
-        return t.mass_matrix @ _as3("delta_ddot", delta_ddot) + t.coriolis @ rate + t.gravity
+        return t.mass_matrix @ vec3("delta_ddot", delta_ddot) + t.coriolis @ rate + t.gravity
 
     def inertia_bound(self, configurations: Iterable) -> float:
         """kappa0 = max |M(delta)|_2 over the given configurations [kg m^2] (Assumption 2)."""
@@ -202,7 +195,7 @@ class LumpedNominal(NominalModel):
             delta_dot: (3,) active joint rates [rad/s].
             platform_mass: Payload to use instead of the model's (the ``ode`` plant's mo(t)).
         """
-        d, dd = _as3("delta", delta), _as3("delta_dot", delta_dot)
+        d, dd = vec3("delta", delta), vec3("delta_dot", delta_dot)
         mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
         lump = self.params(platform_mass)
         status = kernels.lumped_terms(d, dd, self._kernel.params, lump, mass, cor, grav)
@@ -480,7 +473,7 @@ class PinocchioNominal(NominalModel):
     def terms(self, delta, delta_dot) -> DynamicsTerms:
         """M, C, G at one configuration (see `NominalModel.terms`)."""
         pin, model, data = self._pin, self.model, self.data
-        d, dd = _as3("delta", delta), _as3("delta_dot", delta_dot)
+        d, dd = vec3("delta", delta), vec3("delta_dot", delta_dot)
         kernel = self.geometry.scalar()
         p, rows = kernel.forward(d)
         kernel.check(d, rows)

@@ -55,8 +55,8 @@ class DeltaPlant:
         m, p = self.model, self.path
         joint = mujoco.mjtObj.mjOBJ_JOINT
         active = [_id(m, joint, name, p) for name in mjcf.ACTIVE_JOINTS]
-        self._qadr = np.array([m.jnt_qposadr[j] for j in active])
-        self._dadr = np.array([m.jnt_dofadr[j] for j in active])
+        self._qadr = np.array([m.jnt_qposadr[j] for j in active], dtype=np.int64)
+        self._dadr = np.array([m.jnt_dofadr[j] for j in active], dtype=np.int64)
         self._ctrl = np.array(
             [_id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name, p) for name in mjcf.MOTORS]
         )

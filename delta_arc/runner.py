@@ -308,8 +308,11 @@ def _run(scenario: Scenario, *, progress: bool = False, record_qpos: bool = True
 def _warm_up(plant, controller, ref: JointReference, dt: float) -> None:
     """Compiles (or loads from cache) the kernels the Python loop calls, before the clock starts.
 
-    One controller step on the first observation, then a reset; the ``ode`` plant's load too.
+    One controller step on the first observation, then a reset; the plant's load and loop-closure
+    error too.
     """
+    if not len(ref.t):
+        return  # a run shorter than one tick calls nothing
     obs = Observation(
         0.0, plant.delta, plant.delta_dot, ref.delta[0], ref.delta_dot[0], ref.delta_ddot[0]
     )
@@ -320,6 +323,7 @@ def _warm_up(plant, controller, ref: JointReference, dt: float) -> None:
     finally:
         controller.reset()
     plant.uncertainty.joint_load_floats(0.0, obs.delta_dot)
+    plant.last_loop_closure_error()
 
 
 def _progress(total: int, enabled: bool):
@@ -375,8 +379,8 @@ def _control_tick(plant, controller, ref, log, k, dt, rs, record_qpos, bar) -> N
 
 
 def _check_torque(tau: np.ndarray, t: float, rs) -> None:
-    peak = max(abs(x) for x in tau.tolist())
-    if not peak <= rs.max_torque:  # also catches nan
+    peak = float(np.max(np.abs(tau)))  # nan if any is nan, as in kernels.tick
+    if not peak <= rs.max_torque:
         raise _Divergence(t, _torque_reason(peak, rs))
 
 
@@ -532,7 +536,15 @@ class _CompiledLoop:
         self.size = 0
         tick_args = self._tick_args(0)
         check_args = (d.qpos, d.qvel, d.efc_pos, self.loop_rows, self.idx, self.plant_f, self.out)
-        for fn, args in ((kernels.tick, tick_args), (kernels.check, check_args)):
+        apply_args = (
+            d.time, d.qvel, self.idx[3:6], plant.uncertainty.params, int(self.idx[12]),
+            self.plant_f[0], self.plant_f[1:4], m.body_mass, m.body_inertia, d.qfrc_applied,
+        )  # fmt: skip
+        precompile = (
+            (kernels.tick, tick_args), (kernels.check, check_args),
+            (kernels.apply_uncertainty, apply_args),
+        )  # fmt: skip
+        for fn, args in precompile:
             fn.compile(tuple(numba.typeof(a) for a in args))
 
     def _tick_args(self, k: int) -> tuple:

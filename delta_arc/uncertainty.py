@@ -22,6 +22,7 @@ import numpy as np
 from delta_arc import _validate as v
 from delta_arc import kernels
 from delta_arc.errors import ConfigError
+from delta_arc.geometry import vec3
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,7 @@ class Uncertainty:
     def joint_load_floats(self, t: float, rates) -> list[float]:
         """`joint_load` for one state in plain floats (the compiled kernel `kernels.joint_load`)."""
         out = np.empty(3)
-        kernels.joint_load(float(t), np.asarray(rates, dtype=float), self.params, out)
+        kernels.joint_load(float(t), vec3("rates", rates), self.params, out)
         return out.tolist()
 
     @property

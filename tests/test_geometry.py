@@ -178,3 +178,9 @@ def test_wrong_shape_raises_shape_error():
         GEOMETRY.inverse_kinematics([0.0, -0.4])
     with pytest.raises(ShapeError):
         GEOMETRY.forward_kinematics(np.zeros((2, 4)))
+    kernel = GEOMETRY.scalar()  # the compiled kernels check no shape: the wrapper must
+    for bad in ([0.3, 0.3], [0.3] * 4):
+        with pytest.raises(ShapeError, match="delta"):
+            kernel.forward(bad)
+    with pytest.raises(ShapeError, match="delta_dot"):
+        kernel.jacobians([0.3] * 3, [0.0])

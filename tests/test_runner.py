@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import mujoco
@@ -215,3 +216,31 @@ def test_summary_has_every_documented_key():
     keys = set(runner.SUMMARY_KEYS)
     assert keys <= set(result.summary)
     assert result.summary["gamma"] == pytest.approx(6.7754, abs=1e-4)  # design for beta = (1, 1, 1)
+
+
+@pytest.mark.parametrize("slot", [0, 1, 2])
+def test_a_nan_torque_in_any_slot_is_a_divergence(slot):
+    tau = np.array([1.0, 2.0, 3.0])
+    tau[slot] = np.nan
+    with pytest.raises(runner._Divergence):
+        runner._check_torque(tau, 0.5, paper().run)
+
+
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_a_run_shorter_than_one_tick_logs_nothing(loop):
+    result = runner.run(paper(**{"run.duration": 0.0001, "run.loop": loop}))
+    assert result.log.size == 0 and not result.summary["diverged"]
+
+
+def test_changing_the_arc_parameters_changes_the_torque():
+    s = paper()
+    model = runner.build_nominal(s)
+    arc = runner.build_controller(s, model, runner.build_uncertainty(s), gamma=6.78)
+    ref = runner.build_trajectory(s).joints(np.array([0.0]))
+    obs = runner.Observation(0.0, np.full(3, 0.3322), np.zeros(3), ref.delta[0],
+                             ref.delta_dot[0], ref.delta_ddot[0])  # fmt: skip
+    before = arc.step(obs, 2.5e-4)
+    arc.reset()
+    arc.params = dataclasses.replace(arc.params, gamma=27.14)
+    after = arc.step(obs, 2.5e-4)
+    assert not np.allclose(before, after)

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_arc.errors import ConfigError
+from delta_arc.errors import ConfigError, ShapeError
 from delta_arc.uncertainty import StribeckFriction, Uncertainty
 
 FRICTION = StribeckFriction()
@@ -75,3 +75,8 @@ def test_float_fast_path_equals_the_array_joint_load():
         rates[0] = 0.0
         fast = unc.joint_load_floats(t, rates.tolist())
         np.testing.assert_allclose(fast, unc.joint_load(t, rates), rtol=1e-14)
+
+
+def test_joint_load_of_the_wrong_number_of_rates_is_refused():
+    with pytest.raises(ShapeError, match="rates"):
+        Uncertainty().joint_load_floats(0.0, [1.0])

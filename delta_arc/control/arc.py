@@ -34,6 +34,7 @@ import numpy as np
 from delta_arc import _validate as v
 from delta_arc import kernels
 from delta_arc.control.base import Controller, Observation
+from delta_arc.geometry import vec3
 from delta_arc.nominal import NominalModel
 from delta_arc.uncertainty import Uncertainty
 
@@ -109,9 +110,18 @@ class ARC(Controller):
         self.params = params or ARCParameters()
         # Bounds zeroed: the nominal load does not depend on time.
         self.nominal = (uncertainty or Uncertainty()).nominal()
-        # The limit is applied by Controller.step, not in the kernel.
-        self._prm = kernels.controller_params(self._kind, self.params)
         self.reset()
+
+    @property
+    def params(self) -> ARCParameters:
+        """Gains and adaptation constants (settable: the kernel's array follows)."""
+        return self._params
+
+    @params.setter
+    def params(self, params: ARCParameters) -> None:
+        self._params = params
+        # The limit is applied by Controller.step, not in the kernel.
+        self._prm = kernels.controller_params(self._kind, params)
 
     def reset(self) -> None:
         """Restores rho_hat(t0)."""
@@ -152,5 +162,9 @@ class ARC(Controller):
 
 
 def _arrays(o: Observation) -> list[np.ndarray]:
-    """Delta, delta_dot and the reference of an observation as float64 arrays (kernel inputs)."""
-    return [np.asarray(x, dtype=float) for x in o[1:]]
+    """Delta, delta_dot and the reference of an observation as (3,) float64 arrays (kernel inputs).
+
+    Raises:
+        ShapeError: For a field not of shape (3,).
+    """
+    return [vec3(name, x) for name, x in zip(o._fields[1:], o[1:], strict=True)]

@@ -1,0 +1,44 @@
+"""The compiled kernels' contracts that the Python wrappers do not exercise on their own."""
+
+import math
+
+import numpy as np
+import pytest
+
+from delta_arc import kernels
+from delta_arc.control import ARCParameters
+from delta_arc.geometry import DeltaGeometry
+from delta_arc.uncertainty import Uncertainty
+
+
+def test_parameter_arrays_follow_their_documented_layouts():
+    assert len(kernels.geometry_params(DeltaGeometry())) == len(kernels.GEOMETRY_FIELDS)
+    assert len(kernels.uncertainty_params(Uncertainty())) == len(kernels.UNCERTAINTY_FIELDS)
+    prm = kernels.controller_params(kernels.KIND_ARC, ARCParameters(gamma=3.5), 7.0, 1.0, 2.0)
+    assert len(prm) == len(kernels.CONTROLLER_FIELDS)
+    named = dict(zip(kernels.CONTROLLER_FIELDS, prm, strict=True))
+    assert (named["gamma"], named["torque_limit"], named["kp"], named["kd"]) == (3.5, 7.0, 1.0, 2.0)
+    assert math.isinf(kernels.controller_params(kernels.KIND_PD)[13])  # no limit: inf
+
+
+def test_loop_closure_error_is_the_largest_gap_and_keeps_a_nan():
+    rows = np.arange(6, dtype=np.int64)
+    gaps = np.array([3.0, 4.0, 0.0, 0.0, 1.0, 0.0])
+    assert kernels.closure_error(gaps, rows) == 5.0
+    for first in (True, False):
+        bad = gaps.copy()
+        bad[0 if first else 4] = math.nan
+        assert math.isnan(kernels.closure_error(bad, rows))
+
+
+@pytest.mark.parametrize("slot", [0, 1, 2])
+def test_torque_limit_clips_and_keeps_a_nan(slot):
+    prm = kernels.controller_params(kernels.KIND_PD, None, 5.0, kp=100.0, kd=0.0)
+    zeros, tau = np.zeros(3), np.empty(3)
+    delta = np.array([1.0, -1.0, 0.01])
+    delta[slot] = math.nan
+    args = (np.eye(3), np.eye(3), zeros, zeros, delta, zeros, zeros, zeros, zeros)
+    kernels.control_torque(*args, prm, np.zeros(2), 1e-3, tau)
+    expected = np.array([-5.0, 5.0, -1.0])
+    expected[slot] = math.nan
+    np.testing.assert_array_equal(tau, expected)
