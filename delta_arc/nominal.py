@@ -347,6 +347,7 @@ class PinocchioNominal(NominalModel):
         platform = model.getJointId(mjcf.PLATFORM_BALL)
         self._platform_joint = platform
         self._platform_inertia0 = model.inertias[platform].copy()
+        self._compiled: tuple[np.ndarray, np.ndarray] | None = None
         self.platform_mass = self.geometry.mo
         self.set_platform_mass(self.geometry.mo if platform_mass is None else platform_mass)
         self._build_indices()
@@ -367,6 +368,7 @@ class PinocchioNominal(NominalModel):
             mass, base.lever, base.inertia * (mass / base.mass)
         )
         self.platform_mass = float(platform_mass)
+        self._compiled = None  # the exported model carries the inertias
 
     def _build_indices(self) -> None:
         m = self.map
@@ -469,6 +471,31 @@ class PinocchioNominal(NominalModel):
         s_dot = np.zeros_like(s)
         s_dot[pas] = -_lapack.dgetrs(lu, piv, k_dot @ s)[0]
         return q, s, s_dot
+
+    def compiled_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """This model as the ``(ints, floats)`` arrays of its compiled twin.
+
+        See `kernels.export_pinocchio`; rebuilt after `set_platform_mass`.
+        """
+        if self._compiled is None:
+            self._compiled = kernels.export_pinocchio(self)
+        return self._compiled
+
+    def terms_compiled(self, delta, delta_dot) -> DynamicsTerms:
+        """`terms` from the compiled twin of the reduction (`kernels.pin_terms`), not Pinocchio.
+
+        Equal to `terms` to rounding (tested); the compiled loop evaluates this.
+        """
+        d, dd = vec3("delta", delta), vec3("delta_dot", delta_dot)
+        mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+        ints, floats = self.compiled_arrays()
+        geo = self.geometry.scalar().params
+        status = kernels.pin_terms(d, dd, geo, ints, floats, mass, cor, grav)
+        if status == kernels.STATUS_SINGULAR:
+            raise ConfigurationOutsideWorkspace(d, "the loop-closure Jacobian is singular")
+        if status:
+            raise self.geometry.scalar().error(status, d)
+        return DynamicsTerms(mass, cor, grav)
 
     def terms(self, delta, delta_dot) -> DynamicsTerms:
         """M, C, G at one configuration (see `NominalModel.terms`)."""

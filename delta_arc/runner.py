@@ -7,10 +7,12 @@ of driving MuJoCo are implemented and measured by scripts/bench_sim.py:
 
 - ``compiled``: one compiled kernel per tick (`kernels.tick`) observes, computes the torque, logs
   and applies the uncertainty; Python only calls it and ``mj_step``. It covers the MuJoCo plants
-  with the lumped (Appendix-A) nominal model and any of the three controllers, and is what
-  ``auto`` (the default) picks for them. Same kernels as the Python loop: same log, bit for bit.
-- ``python``: the runner's own loop over ``mj_step`` calling the controller objects (any nominal
-  model, e.g. Pinocchio's); ``auto`` picks it where ``compiled`` does not apply.
+  with any of the three controllers and nominal models, and is what ``auto`` (the default)
+  picks for them. With the lumped model it runs the Python loop's kernels: same log, bit for
+  bit; a Pinocchio model runs as its compiled twin (`kernels.pin_terms`, equal to Pinocchio to
+  rounding), so the logs agree to rounding.
+- ``python``: the runner's own loop over ``mj_step`` calling the controller objects, and
+  Pinocchio itself for a Pinocchio model; ``auto`` picks it where ``compiled`` does not apply.
 - ``callback``: ``mujoco.set_mjcb_control`` fires on every step and runs the controller on ticks.
 
 A run that diverges (non-finite state, joint speed or loop-closure error past its limit, the state
@@ -476,11 +478,8 @@ def resolve_loop(requested: str, plant, model: NominalModel, controller: Control
 
 
 def _compiled_unsupported(model: NominalModel, controller: Controller) -> str | None:
-    if type(model) is not LumpedNominal:
-        return (
-            f"the compiled loop has the lumped nominal model only, not {model.name!r} "
-            "(set controller.nominal_model=lumped)"
-        )
+    if type(model) not in (LumpedNominal, PinocchioNominal):
+        return f"the compiled loop has no kernel for the nominal model {model.name!r}"
     if type(controller) not in (ARC, NominalControl, PDGravity):
         return f"the compiled loop has no kernel for controller {type(controller).__name__}"
     return None
@@ -489,8 +488,9 @@ def _compiled_unsupported(model: NominalModel, controller: Controller) -> str | 
 class _CompiledLoop:
     """The ``compiled`` loop: `kernels.tick` per control period, then the physics steps.
 
-    Python calls the tick kernel, ``mj_step`` and, between the physics steps of a period and after
-    them, `kernels.apply_uncertainty` and `kernels.check`. The kernel writes a row buffer that is
+    Python calls the tick kernel (which first checks the state the last period left), ``mj_step``
+    and, between the physics steps of a period, `kernels.apply_uncertainty`; `kernels.check`
+    once more after the last period. The kernel writes a row buffer that is
     copied into the log at the end (also after a divergence or Ctrl-C); the channels that depend on
     time only (reference, uncertainty signals) are filled there as in `_write_row`.
     """
@@ -501,7 +501,6 @@ class _CompiledLoop:
     ) -> None:  # fmt: skip
         import numba
 
-        assert isinstance(model, LumpedNominal)  # resolve_loop picks this loop only for it
         self.plant, self.controller, self.model = plant, controller, model
         self.ref, self.log, self.dt, self.substeps, self.rs = ref, log, dt, substeps, rs
         self.record_qpos = record_qpos
@@ -531,8 +530,16 @@ class _CompiledLoop:
             self.prm = kernels.controller_params(c._kind, c.params, limit)
             self.u_nominal = c.nominal.params
         self.state = np.array([c.rho_hat, c.gamma_bound], dtype=float)
-        self.geo = model._kernel.params
-        self.lump = model.params()
+        self.geo = model.geometry.scalar().params
+        if isinstance(model, LumpedNominal):
+            self.nominal = kernels.NOMINAL_LUMPED
+            self.lump = model.params()
+            self.pin_i, self.pin_f = np.zeros(1, np.int64), np.zeros(1)
+        else:  # resolve_loop picks this loop only for the two
+            assert isinstance(model, PinocchioNominal)
+            self.nominal = kernels.NOMINAL_PINOCCHIO
+            self.lump = np.zeros(4)
+            self.pin_i, self.pin_f = model.compiled_arrays()
         self.size = 0
         tick_args = self._tick_args(0)
         check_args = (d.qpos, d.qvel, d.efc_pos, self.loop_rows, self.idx, self.plant_f, self.out)
@@ -551,9 +558,10 @@ class _CompiledLoop:
         m, d = self.plant.model, self.plant.data
         return (
             k, d.time, d.qpos, d.qvel, d.efc_pos, self.loop_rows, d.ctrl, d.qfrc_applied,
-            m.body_mass, m.body_inertia, self.idx, self.plant_f, self.ref10, self.geo, self.lump,
-            self.prm, self.plant.uncertainty.params, self.u_nominal, self.state, self.dt,
-            self.rows, self.out,
+            m.body_mass, m.body_inertia, self.idx, self.plant_f, self.ref10, self.geo,
+            self.nominal, self.lump, self.pin_i, self.pin_f, self.prm,
+            self.plant.uncertainty.params, self.u_nominal, self.state, self.dt, self.rows,
+            self.out,
         )  # fmt: skip
 
     def run(self, bar) -> None:
@@ -570,26 +578,20 @@ class _CompiledLoop:
         idx, plant_f, loop_rows, out = self.idx, self.plant_f, self.loop_rows, self.out
         qpos, qvel, ctrl, qfrc = d.qpos, d.qvel, d.ctrl, d.qfrc_applied
         body_mass, body_inertia = m.body_mass, m.body_inertia
-        ref10, geo, lump, prm = self.ref10, self.geo, self.lump, self.prm
-        u_plant, u_nominal, state, rows = (
-            plant.uncertainty.params,
-            self.u_nominal,
-            self.state,
-            self.rows,
-        )
+        ref10, geo, prm = self.ref10, self.geo, self.prm
+        nominal, lump, pin_i, pin_f = self.nominal, self.lump, self.pin_i, self.pin_f
+        u_plant, u_nominal = plant.uncertainty.params, self.u_nominal
+        state, rows = self.state, self.rows
         dadr, platform, mass0, inertia0 = idx[3:6], int(idx[12]), plant_f[0], plant_f[1:4]
-        tick, check, apply, step = (
-            kernels.tick,
-            kernels.check,
-            kernels.apply_uncertainty,
-            mujoco.mj_step,
-        )
+        tick, check = kernels.tick, kernels.check
+        apply, step = kernels.apply_uncertainty, mujoco.mj_step
         dt, extra_steps = self.dt, self.substeps - 1
         ticks = len(ref10)
         for k in range(ticks):
             status = tick(
                 k, d.time, qpos, qvel, d.efc_pos, loop_rows, ctrl, qfrc, body_mass, body_inertia,
-                idx, plant_f, ref10, geo, lump, prm, u_plant, u_nominal, state, dt, rows, out,
+                idx, plant_f, ref10, geo, nominal, lump, pin_i, pin_f, prm, u_plant, u_nominal,
+                state, dt, rows, out,
             )  # fmt: skip
             if status:
                 self._raise_tick(status, k)
@@ -599,20 +601,24 @@ class _CompiledLoop:
                 apply(d.time, qvel, dadr, u_plant, platform, mass0, inertia0, body_mass,
                       body_inertia, qfrc)  # fmt: skip
                 step(m, d)
-            status = check(qpos, qvel, d.efc_pos, loop_rows, idx, plant_f, out)
-            if status:
-                self._raise_check(status, (k + 1) * dt)
             if bar is not None and k % 200 == 0:
                 bar.update(min(200, ticks - bar.n))
+        status = check(qpos, qvel, d.efc_pos, loop_rows, idx, plant_f, out)  # the last period
+        if status:
+            self._raise_tick(status, ticks)
 
     def _raise_tick(self, status: int, k: int) -> None:
+        if status in kernels.CHECK_STATUSES:  # the state the last period left, at k dt
+            self._raise_check(status, k * self.dt)
         t = float(self.ref.t[k])
         if status == kernels.STATUS_TORQUE:
             self.size = k + 1  # the row is written, as in the python loop
             raise _Divergence(t, _torque_reason(float(self.out[0]), self.rs))
-        kinematics = self.model._kernel
-        exc = kinematics.error(status, self.plant.delta)
-        raise _Divergence(t, f"left the workspace: {exc.reason}")
+        if status == kernels.STATUS_SINGULAR:
+            reason = "the loop-closure Jacobian is singular"  # as PinocchioNominal.reduction
+        else:
+            reason = self.model.geometry.scalar().error(status, self.plant.delta).reason
+        raise _Divergence(t, f"left the workspace: {reason}")
 
     def _raise_check(self, status: int, t: float) -> None:
         value = float(self.out[0])

@@ -41,11 +41,11 @@ class RunSettings:
         physics_dt: MuJoCo timestep [s] (ignored by the ``ode`` plant).
         plant: ``"mujoco"`` (distributed masses, the true plant), ``"mujoco-lumped"`` or
             ``"ode"`` (the paper's lumped equations integrated by scipy).
-        loop: How the MuJoCo plant is driven: ``"compiled"`` (one compiled kernel per tick:
-            MuJoCo plant with the lumped nominal model only), ``"python"`` (the runner's own
-            loop over physics steps, any controller and model), ``"callback"``
-            (``mujoco.set_mjcb_control``), or ``"auto"`` (default: compiled where it applies,
-            else python); see scripts/bench_sim.py.
+        loop: How the MuJoCo plant is driven: ``"compiled"`` (one compiled kernel per tick; the
+            Pinocchio models through their compiled twin), ``"python"`` (the runner's own loop
+            over physics steps, calling the controller objects and Pinocchio itself),
+            ``"callback"`` (``mujoco.set_mjcb_control``), or ``"auto"`` (default: compiled
+            where a kernel covers the controller, else python); see scripts/bench_sim.py.
         ode_rtol: Relative tolerance of the ``ode`` plant's integrator.
         max_joint_speed: Divergence limit on |delta_dot| [rad/s].
         max_loop_closure_error: Divergence limit on the loop-closure error [m].
@@ -111,8 +111,7 @@ class ControllerSettings:
         nominal_model: The model the controller believes in: ``"pinocchio-lumped"`` (paper's
             masses, derived from the MJCF), ``"pinocchio-distributed"`` (the plant's own
             masses) or ``"lumped"`` (Appendix A in closed form, equal to ``"pinocchio-lumped"``
-            to 3e-7 and compiled: the ``paper`` scenario's choice and what ``run.loop =
-            "compiled"`` needs).
+            to 3e-7: the ``paper`` scenario's choice).
         gamma: Robust gain, or ``"design"`` to take gamma_opt for ``beta``.
         beta: Weights (beta1, beta2, beta3) of the fuzzy performance index.
         design_mode: Omega mode of the design: ``"paper"`` or ``"full"``.

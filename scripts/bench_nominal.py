@@ -1,7 +1,9 @@
 """Prints microseconds per evaluation of (M, C, G) for each nominal model, and the bound kappa0.
 
 Each control tick evaluates the nominal model once, so this is the controller's main cost.
-Targets (issue): PinocchioNominal <= 100 us, LumpedNominal <= 20 us on one core.
+Targets (issue): PinocchioNominal <= 100 us, LumpedNominal <= 20 us on one core. Also the
+compiled twin of the Pinocchio reduction (`PinocchioNominal.terms_compiled`, what the compiled
+loop evaluates) and its largest difference from Pinocchio on these states.
 
 Usage:
     python scripts/bench_nominal.py [--repeat N]
@@ -19,13 +21,13 @@ from delta_arc.geometry import DeltaGeometry
 from delta_arc.nominal import LumpedNominal, PinocchioNominal
 
 
-def per_call_us(model, states, repeat: int) -> float:
+def per_call_us(terms, states, repeat: int) -> float:
     best = math.inf
     for _ in range(5):  # best of 5 rounds: the least disturbed by other load
         t0 = time.perf_counter()
         for _ in range(repeat):
             for delta, rate in states:
-                model.terms(delta, rate)
+                terms(delta, rate)
         best = min(best, (time.perf_counter() - t0) / (repeat * len(states)))
     return best * 1e6
 
@@ -40,9 +42,17 @@ def main() -> None:
     rng = np.random.default_rng(0)
     states = [(d, rng.normal(size=3)) for d in geometry.inverse_kinematics(path)]
     models = [PinocchioNominal("lumped"), PinocchioNominal("distributed"), LumpedNominal()]
-    print(f"{'model':>22} {'us per (M, C, G)':>17}")
+    print(f"{'model':>38} {'us per (M, C, G)':>17}")
     for model in models:
-        print(f"{model.name:>22} {per_call_us(model, states, args.repeat):17.1f}")
+        print(f"{model.name:>38} {per_call_us(model.terms, states, args.repeat):17.1f}")
+    for model in models[:2]:
+        us = per_call_us(model.terms_compiled, states, args.repeat)
+        gap = max(
+            float(np.abs(a - b).max() / np.abs(b).max())
+            for d, r in states
+            for a, b in zip(model.terms_compiled(d, r), model.terms(d, r), strict=True)
+        )
+        print(f"{model.name + ' (compiled twin)':>38} {us:17.1f}   max rel. gap {gap:.1e}")
     samples = np.column_stack(
         [
             rng.uniform(-0.2, 0.2, 20000),

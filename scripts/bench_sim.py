@@ -123,10 +123,10 @@ def main() -> None:
         f"{'nominal model':>22} {'loop':>9} {'realtime factor':>16} {'vs bare physics':>16}"
         f" {'us per tick':>12}"
     )
-    runs = [("lumped", "compiled"), ("lumped", "python"), ("lumped", "callback")] + [
+    runs = [
         (nominal, loop)
-        for nominal in ("pinocchio-lumped", "pinocchio-distributed")
-        for loop in ("python", "callback")
+        for nominal in ("lumped", "pinocchio-lumped", "pinocchio-distributed")
+        for loop in ("compiled", "python", "callback")
     ]
     for nominal, loop in runs:
         s = base.with_overrides({"controller.nominal_model": nominal, "run.loop": loop})

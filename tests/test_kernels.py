@@ -42,3 +42,49 @@ def test_torque_limit_clips_and_keeps_a_nan(slot):
     expected = np.array([-5.0, 5.0, -1.0])
     expected[slot] = math.nan
     np.testing.assert_array_equal(tau, expected)
+
+
+# --- the compiled twin of the Pinocchio reduction -------------------------------------------------
+
+
+@pytest.fixture(scope="module", params=["lumped", "distributed"])
+def pin_model(request):
+    from delta_arc.nominal import PinocchioNominal
+
+    return PinocchioNominal(request.param)
+
+
+def assert_twin_equals_pinocchio(model, delta, rate):
+    twin, ref = model.terms_compiled(delta, rate), model.terms(delta, rate)
+    for name, a, b in zip(("M", "C", "G"), twin, ref, strict=True):
+        # Measured: 4e-15 relative (rounding of a different summation order).
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max(), err_msg=name)
+
+
+def test_compiled_twin_equals_pinocchio_over_the_workspace(pin_model):
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        delta = 0.3322 + rng.uniform(-0.4, 0.4, 3)
+        assert_twin_equals_pinocchio(pin_model, delta, rng.uniform(-3.0, 3.0, 3))
+
+
+def test_compiled_twin_follows_a_new_platform_mass(pin_model):
+    delta, rate = np.array([0.2, 0.4, 0.3]), np.array([1.0, -0.5, 0.2])
+    before = pin_model.terms_compiled(delta, rate).mass_matrix
+    pin_model.set_platform_mass(0.6)
+    try:
+        assert_twin_equals_pinocchio(pin_model, delta, rate)
+        assert not np.allclose(pin_model.terms_compiled(delta, rate).mass_matrix, before)
+    finally:
+        pin_model.set_platform_mass(0.3)
+
+
+def test_compiled_twin_refuses_what_pinocchio_refuses(pin_model):
+    from delta_arc.errors import ConfigurationOutsideWorkspace
+
+    outside = np.array([1.7, 0.3, 0.3])  # above delta_max
+    with pytest.raises(ConfigurationOutsideWorkspace) as twin:
+        pin_model.terms_compiled(outside, np.zeros(3))
+    with pytest.raises(ConfigurationOutsideWorkspace) as ref:
+        pin_model.terms(outside, np.zeros(3))
+    assert twin.value.reason == ref.value.reason

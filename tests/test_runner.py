@@ -7,6 +7,7 @@ import pytest
 
 from delta_arc import runner
 from delta_arc import scenario as sc
+from delta_arc.control import PDGravity
 from delta_arc.errors import ConfigError
 from delta_arc.trajectory import UnreachablePath
 
@@ -196,26 +197,36 @@ def test_compiled_loop_reports_leaving_the_workspace_like_the_python_loop():
     assert_same_logs(compiled.log, python.log)
 
 
-def test_auto_loop_compiles_the_lumped_model_and_falls_back_for_pinocchio():
+@pytest.mark.parametrize("nominal", ["pinocchio-lumped", "pinocchio-distributed"])
+def test_compiled_loop_with_a_pinocchio_model_tracks_the_python_loop(nominal):
+    # The compiled loop evaluates the compiled twin of the Pinocchio reduction, the Python loop
+    # Pinocchio itself: equal to rounding, so the runs agree to rounding, not bit for bit.
+    s = paper(**{"run.duration": 0.05, **TWO_STEPS, "controller.nominal_model": nominal})
+    compiled, python = both_loops(s)
+    assert compiled.log.size == python.log.size == 200
+    for name, tol in (("delta", 1e-12), ("delta_dot", 1e-9), ("tau", 1e-9), ("rho_hat", 1e-12)):
+        np.testing.assert_allclose(compiled.log[name], python.log[name], rtol=0, atol=tol)
+
+
+def test_auto_loop_compiles_every_nominal_model_on_a_mujoco_plant():
     s = paper(**{"run.duration": 0.01})
     assert s.run.loop == "auto"
-    assert runner.run(s).summary["loop"] == "compiled"
-    pin = s.with_overrides({"controller.nominal_model": "pinocchio-lumped"})
-    assert runner.run(pin).summary["loop"] == "python"
+    for nominal in ("lumped", "pinocchio-lumped", "pinocchio-distributed"):
+        summary = runner.run(s.with_overrides({"controller.nominal_model": nominal})).summary
+        assert summary["loop"] == "compiled", nominal
     assert runner.run(s.with_overrides({"run.plant": "ode"})).summary["loop"] == "python"
 
 
-def test_compiled_loop_with_a_pinocchio_model_is_refused_with_the_fix():
-    s = paper(**{"run.duration": 0.01, "run.loop": "compiled"})
-    with pytest.raises(ConfigError, match="controller.nominal_model=lumped"):
-        runner.run(s.with_overrides({"controller.nominal_model": "pinocchio-distributed"}))
+def test_compiled_loop_without_a_kernel_for_the_controller_is_refused_with_the_fix():
+    class Custom(PDGravity):
+        pass
 
-
-def test_summary_has_every_documented_key():
-    result = runner.run(paper(**{"run.duration": 0.05}), record_qpos=False)
-    keys = set(runner.SUMMARY_KEYS)
-    assert keys <= set(result.summary)
-    assert result.summary["gamma"] == pytest.approx(6.7754, abs=1e-4)  # design for beta = (1, 1, 1)
+    s = paper()
+    model = runner.build_nominal(s)
+    plant = runner.build_plant(s, runner.build_uncertainty(s), model.geometry)
+    assert runner.resolve_loop("auto", plant, model, Custom(model)) == "python"
+    with pytest.raises(ConfigError, match="no kernel for controller Custom"):
+        runner.resolve_loop("compiled", plant, model, Custom(model))
 
 
 @pytest.mark.parametrize("slot", [0, 1, 2])
