@@ -992,7 +992,7 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
 #: Nominal model kinds of `tick`.
 NOMINAL_LUMPED, NOMINAL_PINOCCHIO = 0, 1
 
-#: Layout of the integer index array of `tick` (`plant_indices`).
+#: Layout of the integer index array of `tick` (built by `runner`).
 INDEX_FIELDS = (
     "qadr0", "qadr1", "qadr2", "dadr0", "dadr1", "dadr2",
     "slide_qadr0", "slide_qadr1", "slide_qadr2", "ctrl0", "ctrl1", "ctrl2",

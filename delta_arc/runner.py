@@ -506,19 +506,29 @@ class _CompiledLoop:
         self.record_qpos = record_qpos
         m, d = plant.model, plant.data
         p = plant
-        self.idx = np.array(
-            [*p._qadr, *p._dadr, *p._slide_qadr, *p._ctrl, p._platform, int(record_qpos)],
-            dtype=np.int64,
-        )
-        self.plant_f = np.array(
-            [p._mass0, *p._inertia0, *p._slide_origin, rs.max_torque, rs.max_joint_speed,
-             rs.max_loop_closure_error],
-            dtype=float,
-        )  # fmt: skip
+        indices = {
+            **{f"qadr{j}": p._qadr[j] for j in range(3)},
+            **{f"dadr{j}": p._dadr[j] for j in range(3)},
+            **{f"slide_qadr{j}": p._slide_qadr[j] for j in range(3)},
+            **{f"ctrl{j}": p._ctrl[j] for j in range(3)},
+            "platform_body": p._platform,
+            "record_qpos": int(record_qpos),
+        }
+        self.idx = np.array([indices[n] for n in kernels.INDEX_FIELDS], dtype=np.int64)
+        values = {
+            "mass0": p._mass0,
+            **{f"inertia0_{a}": p._inertia0[j] for j, a in enumerate("xyz")},
+            **{f"slide_origin_{a}": p._slide_origin[j] for j, a in enumerate("xyz")},
+            "max_torque": rs.max_torque,
+            "max_joint_speed": rs.max_joint_speed,
+            "max_loop_closure_error": rs.max_loop_closure_error,
+        }
+        self.plant_f = np.array([values[n] for n in kernels.PLANT_FIELDS], dtype=float)
         self.loop_rows = np.asarray(p._loop_rows, dtype=np.int64)
         self.ref10 = np.ascontiguousarray(
             np.column_stack([ref.t, ref.delta, ref.delta_dot, ref.delta_ddot])
         )
+        assert self.ref10.shape[1] == kernels.REF_WIDTH
         self.rows = np.zeros((len(ref.t), kernels.ROW_QPOS + m.nq))
         self.out = np.zeros(1)
         c = controller

@@ -2,9 +2,10 @@
 
 Prints, in one run on this machine (one core): physics steps per second of ``mj_step`` alone on
 the scene at the default timestep; then for the paper scenario at the default rates the closed
-loop with each nominal model and both ways of driving MuJoCo (the runner's own Python loop and
-``mujoco.set_mjcb_control``), as simulated seconds per wall second (realtime factor) and as the
-ratio to bare physics; and a profile of the default closed loop (where the time goes).
+loop with each nominal model and each loop (``compiled``, the runner's own ``python`` loop and
+``callback`` = ``mujoco.set_mjcb_control``), as simulated seconds per wall second (realtime
+factor) and as the ratio to bare physics; then where the time goes: the pieces of a compiled
+tick timed one at a time, and a profile of the Python loop with the Pinocchio nominal model.
 
 Usage:
     python scripts/bench_sim.py [--duration 2] [--no-profile]
@@ -72,8 +73,8 @@ def compiled_tick_breakdown(scenario, repeats: int = 20000) -> dict[str, float]:
     args = list(loop._tick_args(0))
     dadr, idx, plant_f = loop.idx[3:6], loop.idx, loop.plant_f
     out = {
-        "tick kernel (observe, M C G, ARC, log row, uncertainty)": timed(
-            lambda k: kernels.tick(k, *args[1:])
+        "tick kernel (checks, observe, M C G, ARC, log row, uncertainty)": timed(
+            lambda k: kernels.tick(max(k, 1), *args[1:])  # k > 0: with the divergence checks
         ),
         "apply_uncertainty kernel (between physics steps)": timed(
             lambda k: kernels.apply_uncertainty(
@@ -88,11 +89,6 @@ def compiled_tick_breakdown(scenario, repeats: int = 20000) -> dict[str, float]:
                 m.body_inertia,
                 d.qfrc_applied,
             )  # fmt: skip
-        ),
-        "check kernel (finite, speed, loop closure)": timed(
-            lambda k: kernels.check(
-                d.qpos, d.qvel, d.efc_pos, loop.loop_rows, idx, plant_f, loop.out
-            )
         ),
     }
     d.qpos[:], d.qvel[:], d.ctrl[:], d.qfrc_applied[:] = snapshot
@@ -142,14 +138,16 @@ def main() -> None:
         print(f"  {us:6.2f}  {name}")
     n = rs.substeps()
     parts = pieces["mj_step (one physics step)"] * n
-    kernels_us = sum(us for name, us in pieces.items() if "kernel" in name and "apply" not in name)
+    kernels_us = pieces["tick kernel (checks, observe, M C G, ARC, log row, uncertainty)"]
     kernels_us += pieces["apply_uncertainty kernel (between physics steps)"] * (n - 1)
     print(
         f"  per tick: {parts:.1f} us physics + {kernels_us:.1f} us kernels = "
         f"{parts + kernels_us:.1f} us (the closed-loop row above is the whole loop, measured)"
     )
     profiler = cProfile.Profile()
-    pin = base.with_overrides({"controller.nominal_model": "pinocchio-lumped"})
+    pin = base.with_overrides(
+        {"controller.nominal_model": "pinocchio-lumped", "run.loop": "python"}
+    )
     profiler.enable()
     runner.run(pin, record_qpos=True)
     profiler.disable()
