@@ -523,6 +523,14 @@ def export_pinocchio(nominal) -> tuple[np.ndarray, np.ndarray]:
     floats["config"] = np.array(
         [nominal._a0, 1.0 / nominal.geometry.lp, *nominal._cos_alpha, *nominal._sin_alpha]
     )
+    # The kernels' fixed sizes: 3 active joints, 2 rods per arm, a square loop-closure block.
+    sizes = (len(ints["active_v"]), ints["iq_rods"].size, len(frames) % 2)
+    if sizes != (3, 12, 0) or nv - 3 != 3 * (len(frames) // 2):
+        raise ModelError(
+            nominal.path,
+            f"the compiled twin needs 3 active joints, 12 rod joints and nv - 3 = 3 x loops; "
+            f"got {sizes[0]} active, {sizes[1]} rod joints, nv={nv}, {len(frames) // 2} loops",
+        )
     header = [nj, nv, model.nq, len(frames)]
     int_parts = [ints[k].ravel() for k in PIN_INT_FIELDS]
     float_parts = [np.ascontiguousarray(floats[k], dtype=float).ravel() for k in PIN_FLOAT_FIELDS]
@@ -879,8 +887,8 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
     tmp, ic = np.empty((3, 3)), np.empty((3, 3))
     for i in range(1, nj):
         m = body_mass[i]
-        if m == 0.0:
-            continue
+        if m == 0.0 and not np.any(inertia[i]):
+            continue  # no inertia at all (the carriages): nothing to add
         big_a[:, :] = 0.0
         big_adot[:, :] = 0.0
         for n in range(MAX_SUPPORT):

@@ -22,6 +22,7 @@ to then is kept. Ctrl-C stops a run the same way. Same scenario, same log, bit f
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time as _time
@@ -32,7 +33,12 @@ import numpy as np
 
 from delta_arc import kernels, mjcf
 from delta_arc.control import ARC, ARCParameters, Controller, NominalControl, Observation, PDGravity
-from delta_arc.errors import ConfigError, ConfigurationOutsideWorkspace, SimulationDiverged
+from delta_arc.errors import (
+    ConfigError,
+    ConfigurationOutsideWorkspace,
+    ModelError,
+    SimulationDiverged,
+)
 from delta_arc.geometry import DeltaGeometry
 from delta_arc.nominal import LumpedNominal, NominalModel, PinocchioNominal
 from delta_arc.ode import OdePlant
@@ -318,12 +324,10 @@ def _warm_up(plant, controller, ref: JointReference, dt: float) -> None:
     obs = Observation(
         0.0, plant.delta, plant.delta_dot, ref.delta[0], ref.delta_dot[0], ref.delta_ddot[0]
     )
-    try:
+    # Outside the workspace: the run itself reports it, at its time.
+    with contextlib.suppress(ConfigurationOutsideWorkspace):
         controller.step(obs, dt)
-    except ConfigurationOutsideWorkspace:
-        pass  # the run itself reports it, at its time
-    finally:
-        controller.reset()
+    controller.reset()
     plant.uncertainty.joint_load_floats(0.0, obs.delta_dot)
     plant.last_loop_closure_error()
 
@@ -480,6 +484,11 @@ def resolve_loop(requested: str, plant, model: NominalModel, controller: Control
 def _compiled_unsupported(model: NominalModel, controller: Controller) -> str | None:
     if type(model) not in (LumpedNominal, PinocchioNominal):
         return f"the compiled loop has no kernel for the nominal model {model.name!r}"
+    if isinstance(model, PinocchioNominal):
+        try:
+            model.compiled_arrays()
+        except ModelError as exc:
+            return f"the compiled twin cannot take this model: {exc}"
     if type(controller) not in (ARC, NominalControl, PDGravity):
         return f"the compiled loop has no kernel for controller {type(controller).__name__}"
     return None

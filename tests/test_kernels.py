@@ -88,3 +88,16 @@ def test_compiled_twin_refuses_what_pinocchio_refuses(pin_model):
     with pytest.raises(ConfigurationOutsideWorkspace) as ref:
         pin_model.terms(outside, np.zeros(3))
     assert twin.value.reason == ref.value.reason
+
+
+def test_compiled_twin_counts_a_massless_body_with_rotational_inertia():
+    import pinocchio as pin
+
+    from delta_arc import mjcf
+    from delta_arc.nominal import PinocchioNominal
+
+    model = PinocchioNominal("lumped")
+    arm = model.model.getJointId(mjcf.ACTIVE_JOINTS[0])
+    model.model.inertias[arm] = pin.Inertia(0.0, np.zeros(3), np.diag([1e-3, 2e-3, 3e-3]))
+    model.set_platform_mass(model.platform_mass)  # drops the exported arrays: re-exported
+    assert_twin_equals_pinocchio(model, np.array([0.2, 0.4, 0.3]), np.array([1.0, -0.5, 0.2]))
