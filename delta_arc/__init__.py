@@ -1,22 +1,199 @@
-"""delta_arc: adaptive robust control of a Delta robot under fuzzy uncertainty, as a testbed."""
+"""delta_arc: a testbed for controlling a Delta parallel robot under uncertainty.
 
+The public API, everything a user needs (see the README's "Python API" and ``docs/api.md``):
+
+- scenarios: `load_scenario`, `scenario_from_dict`, `Scenario` (``with_overrides``);
+- the robot and its models: `DeltaGeometry`, `DeltaPlant`, `OdePlant`, `Uncertainty`,
+  `NominalModel` (+ `CompiledNominal`), `LumpedNominal`, `PinocchioNominal`;
+- controllers: `Controller` (Python), `KernelController` (compiled), `CompiledController`,
+  `Observation`, the built-ins `ARC`, `NominalControl`, `PDGravity`;
+- trajectories: `Trajectory`, `JointTrajectory`, `Helix`, `PickAndPlace`, `FixedPoint`,
+  `Waypoints`;
+- running: `run` (-> `RunResult` with its `RunLog`), `build_controller`, `build_nominal`,
+  `build_plant`, `build_trajectory`, `build_uncertainty`;
+- outputs: `simulate_to_directory` (summary, log, figures, recording, video), `Outputs`;
+- errors: `DeltaArcError` and its subclasses.
+
+Names load on first use, so ``import delta_arc`` (and the command line) stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
 import os
+from typing import TYPE_CHECKING, Any
 
 # Every matrix here is at most 21 x 21: multithreaded BLAS only adds overhead, and with a busy
 # second core OpenBLAS's spinning threads make a control tick ~10x slower. Set before numpy
-# loads BLAS; `delta_arc.runner.run` also limits the pools at run time (threadpoolctl).
+# loads BLAS; `delta_arc.run` also limits the pools at run time (threadpoolctl).
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-# numba caches the compiled kernels (delta_arc/kernels.py) next to their source, else under the
-# home directory, and refuses to import them when neither is writable (read-only installs,
-# some containers): fall back to the temporary directory there.
-if "NUMBA_CACHE_DIR" not in os.environ and not os.access(os.path.dirname(__file__), os.W_OK):
-    import tempfile
+from delta_arc.errors import (  # noqa: E402
+    ConfigError,
+    ConfigurationOutsideWorkspace,
+    DeltaArcError,
+    ModelError,
+    ShapeError,
+    SimulationDiverged,
+    UnknownNameError,
+    UnreachablePoint,
+)
 
-    os.environ["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "delta_arc-numba-cache")
+__version__ = "0.2.0"
 
-from delta_arc.errors import DeltaArcError  # noqa: E402
+#: public name -> module that defines it
+_LAZY = {
+    "Scenario": "delta_arc.sim.scenario",
+    "DeltaGeometry": "delta_arc.robot.geometry",
+    "DeltaPlant": "delta_arc.dynamics.plant",
+    "OdePlant": "delta_arc.dynamics.ode",
+    "Uncertainty": "delta_arc.dynamics.uncertainty",
+    "NominalModel": "delta_arc.dynamics.nominal",
+    "CompiledNominal": "delta_arc.dynamics.nominal",
+    "DynamicsTerms": "delta_arc.dynamics.nominal",
+    "LumpedNominal": "delta_arc.dynamics.nominal",
+    "PinocchioNominal": "delta_arc.dynamics.nominal",
+    "Controller": "delta_arc.control",
+    "KernelController": "delta_arc.control",
+    "CompiledController": "delta_arc.control",
+    "BuildContext": "delta_arc.control",
+    "Observation": "delta_arc.control",
+    "ARC": "delta_arc.control",
+    "ARCParameters": "delta_arc.control",
+    "NominalControl": "delta_arc.control",
+    "PDGravity": "delta_arc.control",
+    "Trajectory": "delta_arc.trajectory",
+    "JointTrajectory": "delta_arc.trajectory",
+    "JointReference": "delta_arc.trajectory",
+    "Helix": "delta_arc.trajectory",
+    "PickAndPlace": "delta_arc.trajectory",
+    "FixedPoint": "delta_arc.trajectory",
+    "Waypoints": "delta_arc.trajectory",
+    "run": "delta_arc.sim.runner",
+    "RunResult": "delta_arc.sim.runner",
+    "build_controller": "delta_arc.sim.runner",
+    "build_nominal": "delta_arc.sim.runner",
+    "build_plant": "delta_arc.sim.runner",
+    "build_trajectory": "delta_arc.sim.runner",
+    "build_uncertainty": "delta_arc.sim.runner",
+    "RunLog": "delta_arc.sim.runlog",
+    "simulate_to_directory": "delta_arc.outputs.run_dir",
+    "Outputs": "delta_arc.outputs.run_dir",
+}
+_RENAMED = {"load_scenario": ("delta_arc.sim.scenario", "load"),
+            "scenario_from_dict": ("delta_arc.sim.scenario", "from_dict")}  # fmt: skip
 
-__all__ = ["DeltaArcError", "__version__"]
-__version__ = "0.1.0"
+__all__ = [
+    "ARC",
+    "ARCParameters",
+    "BuildContext",
+    "CompiledController",
+    "CompiledNominal",
+    "ConfigError",
+    "ConfigurationOutsideWorkspace",
+    "Controller",
+    "DeltaArcError",
+    "DeltaGeometry",
+    "DeltaPlant",
+    "DynamicsTerms",
+    "FixedPoint",
+    "Helix",
+    "JointReference",
+    "JointTrajectory",
+    "KernelController",
+    "LumpedNominal",
+    "ModelError",
+    "NominalControl",
+    "NominalModel",
+    "Observation",
+    "OdePlant",
+    "Outputs",
+    "PDGravity",
+    "PickAndPlace",
+    "PinocchioNominal",
+    "RunLog",
+    "RunResult",
+    "Scenario",
+    "ShapeError",
+    "SimulationDiverged",
+    "Trajectory",
+    "Uncertainty",
+    "UnknownNameError",
+    "UnreachablePoint",
+    "Waypoints",
+    "__version__",
+    "build_controller",
+    "build_nominal",
+    "build_plant",
+    "build_trajectory",
+    "build_uncertainty",
+    "load_scenario",
+    "run",
+    "scenario_from_dict",
+    "simulate_to_directory",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    elif name in _RENAMED:
+        module, attr = _RENAMED[name]
+        value = getattr(importlib.import_module(module), attr)
+    else:
+        raise AttributeError(f"module 'delta_arc' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what type checkers and IDEs see
+    from delta_arc.control import (
+        ARC,
+        ARCParameters,
+        BuildContext,
+        CompiledController,
+        Controller,
+        KernelController,
+        NominalControl,
+        Observation,
+        PDGravity,
+    )
+    from delta_arc.dynamics.nominal import (
+        CompiledNominal,
+        DynamicsTerms,
+        LumpedNominal,
+        NominalModel,
+        PinocchioNominal,
+    )
+    from delta_arc.dynamics.ode import OdePlant
+    from delta_arc.dynamics.plant import DeltaPlant
+    from delta_arc.dynamics.uncertainty import Uncertainty
+    from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
+    from delta_arc.robot.geometry import DeltaGeometry
+    from delta_arc.sim.runlog import RunLog
+    from delta_arc.sim.runner import (
+        RunResult,
+        build_controller,
+        build_nominal,
+        build_plant,
+        build_trajectory,
+        build_uncertainty,
+        run,
+    )
+    from delta_arc.sim.scenario import Scenario
+    from delta_arc.sim.scenario import from_dict as scenario_from_dict
+    from delta_arc.sim.scenario import load as load_scenario
+    from delta_arc.trajectory import (
+        FixedPoint,
+        Helix,
+        JointReference,
+        JointTrajectory,
+        PickAndPlace,
+        Trajectory,
+        Waypoints,
+    )

@@ -59,7 +59,14 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--scenario", default="paper", help="shipped scenario name or FILE.toml")
-    p.add_argument("--controller", choices=("arc", "nominal", "pd"), help="sets controller.kind")
+    p.add_argument(
+        "--controller",
+        metavar="KIND",
+        help=(
+            "sets controller.kind: arc, nominal, pd, an installed plugin's name, "
+            "package.module:Class or path/to/file.py:Class"
+        ),
+    )
     p.add_argument("--plant", choices=("mujoco", "mujoco-lumped", "ode"), help="sets run.plant")
     p.add_argument("--duration", type=float, metavar="S", help="sets run.duration [s]")
     p.add_argument("--control-rate", type=float, metavar="HZ", help="sets run.control_rate_hz")
@@ -92,7 +99,7 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
 
 def scenario_from_args(args: argparse.Namespace):
     """The scenario named by --scenario with the shortcut options and every --set applied."""
-    from delta_arc import scenario as sc
+    from delta_arc.sim import scenario as sc
 
     base = sc.load(args.scenario)
     overrides = dict(sc.parse_override(text) for text in args.set)
@@ -109,7 +116,7 @@ def scenario_from_args(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from delta_arc.experiment import Outputs, simulate_to_directory
+    from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
 
     scenario = scenario_from_args(args)
     outputs = Outputs(
@@ -143,7 +150,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _format_summary(summary: dict) -> str:
-    from delta_arc.runner import SUMMARY_KEYS
+    from delta_arc.sim.runner import SUMMARY_KEYS
 
     lines = []
     for key in SUMMARY_KEYS:
@@ -230,7 +237,7 @@ def _kappa0(text: str) -> float:
     from delta_arc.errors import ConfigError
 
     if text in ("path", "workspace"):
-        from delta_arc.nominal import kappa0_estimates
+        from delta_arc.dynamics.nominal import kappa0_estimates
 
         return kappa0_estimates()[text]
     try:
@@ -373,9 +380,9 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from delta_arc import sweep
     from delta_arc.errors import ConfigError
-    from delta_arc.scenario import parse_override
+    from delta_arc.sim.scenario import parse_override
+    from delta_arc.studies import sweep
 
     if args.spec is None and not args.grid:
         shipped = ", ".join(sweep.shipped_specs())
@@ -445,7 +452,7 @@ def _add_reproduce_parser(sub: argparse._SubParsersAction) -> None:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from delta_arc.reproduce import ReproduceSettings, reproduce
+    from delta_arc.studies.reproduce import ReproduceSettings, reproduce
 
     settings = ReproduceSettings.quick() if args.quick else ReproduceSettings()
     if args.no_video:
@@ -486,7 +493,7 @@ def _add_inspect_parser(sub: argparse._SubParsersAction) -> None:
 def _cmd_inspect(args: argparse.Namespace) -> int:
     import json
 
-    from delta_arc import recording
+    from delta_arc.outputs import recording
 
     info = recording.read_recording(args.file)
     if args.json:
@@ -542,8 +549,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (see render.py)
-    from delta_arc import render
-    from delta_arc.runlog import RunLog
+    from delta_arc.outputs import render
+    from delta_arc.sim.runlog import RunLog
 
     source = Path(args.run_dir)
     log_path = source if source.is_file() else source / "log.npz"

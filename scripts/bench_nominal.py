@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from delta_arc.geometry import DeltaGeometry
-from delta_arc.nominal import LumpedNominal, PinocchioNominal
+from delta_arc.dynamics.nominal import LumpedNominal, PinocchioNominal
+from delta_arc.robot.geometry import DeltaGeometry
 
 
 def per_call_us(terms, states, repeat: int) -> float:

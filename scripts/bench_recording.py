@@ -16,8 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from delta_arc import recording
-from delta_arc.runlog import RunLog
+from delta_arc.outputs import recording
+from delta_arc.sim.runlog import RunLog
 
 
 def main() -> None:

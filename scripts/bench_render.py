@@ -16,7 +16,10 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from delta_arc import recording, render  # noqa: E402
+from delta_arc.outputs import (
+    recording,
+    render,  # noqa: E402
+)
 
 
 def main() -> None:

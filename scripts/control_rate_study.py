@@ -16,8 +16,8 @@ import argparse
 import json
 import math
 
-from delta_arc import runner
-from delta_arc import scenario as sc
+from delta_arc.sim import runner
+from delta_arc.sim import scenario as sc
 
 DEFAULT_RATES = (1000.0, 2000.0, 2500.0, 3000.0, 10000.0 / 3.0, 4000.0, 5000.0, 8000.0, 10000.0)
 

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from delta_arc import mjcf
+from delta_arc.robot import mjcf
 
 
 def main() -> None:

@@ -22,10 +22,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from delta_arc import mjcf
-from delta_arc.geometry import HOME_DELTA
-from delta_arc.plant import DeltaPlant
-from delta_arc.uncertainty import Uncertainty
+from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.uncertainty import Uncertainty
+from delta_arc.robot import mjcf
+from delta_arc.robot.geometry import HOME_DELTA
 
 KP, KD = 60.0, 2.0  # [N m/rad], [N m s/rad]: stiff for this 0.01 kg m^2 arm
 AMPLITUDE, FREQUENCY = 0.3, 1.0  # [rad], [Hz]

@@ -32,11 +32,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from delta_arc import _validate as v
-from delta_arc import kernels
-from delta_arc.control.base import Controller, Observation
-from delta_arc.geometry import vec3
-from delta_arc.nominal import NominalModel
-from delta_arc.uncertainty import Uncertainty
+from delta_arc._jit import kernel
+from delta_arc.control.base import BuildContext, Controller, KernelController
+from delta_arc.dynamics.nominal import NominalModel
+from delta_arc.dynamics.uncertainty import Uncertainty, joint_load
+from delta_arc.errors import ConfigError
+
+#: Layout of the ARC parameter array, followed by the nominal uncertainty's array.
+ARC_FIELDS = (
+    "a", "b", "d", "gamma", "eps", "v1", "v2", "v3",
+    "leakage_negative", "dead_zone_paper", "gamma_quadratic", "integrator_exact",
+)  # fmt: skip
+_NARC = len(ARC_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -47,7 +54,10 @@ class ARCParameters:
         a: A = a I, the sliding-variable slope [1/s].
         b: B = b I, the proportional gain of C2 [N m/rad].
         d: D = d I, the derivative gain of C2 [N m s/rad].
-        gamma: Robust gain gamma of C3 (paper's gamma_opt for beta = (1, 1, 1): 6.78).
+        gamma: Robust gain gamma of C3, or ``"design"``: gamma_opt of the fuzzy optimal design
+            for ``beta`` (the paper's 6.78 for beta = (1, 1, 1)).
+        beta: Weights (beta1, beta2, beta3) of the fuzzy performance index (``gamma="design"``).
+        design_mode: Omega mode of the design: ``"paper"`` or ``"full"``.
         eps: Dead-zone threshold epsilon.
         v1: Adaptation gain.
         v2: Exponential leakage gain.
@@ -62,7 +72,9 @@ class ARCParameters:
     a: float = 5.0
     b: float = 1.0
     d: float = 1.0
-    gamma: float = 6.78
+    gamma: float | str = "design"
+    beta: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    design_mode: str = "paper"
     eps: float = 0.01
     v1: float = 2.0
     v2: float = 0.5
@@ -74,8 +86,18 @@ class ARCParameters:
     adaptation_integrator: str = "exact"
 
     def __post_init__(self) -> None:
-        for name in ("a", "b", "d", "gamma", "eps", "rho_hat0"):
+        for name in ("a", "b", "d", "eps", "rho_hat0"):
             v.positive(f"controller.{name}", getattr(self, name))
+        if isinstance(self.gamma, str):
+            if self.gamma != "design":
+                raise ConfigError("controller.gamma", self.gamma, 'a number > 0 or "design"')
+        else:
+            v.positive("controller.gamma", self.gamma)
+        beta = tuple(float(b) for b in v.vector("controller.beta", self.beta))
+        object.__setattr__(self, "beta", beta)
+        for k, b in enumerate(beta):
+            v.positive(f"controller.beta[{k}]", b)
+        v.one_of("controller.design_mode", self.design_mode, ("paper", "full"))
         for name in ("v1", "v2", "v3"):
             v.non_negative(f"controller.{name}", getattr(self, name))
         v.one_of("controller.leakage_exponent", self.leakage_exponent, ("negative", "positive"))
@@ -83,88 +105,180 @@ class ARCParameters:
         v.one_of("controller.gamma_form", self.gamma_form, ("paper", "quadratic"))
         v.one_of("controller.adaptation_integrator", self.adaptation_integrator, ("exact", "euler"))
 
+    def resolved(self) -> tuple[ARCParameters, dict]:
+        """A copy with a numeric gamma (gamma_opt of the design for ``"design"``) and its origin.
 
-class ARC(Controller):
-    """Adaptive robust control, eqs. 20-25 (see module docstring).
+        Returns:
+            ``(params, info)``; info records where gamma came from (and J_min for a design).
+        """
+        if not isinstance(self.gamma, str):
+            return self, {"gamma": float(self.gamma), "gamma_source": "given"}
+        from dataclasses import replace
+
+        from delta_arc import design
+
+        result = design.design(design.Weights.of(self.beta), mode=self.design_mode)
+        gamma = float(result.gamma_opt)
+        info = {
+            "gamma": gamma,
+            "gamma_source": f"design({self.design_mode}) for beta={list(self.beta)}",
+            "J_min": float(result.j_min),
+        }
+        return replace(self, gamma=gamma), info
+
+    def array(self, nominal: Uncertainty) -> np.ndarray:
+        """The kernel's parameter array: `ARC_FIELDS`, then ``nominal``'s uncertainty array.
+
+        Raises:
+            ConfigError: While gamma is still ``"design"`` (see `resolved`).
+        """
+        if isinstance(self.gamma, str):
+            raise ConfigError("controller.gamma", self.gamma, "a number (call resolved() first)")
+        own = [
+            self.a, self.b, self.d, self.gamma, self.eps, self.v1, self.v2, self.v3,
+            float(self.leakage_exponent == "negative"), float(self.dead_zone == "paper"),
+            float(self.gamma_form == "quadratic"), float(self.adaptation_integrator == "exact"),
+        ]  # fmt: skip
+        return np.concatenate([np.array(own, dtype=float), nominal.params])
+
+
+class ARC(KernelController):
+    """Adaptive robust control, eqs. 20-25 (see module docstring); kernel `arc_step`.
 
     Args:
         model: The nominal model (M, C, G) the controller believes in.
-        params: Gains and adaptation constants.
+        params: Gains and adaptation constants (gamma ``"design"`` is resolved here).
         uncertainty: Supplies the nominal friction law and disturbance Fe_bar that C1 cancels
             (its bounds are ignored: the controller only knows nominal values).
-        torque_limit: Optional per-motor limit [N m].
     """
 
     name = "arc"
-    _kind = kernels.KIND_ARC
+    Parameters = ARCParameters
+    kernel = None  # set below, after the kernels are defined
 
     def __init__(
         self,
         model: NominalModel,
         params: ARCParameters | None = None,
         uncertainty: Uncertainty | None = None,
-        torque_limit: float | None = None,
     ) -> None:
-        super().__init__(torque_limit)
-        self.model = model
-        self.params = params or ARCParameters()
+        if not isinstance(model, NominalModel):
+            raise ConfigError(
+                f"{type(self).__name__}(model)", model, "a NominalModel (e.g. LumpedNominal())"
+            )
+        super().__init__(model)
+        if params is not None and not isinstance(params, ARCParameters):
+            raise ConfigError(f"{type(self).__name__}(params)", params, "an ARCParameters")
+        if uncertainty is not None and not isinstance(uncertainty, Uncertainty):
+            raise ConfigError(f"{type(self).__name__}(uncertainty)", uncertainty, "an Uncertainty")
+        self.params, self.info = (params or ARCParameters()).resolved()
         # Bounds zeroed: the nominal load does not depend on time.
         self.nominal = (uncertainty or Uncertainty()).nominal()
         self.reset()
 
+    @classmethod
+    def from_parameters(cls, params: ARCParameters, context: BuildContext) -> Controller:
+        """See `Controller.from_parameters`."""
+        return cls(context.model, params, context.uncertainty)
+
     @property
-    def params(self) -> ARCParameters:
-        """Gains and adaptation constants (settable: the kernel's array follows)."""
-        return self._params
+    def gamma(self) -> float:
+        """The robust gain in use."""
+        return float(self.params.gamma)
 
-    @params.setter
-    def params(self, params: ARCParameters) -> None:
-        self._params = params
-        # The limit is applied by Controller.step, not in the kernel.
-        self._prm = kernels.controller_params(self._kind, params)
+    def kernel_params(self) -> np.ndarray:
+        """`ARCParameters.array` with the nominal uncertainty."""
+        return self.params.array(self.nominal)
 
-    def reset(self) -> None:
-        """Restores rho_hat(t0)."""
-        self.rho_hat = self.params.rho_hat0
-        self.gamma_bound = math.nan
+    def initial_state(self) -> np.ndarray:
+        """[rho_hat(t0)]."""
+        return np.array([self.params.rho_hat0])
 
-    def parts(self, o: Observation) -> tuple[list[float], list[float], list[float], float]:
+    @property
+    def rho_hat_now(self) -> float:
+        """The current estimate (advanced past the last torque)."""
+        return float(self._state[0])
+
+    def parts(self, o) -> tuple[list[float], list[float], list[float], float]:
         """C1, C2, s and the bound factor g = Gamma_rho at a tick (no state change)."""
         mass, cor, grav = self.model.terms(o.delta, o.delta_dot)
+        obs = o.as_array()
         c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
-        d, rate, d_d, d_dot, d_ddot = _arrays(o)
-        load = self._nominal_load(rate)
-        g = kernels.arc_parts(
-            mass, cor, grav, load, d, rate, d_d, d_dot, d_ddot, self._prm, c1, c2, s
-        )
+        prm = self.kernel_params()
+        load = np.empty(3)
+        joint_load(0.0, obs[4:7], prm[_NARC:], load)
+        g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
         return c1.tolist(), c2.tolist(), s.tolist(), float(g)
 
-    def _nominal_load(self, rate: np.ndarray) -> np.ndarray:
-        """Fe_bar + Mf_bar(delta_dot): the nominal disturbance and friction C1 cancels [N m]."""
-        out = np.empty(3)
-        kernels.joint_load(0.0, rate, self.nominal.params, out)
-        return out
 
-    def compute(self, observation: Observation, dt: float) -> np.ndarray:
-        """C1 + C2 + C3, then advances rho_hat over the period ``dt`` (`kernels.control_torque`)."""
-        o = observation
-        mass, cor, grav = self.model.terms(o.delta, o.delta_dot)
-        state = np.array([self.rho_hat, self.gamma_bound])
-        tau = np.empty(3)
-        d, rate, d_d, d_dot, d_ddot = _arrays(o)
-        load = self._nominal_load(rate)
-        kernels.control_torque(
-            mass, cor, grav, load, d, rate, d_d, d_dot, d_ddot, self._prm, state, float(dt), tau
-        )
-        if self._kind == kernels.KIND_ARC:
-            self.rho_hat, self.gamma_bound = float(state[0]), float(state[1])
-        return tau
+# --- compiled kernels ----------------------------------------------------------------------------
 
 
-def _arrays(o: Observation) -> list[np.ndarray]:
-    """Delta, delta_dot and the reference of an observation as (3,) float64 arrays (kernel inputs).
+@kernel
+def arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s):  # pragma: no cover - compiled
+    """C1, C2 and s into the given arrays; returns the bound factor g (`ARC.parts`)."""
+    a = prm[0]
+    r, r_dot = np.empty(3), np.empty(3)
+    acc_ref, vel_ref = np.empty(3), np.empty(3)
+    for k in range(3):
+        r[k] = obs[1 + k] - obs[7 + k]
+        r_dot[k] = obs[4 + k] - obs[10 + k]
+        acc_ref[k] = obs[13 + k] - a * r_dot[k]  # delta_d_ddot - A r_dot
+        vel_ref[k] = obs[10 + k] - a * r[k]  # delta_d_dot - A r
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            acc += mass[i, j] * acc_ref[j] + cor[i, j] * vel_ref[j]
+        c1[i] = acc + grav[i] + load[i]
+        c2[i] = -prm[1] * r[i] - prm[2] * r_dot[i]
+        s[i] = r_dot[i] + a * r[i]
+    norm_vel = math.sqrt(vel_ref[0] ** 2 + vel_ref[1] ** 2 + vel_ref[2] ** 2)
+    g = math.sqrt(acc_ref[0] ** 2 + acc_ref[1] ** 2 + acc_ref[2] ** 2) + norm_vel + 1.0
+    if prm[10] != 0.0:
+        g += norm_vel * norm_vel
+    return g
 
-    Raises:
-        ShapeError: For a field not of shape (3,).
-    """
-    return [vec3(name, x) for name, x in zip(o._fields[1:], o[1:], strict=True)]
+
+@kernel
+def adapt(rho, s_norm, g, dt, prm):  # pragma: no cover - compiled
+    """rho_hat after one control period of the adaptive law (leakage + dead zone)."""
+    exponent = -s_norm if prm[8] != 0.0 else s_norm
+    leak = prm[6] * math.exp(exponent) + prm[7]
+    adapting = prm[9] == 0.0 or s_norm * g > prm[4]
+    drive = prm[5] * s_norm * g if adapting else 0.0
+    if prm[11] == 0.0 or leak == 0.0:
+        return rho + dt * (drive - leak * rho)
+    # rho_dot = drive - leak rho with both held: rho -> drive/leak exponentially.
+    target = drive / leak
+    return target + (rho - target) * math.exp(-leak * dt)
+
+
+@kernel
+def arc_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no cover - compiled
+    """C1 + C2 + C3, then rho_hat (``state[0]``) advanced over ``dt``; signals = (rho, Gamma)."""
+    load = np.empty(3)
+    joint_load(0.0, obs[4:7], prm[_NARC:], load)  # the nominal friction and disturbance
+    c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
+    g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
+    rho = state[0]
+    gamma_bound = rho * g
+    signals[0], signals[1] = rho, gamma_bound
+    gain = -prm[3] * gamma_bound * gamma_bound
+    s_norm = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+    state[0] = adapt(rho, s_norm, g, dt, prm)
+    for k in range(3):
+        tau[k] = c1[k] + c2[k] + gain * s[k]
+
+
+@kernel
+def nominal_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no cover
+    """C1 + C2 only (`NominalControl`); same parameter array as `arc_step`."""
+    load = np.empty(3)
+    joint_load(0.0, obs[4:7], prm[_NARC:], load)
+    c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
+    arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
+    for k in range(3):
+        tau[k] = c1[k] + c2[k]
+
+
+ARC.kernel = arc_step

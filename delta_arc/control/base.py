@@ -1,18 +1,55 @@
-"""The controller interface: ``reset()`` and ``step(observation, dt) -> torque``.
+"""The controller protocol: what the runner hands a controller each tick and what it expects back.
+
+Two ways to write a controller, both run by the same fixed-rate loop with the same metrics,
+divergence detection, recordings, videos and sweeps:
+
+- **In Python**: subclass `Controller`, implement `Controller.compute` (and `Controller.reset`
+  when it has state). The run uses the Python loop.
+- **Compiled**: subclass `KernelController` and give it a numba-compiled ``step`` (the class
+  attribute `KernelController.kernel`) with the signature ::
+
+      step(obs, mass, coriolis, gravity, params, state, dt, tau, signals) -> None
+
+  ``obs`` is the (16,) observation array (`OBS_FIELDS`: t, delta, delta_dot, delta_d,
+  delta_d_dot, delta_d_ddot), ``mass`` (3, 3), ``coriolis`` (3, 3) and ``gravity`` (3,) the
+  nominal model's terms at the measured state, ``params`` the controller's read-only float64
+  array (`KernelController.kernel_params`), ``state`` its float64 state (kept from tick to tick;
+  `KernelController.initial_state`), ``dt`` the control period [s]; the step writes the torque
+  into ``tau`` (3,) [N m] and may write ``signals`` (2,): the adaptive estimate rho_hat and the
+  bound Gamma it used (both nan on entry; the log records them). The compiled loop calls the
+  kernel directly, with no Python in between; the Python loop calls the same kernel through
+  `KernelController.compute`, so both loops give the same torques. The built-in `ARC`,
+  `NominalControl` and `PDGravity` are written exactly this way.
 
 Controllers never touch MuJoCo or a clock: the runner hands them the time, the measured state and
-the reference, and the control period ``dt`` they hold the torque over.
+the reference, and the period ``dt`` they hold the torque over. Saturation and motor dynamics
+belong to the actuation stage of the loop, not to a controller.
+
+Parameters a scenario can set are declared by the class attribute ``Parameters``: a frozen
+dataclass whose fields (with defaults) are the keys of the scenario's ``[controller]`` table for
+this kind; the runner builds the controller with `Controller.from_parameters`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from delta_arc import _validate as v
+from delta_arc.errors import ConfigError, ShapeError
+
+if TYPE_CHECKING:
+    from delta_arc.dynamics.nominal import NominalModel
+    from delta_arc.dynamics.uncertainty import Uncertainty
+
+#: Layout of the compiled observation array.
+OBS_FIELDS = ("t", "delta", "delta_dot", "delta_d", "delta_d_dot", "delta_d_ddot")
+OBS_SIZE = 16
 
 
 class Observation(NamedTuple):
@@ -34,26 +71,77 @@ class Observation(NamedTuple):
     delta_d_dot: np.ndarray
     delta_d_ddot: np.ndarray
 
+    def as_array(self) -> np.ndarray:
+        """The (16,) observation array of the compiled protocol (`OBS_FIELDS`).
+
+        Raises:
+            ShapeError: For a vector field not of shape (3,).
+        """
+        out = np.empty(OBS_SIZE)
+        out[0] = float(self.t)
+        for k, (name, x) in enumerate(zip(self._fields[1:], self[1:], strict=True)):
+            arr = np.asarray(x, dtype=float)
+            if arr.shape != (3,):
+                raise ShapeError(f"observation.{name}", arr.shape, (3,))
+            out[1 + 3 * k : 4 + 3 * k] = arr
+        return out
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a controller may need to build itself from a scenario.
+
+    Attributes:
+        model: The nominal model (M, C, G) it believes in.
+        uncertainty: The nominal uncertainty (friction law, disturbance Fe_bar; bounds zero).
+        control_dt: The control period [s].
+    """
+
+    model: NominalModel
+    uncertainty: Uncertainty
+    control_dt: float
+
+
+@dataclass(frozen=True)
+class NoParameters:
+    """A controller without scenario parameters."""
+
 
 class Controller(ABC):
-    """Base class: computes a torque per tick; applies the optional torque limit in one place.
+    """Base class of every controller (see the module docstring).
 
     Args:
-        torque_limit: Per-motor limit |tau_i| <= limit [N m]; ``None`` (default) for none.
+        model: The nominal model the controller believes in (may be ``None`` if unused).
 
     Attributes:
         rho_hat: The adaptive estimate used in the last torque (nan when not adaptive).
         gamma_bound: The uncertainty bound Gamma used in the last torque (nan when unused).
+        info: Extra run metadata (e.g. where a gain came from), merged into the run's summary.
     """
 
-    name = "controller"
+    name: ClassVar[str] = "controller"
+    Parameters: ClassVar[type] = NoParameters
 
-    def __init__(self, torque_limit: float | None = None) -> None:
-        if torque_limit is not None:
-            torque_limit = v.positive("controller.torque_limit", torque_limit)
-        self.torque_limit = torque_limit
+    def __init__(self, model: NominalModel | None = None) -> None:
+        from delta_arc.dynamics.nominal import NominalModel
+
+        if model is not None and not isinstance(model, NominalModel):
+            raise ConfigError(
+                f"{type(self).__name__}(model)", model, "a NominalModel (e.g. LumpedNominal())"
+            )
+        self.model = model
         self.rho_hat = math.nan
         self.gamma_bound = math.nan
+        self.info: dict[str, Any] = {}
+
+    @classmethod
+    def from_parameters(cls, params: Any, context: BuildContext) -> Controller:
+        """Builds the controller from its validated ``Parameters`` and the run's context.
+
+        The default passes the model and every parameter field as keyword arguments.
+        """
+        fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+        return cls(context.model, **fields)  # type: ignore[call-arg]
 
     def reset(self) -> None:
         """Restores the initial internal state (adaptive estimates, ...)."""
@@ -65,16 +153,132 @@ class Controller(ABC):
 
         Args:
             observation: State and reference at this tick.
-            dt: The control period the torque is held for [s].
+            dt: The control period the torque is held for [s], > 0.
 
         Returns:
-            (3,) motor torques [N m], limited to ``torque_limit`` when set.
+            (3,) motor torques [N m] (possibly non-finite: the runner reports that as a
+            divergence).
+
+        Raises:
+            ConfigError: For ``dt`` not > 0.
+            ShapeError: If `compute` returns anything but three numbers.
         """
-        tau = self.compute(observation, dt)
-        if self.torque_limit is not None:
-            tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        v.positive("dt", dt)
+        tau = np.asarray(self.compute(observation, float(dt)), dtype=float)
+        if tau.shape != (3,):
+            raise ShapeError(f"{type(self).__name__}.compute() result", tau.shape, (3,))
         return tau
 
     @abstractmethod
     def compute(self, observation: Observation, dt: float) -> np.ndarray:
-        """The unlimited torque (see `step`)."""
+        """The torque (see `step`), (3,) [N m]."""
+
+    def compiled(self) -> CompiledController | None:
+        """This controller's compiled form, or ``None`` (then runs use the Python loop)."""
+        return None
+
+
+@dataclass(frozen=True)
+class CompiledController:
+    """A controller's compiled form (see the module docstring for ``step``'s signature).
+
+    Attributes:
+        step: The numba-compiled step.
+        params: (n,) float64 parameters, read-only.
+        state: (m,) float64 initial state (copied for each run).
+        owner: The Python controller it belongs to (its state is synced back after a run).
+    """
+
+    step: Any
+    params: np.ndarray
+    state: np.ndarray
+    owner: Any = None
+
+    def __post_init__(self) -> None:
+        from delta_arc._jit import is_compiled
+
+        if not is_compiled(self.step):
+            raise ConfigError(
+                "CompiledController.step", self.step, "a numba-compiled function (@numba.njit)"
+            )
+        for name in ("params", "state"):
+            arr = np.array(getattr(self, name), dtype=np.float64).ravel()
+            arr = arr if arr.size else np.zeros(1)  # numba wants a typed, non-empty array
+            if name == "params":
+                arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+
+class KernelController(Controller):
+    """A controller whose arithmetic is one numba-compiled ``step`` (see the module docstring).
+
+    Subclasses set the class attribute `kernel` and override `kernel_params` (and
+    `initial_state` when the step keeps state). `compute` evaluates the nominal model and runs
+    the kernel, so the Python loop and the compiled loop execute the same code.
+    """
+
+    kernel: ClassVar[Any] = None
+
+    def __init__(self, model: NominalModel | None = None) -> None:
+        super().__init__(model)
+        self._signals = np.full(2, math.nan)
+        self._tau = np.empty(3)
+        self._state = np.zeros(1)
+
+    def kernel_params(self) -> np.ndarray:
+        """The kernel's float64 parameter array (default: empty)."""
+        return np.zeros(0)
+
+    def initial_state(self) -> np.ndarray:
+        """The kernel's state at t0 (default: empty)."""
+        return np.zeros(0)
+
+    def reset(self) -> None:
+        """Restores the kernel's initial state."""
+        super().reset()
+        self._form = self.compiled()
+        self._state = self._form.state.copy()
+
+    def compiled(self) -> CompiledController:
+        """`kernel` with `kernel_params` and `initial_state`.
+
+        Raises:
+            ConfigError: If the class sets no compiled `kernel`.
+        """
+        return CompiledController(
+            type(self).kernel, self.kernel_params(), self.initial_state(), owner=self
+        )
+
+    def sync_state(self, state: np.ndarray, signals: np.ndarray) -> None:
+        """Takes over the state a compiled run left (called by the runner after the run)."""
+        self._state = np.array(state, dtype=float)
+        self.rho_hat, self.gamma_bound = float(signals[0]), float(signals[1])
+
+    def compute(self, observation: Observation, dt: float) -> np.ndarray:
+        """The nominal terms at the measured state, then the kernel (see the module docstring).
+
+        Raises:
+            ConfigurationOutsideWorkspace: If the nominal model cannot be evaluated there.
+        """
+        if not hasattr(self, "_form"):
+            self.reset()
+        obs = observation.as_array()
+        if self.model is not None:
+            terms = self.model.terms(obs[1:4], obs[4:7])
+            mass, cor, grav = terms.mass_matrix, terms.coriolis, terms.gravity
+        else:
+            mass, cor, grav = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3)
+        self._signals[:] = math.nan
+        type(self).kernel(
+            obs,
+            np.ascontiguousarray(mass, dtype=float),
+            np.ascontiguousarray(cor, dtype=float),
+            np.ascontiguousarray(grav, dtype=float),
+            self._form.params,
+            self._state,
+            float(dt),
+            self._tau,
+            self._signals,
+        )
+        self.rho_hat, self.gamma_bound = float(self._signals[0]), float(self._signals[1])
+        return self._tau.copy()

@@ -2,23 +2,72 @@
 
 from __future__ import annotations
 
-from delta_arc import kernels
-from delta_arc.control.arc import ARC
+from dataclasses import dataclass
+
+import numpy as np
+
+from delta_arc import _validate as v
+from delta_arc.control.arc import ARCParameters, nominal_step
+from delta_arc.control.base import BuildContext, Controller, KernelController
+from delta_arc.dynamics.nominal import NominalModel
+from delta_arc.dynamics.uncertainty import Uncertainty
+from delta_arc.errors import ConfigError
 
 
-class NominalControl(ARC):
+@dataclass(frozen=True)
+class NominalParameters:
+    """The gains of C1 + C2 (the ARC's A, B, D).
+
+    Attributes:
+        a: A = a I [1/s].
+        b: B = b I [N m/rad].
+        d: D = d I [N m s/rad].
+    """
+
+    a: float = 5.0
+    b: float = 1.0
+    d: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("a", "b", "d"):
+            v.positive(f"controller.{name}", getattr(self, name))
+
+
+class NominalControl(KernelController):
     """tau = C1 + C2: nominal model compensation plus PD on the error, nothing for uncertainty.
 
-    `ARC.compute` with the kernel's nominal kind (no C3, no adaptation).
-
-    Takes `ARC`'s arguments; of the parameters only A, B and D are used.
+    Args:
+        model: The nominal model.
+        params: A, B, D (an `ARCParameters` is accepted too: its A, B, D are used).
+        uncertainty: Supplies the nominal friction and disturbance C1 cancels.
     """
 
     name = "nominal"
+    Parameters = NominalParameters
+    kernel = nominal_step
 
-    _kind = kernels.KIND_NOMINAL
+    def __init__(
+        self,
+        model: NominalModel,
+        params: NominalParameters | ARCParameters | None = None,
+        uncertainty: Uncertainty | None = None,
+    ) -> None:
+        if not isinstance(model, NominalModel):
+            raise ConfigError("NominalControl(model)", model, "a NominalModel")
+        super().__init__(model)
+        p = params or NominalParameters()
+        if not isinstance(p, NominalParameters | ARCParameters):
+            raise ConfigError("NominalControl(params)", p, "a NominalParameters")
+        self.params = NominalParameters(p.a, p.b, p.d)
+        self.nominal = (uncertainty or Uncertainty()).nominal()
+        self.reset()
 
-    def reset(self) -> None:
-        """No adaptive state: rho_hat and Gamma are reported as nan."""
-        self.rho_hat = float("nan")
-        self.gamma_bound = float("nan")
+    @classmethod
+    def from_parameters(cls, params: NominalParameters, context: BuildContext) -> Controller:
+        """See `Controller.from_parameters`."""
+        return cls(context.model, params, context.uncertainty)
+
+    def kernel_params(self) -> np.ndarray:
+        """The `arc_step` layout (gamma unused)."""
+        p = self.params
+        return ARCParameters(a=p.a, b=p.b, d=p.d, gamma=1.0).array(self.nominal)

@@ -2,40 +2,62 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from delta_arc import _validate as v
-from delta_arc.control.base import Controller, Observation
-from delta_arc.nominal import NominalModel
+from delta_arc._jit import kernel
+from delta_arc.control.base import KernelController
+from delta_arc.dynamics.nominal import NominalModel
+from delta_arc.errors import ConfigError
 
 
-class PDGravity(Controller):
+@dataclass(frozen=True)
+class PDParameters:
+    """Gains of `PDGravity`.
+
+    Attributes:
+        kp: Proportional gain [N m/rad].
+        kd: Derivative gain [N m s/rad].
+    """
+
+    kp: float = 50.0
+    kd: float = 2.0
+
+    def __post_init__(self) -> None:
+        v.non_negative("controller.kp", self.kp)
+        v.non_negative("controller.kd", self.kd)
+
+
+@kernel
+def pd_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no cover - compiled
+    """Tau = G - kp r - kd r_dot."""
+    for k in range(3):
+        tau[k] = grav[k] - prm[0] * (obs[1 + k] - obs[7 + k]) - prm[1] * (obs[4 + k] - obs[10 + k])
+
+
+class PDGravity(KernelController):
     """tau = G(delta) - Kp r - Kd r_dot.
 
     Args:
         model: Nominal model for the gravity term.
         kp: Proportional gain [N m/rad].
         kd: Derivative gain [N m s/rad].
-        torque_limit: Optional per-motor limit [N m].
     """
 
     name = "pd"
+    Parameters = PDParameters
+    kernel = pd_step
 
-    def __init__(
-        self,
-        model: NominalModel,
-        kp: float = 50.0,
-        kd: float = 2.0,
-        torque_limit: float | None = None,
-    ) -> None:
-        super().__init__(torque_limit)
-        self.model = model
-        self.kp = v.non_negative("controller.kp", kp)
-        self.kd = v.non_negative("controller.kd", kd)
+    def __init__(self, model: NominalModel, kp: float = 50.0, kd: float = 2.0) -> None:
+        if not isinstance(model, NominalModel):
+            raise ConfigError("PDGravity(model)", model, "a NominalModel")
+        super().__init__(model)
+        self.params = PDParameters(kp, kd)
+        self.kp, self.kd = self.params.kp, self.params.kd
+        self.reset()
 
-    def compute(self, observation: Observation, dt: float) -> np.ndarray:
-        """See `Controller.compute`."""
-        o = observation
-        r = o.delta - o.delta_d
-        r_dot = o.delta_dot - o.delta_d_dot
-        return self.model.gravity(o.delta) - self.kp * r - self.kd * r_dot
+    def kernel_params(self) -> np.ndarray:
+        """[kp, kd]."""
+        return np.array([self.kp, self.kd])

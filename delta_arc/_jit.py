@@ -1,0 +1,174 @@
+"""Compiled kernels: the ``kernel`` decorator and a disk cache that notices edits in any file.
+
+Every compiled function of delta_arc is declared with `kernel` (numba ``njit`` with
+``cache=True``) in the module of the Python class it speeds up. numba keys a cached function on
+its own file only: a caller in one file that inlines a callee from another would keep loading a
+stale machine code after the callee's file changed. This module registers a cache locator for
+the package's functions whose source stamp is a digest of *every* Python file of the package,
+plus the files of the compiled functions a composed kernel captures (the runner builds its
+loop as a closure over the controller's and the nominal model's kernels, which may be the
+user's). Any edit therefore recompiles what depends on it (tests/test_jit.py edits a copy of a
+kernel and checks the change is picked up).
+
+Cache files go to ``__pycache__`` beside the source when it is writable, else to a per-user
+directory (``$XDG_CACHE_HOME/delta_arc/numba`` or ``~/.cache/delta_arc/numba``), else the
+temporary directory.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from numba import njit
+from numba.core import caching, config
+from numba.core.registry import CPUDispatcher
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+@functools.cache
+def _file_digest(path: str, mtime_ns: int, size: int) -> bytes:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).digest()
+
+
+def _digest_of(paths: list[Path]) -> str:
+    h = hashlib.sha256()
+    for path in sorted(set(paths)):
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        h.update(str(path).encode())
+        h.update(_file_digest(str(path), st.st_mtime_ns, st.st_size))
+    return h.hexdigest()
+
+
+def package_sources() -> list[Path]:
+    """Every Python file of the package (what a package kernel's cache depends on)."""
+    return sorted(PACKAGE_DIR.rglob("*.py"))
+
+
+def _captured_files(py_func: Any) -> list[Path]:
+    """Source files of the compiled functions a closure captures (recursively)."""
+    files: list[Path] = []
+    seen: set[int] = set()
+    stack = [py_func]
+    while stack:
+        fn = stack.pop()
+        if id(fn) in seen:
+            continue
+        seen.add(id(fn))
+        for cell in getattr(fn, "__closure__", None) or ():
+            try:
+                value = cell.cell_contents
+            except ValueError:  # an empty cell
+                continue
+            if isinstance(value, CPUDispatcher):
+                files.append(Path(value.py_func.__code__.co_filename).resolve())
+                stack.append(value.py_func)
+    return files
+
+
+def _in_package(py_file: str) -> bool:
+    try:
+        Path(py_file).resolve().relative_to(PACKAGE_DIR)
+    except ValueError:
+        return False
+    return True
+
+
+class _PackageStampMixin:
+    """Source stamp = digest of the package's files and the captured kernels' files."""
+
+    _py_func: Any
+
+    def get_source_stamp(self) -> str:
+        return _digest_of(package_sources() + _captured_files(self._py_func))
+
+
+class _InTreeLocator(_PackageStampMixin, caching.InTreeCacheLocator):
+    def __init__(self, py_func: Any, py_file: str) -> None:
+        super().__init__(py_func, py_file)
+        self._py_func = py_func
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str):  # type: ignore[override]
+        if config.CACHE_DIR or not _in_package(py_file):  # NUMBA_CACHE_DIR: the user's choice
+            return None
+        return super().from_function(py_func, py_file)
+
+
+def _user_cache_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "delta_arc" / "numba"
+
+
+class _UserWideLocator(_PackageStampMixin, caching.UserProvidedCacheLocator):
+    def __init__(self, py_func: Any, py_file: str) -> None:
+        self._py_file = py_file
+        self._py_func = py_func
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = str(self.root() / self.get_suitable_cache_subpath(py_file))
+
+    @classmethod
+    def root(cls) -> Path:
+        return Path(config.CACHE_DIR) if config.CACHE_DIR else _user_cache_root()
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str):  # type: ignore[override]
+        if not _in_package(py_file):
+            return None
+        self = cls(py_func, py_file)
+        try:
+            self.ensure_cache_path()
+        except OSError:
+            return None
+        return self
+
+
+class _TempLocator(_UserWideLocator):
+    @classmethod
+    def root(cls) -> Path:
+        return Path(tempfile.gettempdir()) / "delta_arc-numba-cache"
+
+
+def _install() -> None:
+    classes = caching.CacheImpl._locator_classes  # numba's ordered list of locators
+    for cls in (_TempLocator, _UserWideLocator, _InTreeLocator):
+        if cls not in classes:
+            classes.insert(0, cls)
+
+
+_install()
+
+#: The decorator of every compiled function of the package: ``@kernel`` or
+#: ``@kernel(inline="always")``.
+kernel = functools.partial(njit, cache=True)
+
+
+def warm_marker(dispatcher: Any) -> Path:
+    """A file whose existence says this kernel's current version was compiled on this machine.
+
+    Keyed on the same digest as the cache, so an edit (or a new user kernel) makes the next run
+    say that it compiles first.
+    """
+    stamp = _digest_of(package_sources() + _captured_files(dispatcher.py_func))
+    name = f"{dispatcher.py_func.__qualname__}-{stamp[:16]}".replace("<", "").replace(">", "")
+    for root in (_user_cache_root(), Path(tempfile.gettempdir()) / "delta_arc-numba-cache"):
+        try:
+            (root / "warm").mkdir(parents=True, exist_ok=True)
+            return root / "warm" / name
+        except OSError:
+            continue
+    return Path(tempfile.gettempdir()) / name
+
+
+def is_compiled(fn: Any) -> bool:
+    """Whether ``fn`` is a numba-compiled function (a dispatcher) the compiled loop can call."""
+    return isinstance(fn, CPUDispatcher)

@@ -1,0 +1,1 @@
+"""How the robot moves: nominal models, the injected uncertainty and the plants (MuJoCo, ode)."""

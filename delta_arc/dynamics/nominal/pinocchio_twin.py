@@ -1,0 +1,593 @@
+"""The compiled twin of `PinocchioNominal`'s reduction: the same M, C, G in one kernel.
+
+`PinocchioNominal` calls Pinocchio for every rigid-body quantity; each call costs microseconds
+of Python overhead, ~70 us per (M, C, G). Here the same reduction runs as one compiled kernel
+(`pin_terms`) on arrays exported from the Pinocchio model (`export_pinocchio`): the kinematic
+tree (joint types, parents, placements), the body inertias, the loop-closure sites and gravity.
+It evaluates what Pinocchio does, in its conventions (spatial vectors linear then angular,
+expressed in the world frame):
+
+- world joint placements and motion subspaces J (``computeJointJacobians``) and their time
+  variation ``dJ_c = v_c x J_c`` (``computeJointJacobiansTimeVariation``);
+- the loop-closure Jacobian K (rod-end minus anchor point Jacobians) and K_dot, then
+  ``S = [I; -K_p^-1 K_a]`` and ``S_dot = [0; -K_p^-1 K_dot S]``;
+- with ``A_b = J_b S`` per body b and its spatial inertia I_b: ``M = sum A_b^T I_b A_b``
+  (crba), ``G = sum A_b^T I_b a_g`` (computeGeneralizedGravity) and
+  ``C = sum A_b^T (I_b A_dot_b + B_b A_b)`` with Pinocchio's Coriolis factorisation
+  ``B_b = I_b.variation(v_b / 2) + forceCross(I_b v_b / 2)`` (computeCoriolisMatrix), which is
+  ``S^T (M_q S_dot + C_q S)``.
+
+It equals `PinocchioNominal.terms` to rounding (tests/dynamics/test_pinocchio_twin.py);
+Pinocchio stays the reference, and the compiled loop runs this twin for the Pinocchio nominal
+models. The model travels as two flat arrays (``ints``, ``floats``) whose layout
+`export_pinocchio` records in the first entries of ``ints`` (`PIN_INT_FIELDS`,
+`PIN_FLOAT_FIELDS`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from delta_arc._jit import kernel
+from delta_arc.errors import ModelError
+from delta_arc.robot.kinematics import (
+    GEOMETRY_FIELDS,
+    STATUS_OK,
+    STATUS_UNASSEMBLABLE,
+    forward,
+    workspace_status,
+)
+
+#: Joint type codes.
+RX, RY, RZ, PX, PY, PZ, SPHERICAL = range(7)
+_JOINT_CODES = {
+    "JointModelRX": RX, "JointModelRY": RY, "JointModelRZ": RZ,
+    "JointModelPX": PX, "JointModelPY": PY, "JointModelPZ": PZ,
+    "JointModelSpherical": SPHERICAL,
+}  # fmt: skip
+
+#: Integer arrays, in order, after the 4-entry header [njoints, nv, nq, nframes].
+PIN_INT_FIELDS = (
+    "jtype", "parent", "idx_q", "idx_v", "nvj", "support", "frame_joint", "active_v",
+    "passive_v", "iq_active", "iq_rods", "iq_slides", "iq_ball",
+)  # fmt: skip
+#: Float arrays, in order.
+PIN_FLOAT_FIELDS = (
+    "rot", "trans", "mass", "lever", "inertia", "frame_rot", "frame_trans", "gravity", "p0",
+    "config",
+)  # fmt: skip
+_HEADER = 4
+_NI = len(PIN_INT_FIELDS)
+#: Most velocity columns a joint and its ancestors span (the ``support`` rows, -1 padded).
+MAX_SUPPORT = 8
+#: `pin_terms` status for a singular loop-closure Jacobian (the other codes: robot.kinematics).
+STATUS_SINGULAR = 50
+
+
+def export_pinocchio(nominal) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(ints, floats)`` arrays of a `nominal.PinocchioNominal` (its current platform mass).
+
+    Raises:
+        ModelError: For a joint type the kernel does not implement.
+    """
+    model, cmap = nominal.model, nominal.map
+    nj, nv = model.njoints, model.nv
+    ints: dict[str, np.ndarray] = {}
+    floats: dict[str, np.ndarray] = {}
+    jtype, support = np.zeros(nj, np.int64), np.full((nj, MAX_SUPPORT), -1, np.int64)
+    for i in range(1, nj):
+        name = model.joints[i].shortname()
+        if name not in _JOINT_CODES:
+            raise ModelError(nominal.path, f"joint {model.names[i]!r} is a {name}: no kernel")
+        jtype[i] = _JOINT_CODES[name]
+        cols: list[int] = []
+        j = i
+        while j > 0:
+            lo = model.joints[j].idx_v
+            cols.extend(range(lo, lo + model.joints[j].nv))
+            j = model.parents[j]
+        if len(cols) > MAX_SUPPORT:
+            raise ModelError(nominal.path, f"joint {model.names[i]!r} has over {MAX_SUPPORT} dofs")
+        support[i, : len(cols)] = sorted(cols)
+    ints["jtype"] = jtype
+    ints["parent"] = np.array(model.parents, np.int64)
+    ints["idx_q"] = np.array([max(j.idx_q, 0) for j in model.joints], np.int64)
+    ints["idx_v"] = np.array([max(j.idx_v, 0) for j in model.joints], np.int64)
+    ints["nvj"] = np.array([0] + [model.joints[i].nv for i in range(1, nj)], np.int64)
+    ints["support"] = support
+    frames = nominal._frame_list  # rod end, anchor, rod end, anchor, ...
+    ints["frame_joint"] = np.array([model.frames[f].parentJoint for f in frames], np.int64)
+    ints["active_v"] = np.asarray(nominal._active_v, np.int64)
+    ints["passive_v"] = np.asarray(nominal._passive_v, np.int64)
+    ints["iq_active"] = np.array(nominal._iq_active, np.int64)
+    ints["iq_rods"] = np.array(nominal._iq_rods, np.int64)  # (arm, side, [pitch, roll])
+    ints["iq_slides"] = np.array(nominal._iq_slides, np.int64)
+    ints["iq_ball"] = np.array([cmap.ball_q], np.int64)
+    floats["rot"] = np.array([m.rotation for m in model.jointPlacements])
+    floats["trans"] = np.array([m.translation for m in model.jointPlacements])
+    floats["mass"] = np.array([y.mass for y in model.inertias])
+    floats["lever"] = np.array([y.lever for y in model.inertias])
+    floats["inertia"] = np.array([y.inertia for y in model.inertias])
+    floats["frame_rot"] = np.array([model.frames[f].placement.rotation for f in frames])
+    floats["frame_trans"] = np.array([model.frames[f].placement.translation for f in frames])
+    floats["gravity"] = np.array(model.gravity.linear)
+    floats["p0"] = np.array(nominal._p0)
+    floats["config"] = np.array(
+        [nominal._a0, 1.0 / nominal.geometry.lp, *nominal._cos_alpha, *nominal._sin_alpha]
+    )
+    # The kernels' fixed sizes: 3 active joints, 2 rods per arm, a square loop-closure block.
+    sizes = (len(ints["active_v"]), ints["iq_rods"].size, len(frames) % 2)
+    if sizes != (3, 12, 0) or nv - 3 != 3 * (len(frames) // 2):
+        raise ModelError(
+            nominal.path,
+            f"the compiled twin needs 3 active joints, 12 rod joints and nv - 3 = 3 x loops; "
+            f"got {sizes[0]} active, {sizes[1]} rod joints, nv={nv}, {len(frames) // 2} loops",
+        )
+    header = [nj, nv, model.nq, len(frames)]
+    int_parts = [ints[k].ravel() for k in PIN_INT_FIELDS]
+    float_parts = [np.ascontiguousarray(floats[k], dtype=float).ravel() for k in PIN_FLOAT_FIELDS]
+    offsets, at = [], _HEADER + len(PIN_INT_FIELDS) + len(PIN_FLOAT_FIELDS)
+    for part in int_parts:
+        offsets.append(at)
+        at += part.size
+    at = 0
+    for part in float_parts:
+        offsets.append(at)
+        at += part.size
+    packed_ints = np.concatenate([np.array(header + offsets, np.int64), *int_parts])
+    return packed_ints, np.concatenate(float_parts)
+
+
+@kernel(inline="always")
+def _ints(pi, k, n):  # pragma: no cover - compiled
+    at = pi[_HEADER + k]
+    return pi[at : at + n]
+
+
+@kernel(inline="always")
+def _floats(pi, pf, k, n):  # pragma: no cover - compiled
+    at = pi[_HEADER + _NI + k]
+    return pf[at : at + n]
+
+
+@kernel
+def configuration(delta, p, rows, pi, pf, q):  # pragma: no cover - compiled
+    """Pinocchio q of the closed chain (`PinocchioNominal.configuration`), into ``q``."""
+    nq = pi[2]
+    iq_active, iq_rods = _ints(pi, 9, 3), _ints(pi, 10, 12)
+    iq_slides, iq_ball = _ints(pi, 11, 3), _ints(pi, 12, 1)
+    p0, config = _floats(pi, pf, 8, 3), _floats(pi, pf, 9, 8)
+    a0, inv_lp = config[0], config[1]
+    for j in range(nq):
+        q[j] = 0.0
+    q[iq_ball[0] + 3] = 1.0  # identity quaternion, x y z w
+    for k in range(3):
+        d = delta[k]
+        q[iq_active[k]] = d
+        ux, uy, uz = rows[k, 0] * inv_lp, rows[k, 1] * inv_lp, rows[k, 2] * inv_lp
+        # Into the arm frame (Rz(alpha)^T), then the upper arm's frame (Ry(delta)^T).
+        ca, sa = config[2 + k], config[5 + k]
+        ax, ay = ca * ux + sa * uy, -sa * ux + ca * uy
+        c, s = math.cos(d), math.sin(d)
+        bx, bz = c * ax - s * uz, s * ax + c * uz
+        roll = math.asin(max(-1.0, min(1.0, ay)))
+        pitch = math.atan2(-bx, -bz) - a0
+        for side in range(2):
+            q[iq_rods[4 * k + 2 * side]] = pitch
+            q[iq_rods[4 * k + 2 * side + 1]] = roll
+    for k in range(3):
+        q[iq_slides[k]] = p[k] - p0[k]
+
+
+@kernel(inline="always")
+def _joint_rotation(jtype, angle, out):  # pragma: no cover - compiled
+    c, s = math.cos(angle), math.sin(angle)
+    for a in range(3):
+        for b in range(3):
+            out[a, b] = 1.0 if a == b else 0.0
+    if jtype == RX:
+        out[1, 1], out[1, 2], out[2, 1], out[2, 2] = c, -s, s, c
+    elif jtype == RY:
+        out[0, 0], out[0, 2], out[2, 0], out[2, 2] = c, s, -s, c
+    elif jtype == RZ:
+        out[0, 0], out[0, 1], out[1, 0], out[1, 1] = c, -s, s, c
+
+
+@kernel(inline="always")
+def _quat_rotation(x, y, z, w, out):  # pragma: no cover - compiled
+    n = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x * n, y * n, z * n, w * n
+    out[0, 0], out[0, 1] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w)
+    out[0, 2], out[1, 0] = 2 * (x * z + y * w), 2 * (x * y + z * w)
+    out[1, 1], out[1, 2] = 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    out[2, 0], out[2, 1] = 2 * (x * z - y * w), 2 * (y * z + x * w)
+    out[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@kernel
+def _lu_factor(a, piv):  # pragma: no cover - compiled
+    """In-place LU with partial pivoting of a square a (row swaps in piv); False if singular."""
+    n = a.shape[0]
+    for k in range(n):
+        best, row = abs(a[k, k]), k
+        for r in range(k + 1, n):
+            if abs(a[r, k]) > best:
+                best, row = abs(a[r, k]), r
+        if best == 0.0:
+            return False
+        piv[k] = row
+        if row != k:
+            for c in range(n):
+                a[k, c], a[row, c] = a[row, c], a[k, c]
+        inv = 1.0 / a[k, k]
+        for r in range(k + 1, n):
+            f = a[r, k] * inv
+            a[r, k] = f
+            if f != 0.0:
+                for c in range(k + 1, n):
+                    a[r, c] -= f * a[k, c]
+    return True
+
+
+@kernel
+def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
+    """Solves lu x = b in place for every column of b (n, m)."""
+    n, m = b.shape
+    for k in range(n):
+        if piv[k] != k:
+            for c in range(m):
+                b[k, c], b[piv[k], c] = b[piv[k], c], b[k, c]
+    for k in range(n):
+        for r in range(k + 1, n):
+            f = lu[r, k]
+            if f != 0.0:
+                for c in range(m):
+                    b[r, c] -= f * b[k, c]
+    for k in range(n - 1, -1, -1):
+        inv = 1.0 / lu[k, k]
+        for c in range(m):
+            b[k, c] *= inv
+        for r in range(k):
+            f = lu[r, k]
+            if f != 0.0:
+                for c in range(m):
+                    b[r, c] -= f * b[k, c]
+
+
+@kernel
+def kinematics(q, pi, pf, orot, opos, jac):  # pragma: no cover - compiled
+    """World joint placements (orot, opos) and motion subspaces ``jac`` (6, nv) at q.
+
+    Element indexing throughout: in numba a sub-array view costs reference counting, which
+    dominated this kernel when it used views.
+    """
+    nj = pi[0]
+    jtype, parent = _ints(pi, 0, nj), _ints(pi, 1, nj)
+    idx_q, idx_v = _ints(pi, 2, nj), _ints(pi, 3, nj)
+    rot = _floats(pi, pf, 0, 9 * nj).reshape((nj, 3, 3))
+    trans = _floats(pi, pf, 1, 3 * nj).reshape((nj, 3))
+    local, prot, ppos = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    jac[:, :] = 0.0
+    for r in range(3):
+        opos[0, r] = 0.0
+        for c in range(3):
+            orot[0, r, c] = 1.0 if r == c else 0.0
+    for i in range(1, nj):
+        t, up = jtype[i], parent[i]
+        # liMi = placement * joint motion; oMi = oM_parent * liMi.
+        for r in range(3):
+            for c in range(3):
+                prot[r, c] = (
+                    orot[up, r, 0] * rot[i, 0, c]
+                    + orot[up, r, 1] * rot[i, 1, c]
+                    + orot[up, r, 2] * rot[i, 2, c]
+                )
+            ppos[r] = (
+                orot[up, r, 0] * trans[i, 0]
+                + orot[up, r, 1] * trans[i, 1]
+                + orot[up, r, 2] * trans[i, 2]
+                + opos[up, r]
+            )
+        if PX <= t <= PZ:
+            axis = t - PX
+            for r in range(3):
+                for c in range(3):
+                    orot[i, r, c] = prot[r, c]
+                opos[i, r] = ppos[r] + prot[r, axis] * q[idx_q[i]]
+                jac[r, idx_v[i]] = prot[r, axis]
+            continue
+        if t == SPHERICAL:
+            a = idx_q[i]
+            _quat_rotation(q[a], q[a + 1], q[a + 2], q[a + 3], local)
+        else:
+            _joint_rotation(t, q[idx_q[i]], local)
+        for r in range(3):
+            opos[i, r] = ppos[r]
+            for c in range(3):
+                orot[i, r, c] = (
+                    prot[r, 0] * local[0, c] + prot[r, 1] * local[1, c] + prot[r, 2] * local[2, c]
+                )
+        px, py, pz = opos[i, 0], opos[i, 1], opos[i, 2]
+        for k in range(1 if t <= RZ else 3):
+            axis = t if t <= RZ else k
+            col = idx_v[i] + k
+            wx, wy, wz = orot[i, 0, axis], orot[i, 1, axis], orot[i, 2, axis]
+            # Linear part at the world origin: p x w.
+            jac[0, col], jac[1, col], jac[2, col] = (
+                py * wz - pz * wy,
+                pz * wx - px * wz,
+                px * wy - py * wx,
+            )
+            jac[3, col], jac[4, col], jac[5, col] = wx, wy, wz
+
+
+@kernel(inline="always")
+def _inertia_row(m, cx, cy, cz, ic, src, ks, dst, kd):  # pragma: no cover - compiled
+    """dst[kd] = Y src[ks] for the world spatial inertia Y (mass m, centre c, inertia ic about c).
+
+    Y = [[m E, -m [c]x], [m [c]x, I_c - m [c]x [c]x]]: lin = m (x_l - c x x_a),
+    ang = c x lin + I_c x_a.
+    """
+    ax, ay, az = src[ks, 3], src[ks, 4], src[ks, 5]
+    lx = m * (src[ks, 0] - (cy * az - cz * ay))
+    ly = m * (src[ks, 1] - (cz * ax - cx * az))
+    lz = m * (src[ks, 2] - (cx * ay - cy * ax))
+    dst[kd, 0], dst[kd, 1], dst[kd, 2] = lx, ly, lz
+    dst[kd, 3] = cy * lz - cz * ly + ic[0, 0] * ax + ic[0, 1] * ay + ic[0, 2] * az
+    dst[kd, 4] = cz * lx - cx * lz + ic[1, 0] * ax + ic[1, 1] * ay + ic[1, 2] * az
+    dst[kd, 5] = cx * ly - cy * lx + ic[2, 0] * ax + ic[2, 1] * ay + ic[2, 2] * az
+
+
+@kernel
+def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
+    """M, C, G of the reduced Pinocchio model into the given arrays; a status code.
+
+    The `STATUS_*` codes of `jacobians`, or `STATUS_SINGULAR`.
+    """
+    nj, nv, nq, nf = pi[0], pi[1], pi[2], pi[3]
+    p, rows = np.empty(3), np.empty((3, 3))
+    if not forward(delta, geo, p, rows):
+        return STATUS_UNASSEMBLABLE
+    status = workspace_status(delta, rows, geo)
+    if status != STATUS_OK:
+        return status
+    q = np.empty(nq)
+    configuration(delta, p, rows, pi, pf, q)
+    orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
+    jac = np.empty((6, nv))
+    kinematics(q, pi, pf, orot, opos, jac)
+    support = _ints(pi, 5, nj * MAX_SUPPORT).reshape((nj, MAX_SUPPORT))
+    frame_joint = _ints(pi, 6, nf)
+    active, passive = _ints(pi, 7, 3), _ints(pi, 8, nv - 3)
+    ft = _floats(pi, pf, 6, 3 * nf).reshape((nf, 3))
+    # Loop-closure points and K: rows 3l..3l+2 = J(rod end) - J(anchor), linear, at each point:
+    # column c contributes v_c + w_c x x.
+    nrows = 3 * (nf // 2)
+    points = np.empty((nf, 3))
+    kmat = np.zeros((nrows, nv))
+    for f in range(nf):
+        j = frame_joint[f]
+        for r in range(3):
+            points[f, r] = (
+                orot[j, r, 0] * ft[f, 0] + orot[j, r, 1] * ft[f, 1] + orot[j, r, 2] * ft[f, 2]
+            ) + opos[j, r]
+        x0, x1, x2 = points[f, 0], points[f, 1], points[f, 2]
+        sign = 1.0 if f % 2 == 0 else -1.0
+        r0 = 3 * (f // 2)
+        for n in range(MAX_SUPPORT):
+            c = support[j, n]
+            if c < 0:
+                break
+            wx, wy, wz = jac[3, c], jac[4, c], jac[5, c]
+            kmat[r0, c] += sign * (jac[0, c] + wy * x2 - wz * x1)
+            kmat[r0 + 1, c] += sign * (jac[1, c] + wz * x0 - wx * x2)
+            kmat[r0 + 2, c] += sign * (jac[2, c] + wx * x1 - wy * x0)
+    kp, sp = np.empty((nrows, nrows)), np.empty((nrows, 3))
+    for r in range(nrows):
+        for c in range(nrows):
+            kp[r, c] = kmat[r, passive[c]]
+        for c in range(3):
+            sp[r, c] = -kmat[r, active[c]]
+    piv = np.empty(nrows, np.int64)
+    if not _lu_factor(kp, piv):
+        return STATUS_SINGULAR
+    _lu_solve(kp, piv, sp)
+    # S = [I; -K_p^-1 K_a] (rows in velocity order).
+    smat = np.zeros((nv, 3))
+    for c in range(3):
+        smat[active[c], c] = 1.0
+    for r in range(nrows):
+        for c in range(3):
+            smat[passive[r], c] = sp[r, c]
+    qdot = np.empty(nv)
+    for c in range(nv):
+        qdot[c] = smat[c, 0] * rate[0] + smat[c, 1] * rate[1] + smat[c, 2] * rate[2]
+    # Body velocities v_i = J_i qdot, then dJ columns v_i x J_c for the joint's own columns.
+    ov = np.zeros((nj, 6))
+    for i in range(1, nj):
+        for n in range(MAX_SUPPORT):
+            c = support[i, n]
+            if c < 0:
+                break
+            for r in range(6):
+                ov[i, r] += jac[r, c] * qdot[c]
+    idx_v, nvj = _ints(pi, 3, nj), _ints(pi, 4, nj)
+    djac = np.empty((6, nv))
+    for i in range(1, nj):
+        vx, vy, vz, wx, wy, wz = ov[i, 0], ov[i, 1], ov[i, 2], ov[i, 3], ov[i, 4], ov[i, 5]
+        for c in range(idx_v[i], idx_v[i] + nvj[i]):
+            lx, ly, lz, ax, ay, az = (
+                jac[0, c],
+                jac[1, c],
+                jac[2, c],
+                jac[3, c],
+                jac[4, c],
+                jac[5, c],
+            )
+            # Motion cross product (w x m_l + v_l x m_w, w x m_w).
+            djac[0, c] = wy * lz - wz * ly + vy * az - vz * ay
+            djac[1, c] = wz * lx - wx * lz + vz * ax - vx * az
+            djac[2, c] = wx * ly - wy * lx + vx * ay - vy * ax
+            djac[3, c] = wy * az - wz * ay
+            djac[4, c] = wz * ax - wx * az
+            djac[5, c] = wx * ay - wy * ax
+    # K_dot S: d/dt (v_c + w_c x x) = dv_c + dw_c x x + w_c x x_dot, x_dot the point's velocity.
+    kdot_s = np.zeros((nrows, 3))
+    for f in range(nf):
+        j = frame_joint[f]
+        sign = 1.0 if f % 2 == 0 else -1.0
+        r0 = 3 * (f // 2)
+        x0, x1, x2 = points[f, 0], points[f, 1], points[f, 2]
+        xd0 = xd1 = xd2 = 0.0
+        for n in range(MAX_SUPPORT):
+            c = support[j, n]
+            if c < 0:
+                break
+            wx, wy, wz = jac[3, c], jac[4, c], jac[5, c]
+            xd0 += (jac[0, c] + wy * x2 - wz * x1) * qdot[c]
+            xd1 += (jac[1, c] + wz * x0 - wx * x2) * qdot[c]
+            xd2 += (jac[2, c] + wx * x1 - wy * x0) * qdot[c]
+        for n in range(MAX_SUPPORT):
+            c = support[j, n]
+            if c < 0:
+                break
+            wx, wy, wz = jac[3, c], jac[4, c], jac[5, c]
+            dx, dy, dz = djac[3, c], djac[4, c], djac[5, c]
+            e0 = sign * (djac[0, c] + dy * x2 - dz * x1 + wy * xd2 - wz * xd1)
+            e1 = sign * (djac[1, c] + dz * x0 - dx * x2 + wz * xd0 - wx * xd2)
+            e2 = sign * (djac[2, c] + dx * x1 - dy * x0 + wx * xd1 - wy * xd0)
+            for k in range(3):
+                kdot_s[r0, k] += e0 * smat[c, k]
+                kdot_s[r0 + 1, k] += e1 * smat[c, k]
+                kdot_s[r0 + 2, k] += e2 * smat[c, k]
+    _lu_solve(kp, piv, kdot_s)
+    sdot = np.zeros((nv, 3))
+    for r in range(nrows):
+        for c in range(3):
+            sdot[passive[r], c] = -kdot_s[r, c]
+    # Sum over bodies of A^T Y A, A^T (Y A_dot + B A), A^T Y a_g (world frame), A = J_body S.
+    body_mass = _floats(pi, pf, 2, nj)
+    lever = _floats(pi, pf, 3, 3 * nj).reshape((nj, 3))
+    inertia = _floats(pi, pf, 4, 9 * nj).reshape((nj, 3, 3))
+    gravity = _floats(pi, pf, 7, 3)
+    mass[:, :] = 0.0
+    cor[:, :] = 0.0
+    grav[:] = 0.0
+    big_a, big_adot = np.empty((3, 6)), np.empty((3, 6))  # row k: column k of A, A_dot
+    ya, xs, terms = np.empty((3, 6)), np.empty((3, 6)), np.empty((3, 6))
+    half, h = np.empty((1, 6)), np.empty((1, 6))
+    tmp, ic = np.empty((3, 3)), np.empty((3, 3))
+    for i in range(1, nj):
+        m = body_mass[i]
+        if m == 0.0 and not np.any(inertia[i]):
+            continue  # no inertia at all (the carriages): nothing to add
+        big_a[:, :] = 0.0
+        big_adot[:, :] = 0.0
+        for n in range(MAX_SUPPORT):
+            c = support[i, n]
+            if c < 0:
+                break
+            for k in range(3):
+                s_ck, sd_ck = smat[c, k], sdot[c, k]
+                for r in range(6):
+                    big_a[k, r] += jac[r, c] * s_ck
+                    big_adot[k, r] += djac[r, c] * s_ck + jac[r, c] * sd_ck
+        cx, cy, cz = (
+            (
+                orot[i, 0, 0] * lever[i, 0]
+                + orot[i, 0, 1] * lever[i, 1]
+                + orot[i, 0, 2] * lever[i, 2]
+            )
+            + opos[i, 0],
+            (
+                orot[i, 1, 0] * lever[i, 0]
+                + orot[i, 1, 1] * lever[i, 1]
+                + orot[i, 1, 2] * lever[i, 2]
+            )
+            + opos[i, 1],
+            (
+                orot[i, 2, 0] * lever[i, 0]
+                + orot[i, 2, 1] * lever[i, 1]
+                + orot[i, 2, 2] * lever[i, 2]
+            )
+            + opos[i, 2],
+        )
+        for r in range(3):  # R I R^T
+            for c in range(3):
+                tmp[r, c] = (
+                    orot[i, r, 0] * inertia[i, 0, c]
+                    + orot[i, r, 1] * inertia[i, 1, c]
+                    + orot[i, r, 2] * inertia[i, 2, c]
+                )
+        for r in range(3):
+            for c in range(3):
+                ic[r, c] = (
+                    tmp[r, 0] * orot[i, c, 0]
+                    + tmp[r, 1] * orot[i, c, 1]
+                    + tmp[r, 2] * orot[i, c, 2]
+                )
+        for r in range(6):
+            half[0, r] = 0.5 * (
+                big_a[0, r] * rate[0] + big_a[1, r] * rate[1] + big_a[2, r] * rate[2]
+            )
+        _inertia_row(m, cx, cy, cz, ic, half, 0, h, 0)  # h / 2 = Y v / 2
+        vx, vy, vz, wx, wy, wz = (
+            half[0, 0],
+            half[0, 1],
+            half[0, 2],
+            half[0, 3],
+            half[0, 4],
+            half[0, 5],
+        )
+        hx, hy, hz, gx, gy, gz = h[0, 0], h[0, 1], h[0, 2], h[0, 3], h[0, 4], h[0, 5]
+        for k in range(3):
+            _inertia_row(m, cx, cy, cz, ic, big_a, k, ya, k)
+            lx, ly, lz = big_a[k, 0], big_a[k, 1], big_a[k, 2]
+            ax, ay, az = big_a[k, 3], big_a[k, 4], big_a[k, 5]
+            # x = a_dot - (v/2) x a (motion cross), then Y x.
+            xs[k, 0] = big_adot[k, 0] - (wy * lz - wz * ly + vy * az - vz * ay)
+            xs[k, 1] = big_adot[k, 1] - (wz * lx - wx * lz + vz * ax - vx * az)
+            xs[k, 2] = big_adot[k, 2] - (wx * ly - wy * lx + vx * ay - vy * ax)
+            xs[k, 3] = big_adot[k, 3] - (wy * az - wz * ay)
+            xs[k, 4] = big_adot[k, 4] - (wz * ax - wx * az)
+            xs[k, 5] = big_adot[k, 5] - (wx * ay - wy * ax)
+            _inertia_row(m, cx, cy, cz, ic, xs, k, terms, k)
+            # + (v/2) x* (Y a) (force cross: (w x f_l, v x f_l + w x f_a)) + X(h/2) a with
+            # X(f) a = (-f_l x a_a, -f_l x a_l - f_a x a_a) (Pinocchio's forceCross).
+            fx, fy, fz = ya[k, 0], ya[k, 1], ya[k, 2]
+            tx, ty, tz = ya[k, 3], ya[k, 4], ya[k, 5]
+            terms[k, 0] += wy * fz - wz * fy - (hy * az - hz * ay)
+            terms[k, 1] += wz * fx - wx * fz - (hz * ax - hx * az)
+            terms[k, 2] += wx * fy - wy * fx - (hx * ay - hy * ax)
+            terms[k, 3] += (
+                vy * fz - vz * fy + wy * tz - wz * ty - (hy * lz - hz * ly) - (gy * az - gz * ay)
+            )
+            terms[k, 4] += (
+                vz * fx - vx * fz + wz * tx - wx * tz - (hz * lx - hx * lz) - (gz * ax - gx * az)
+            )
+            terms[k, 5] += (
+                vx * fy - vy * fx + wx * ty - wy * tx - (hx * ly - hy * lx) - (gx * ay - gy * ax)
+            )
+        for k in range(3):
+            for j in range(3):
+                mj = 0.0
+                cj = 0.0
+                for r in range(6):
+                    mj += big_a[j, r] * ya[k, r]
+                    cj += big_a[j, r] * terms[k, r]
+                mass[j, k] += mj
+                cor[j, k] += cj
+            # a_g = -gravity (linear): the generalized force that holds the body up.
+            grav[k] -= ya[k, 0] * gravity[0] + ya[k, 1] * gravity[1] + ya[k, 2] * gravity[2]
+    return STATUS_OK
+
+
+_NGEO = len(GEOMETRY_FIELDS)
+
+
+@kernel
+def pin_model_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no cover
+    """`pin_terms` in the `CompiledNominal` signature: ``fparams = [geometry, floats]``."""
+    return pin_terms(delta, rate, fparams[:_NGEO], iparams, fparams[_NGEO:], mass, cor, grav)

@@ -1,0 +1,165 @@
+"""The reference plant: the paper's lumped equations (eq. 3, Appendix A) integrated by scipy.
+
+State ``x = [delta, delta_dot]``; over each control period the torque is held and
+
+    M(delta; mo(t)) delta_ddot = tau - C(delta, delta_dot; mo(t)) delta_dot - G(delta; mo(t))
+                                 - Fe(t) - Mf(delta_dot, Fn(t))
+
+is integrated with ``scipy.integrate.solve_ivp`` (RK45 with tight tolerances). This is the model
+the paper simulated: the MuJoCo closed chain with the lumped masses must reproduce it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from delta_arc import _validate as v
+from delta_arc.dynamics.nominal import LumpedNominal
+from delta_arc.dynamics.uncertainty import Uncertainty
+from delta_arc.robot.geometry import DeltaGeometry
+
+
+def _solve3(m: np.ndarray, b: list[float]) -> list[float]:
+    """Solves the 3x3 system m x = b in plain floats (Cramer's rule)."""
+    (a, bb, c), (d, e, f), (g, h, i) = m.tolist()
+    co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co0 + bb * co1 + c * co2
+    r = 1.0 / det
+    x0 = (b[0] * co0 + bb * (f * b[2] - i * b[1]) + c * (h * b[1] - e * b[2])) * r
+    x1 = (a * (i * b[1] - f * b[2]) + b[0] * co1 + c * (d * b[2] - g * b[1])) * r
+    x2 = (a * (e * b[2] - h * b[1]) + bb * (g * b[1] - d * b[2]) + b[0] * co2) * r
+    return [x0, x1, x2]
+
+
+class OdePlant:
+    """The paper's lumped model as a plant, with the same uncertainty as the MuJoCo one.
+
+    Args:
+        uncertainty: The injected uncertainty.
+        geometry: The robot.
+        rtol: Relative tolerance of the integrator.
+    """
+
+    def __init__(
+        self,
+        uncertainty: Uncertainty | None = None,
+        geometry: DeltaGeometry | None = None,
+        rtol: float = 1e-7,
+    ) -> None:
+        self.geometry = geometry or DeltaGeometry()
+        self.uncertainty = uncertainty if uncertainty is not None else Uncertainty()
+        self.rtol = v.positive("run.ode_rtol", rtol)
+        self.model = LumpedNominal(self.geometry, platform_mass=self.uncertainty.platform_mass)
+        self._x = np.zeros(6)
+        self._t = 0.0
+        self._torque = np.zeros(3)
+        self.evaluations = 0  # right-hand-side calls so far (integrator cost)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._t
+
+    @property
+    def delta(self) -> np.ndarray:
+        """(3,) joint angles [rad]."""
+        return self._x[:3].copy()
+
+    @property
+    def delta_dot(self) -> np.ndarray:
+        """(3,) joint rates [rad/s]."""
+        return self._x[3:].copy()
+
+    @property
+    def platform_pos(self) -> np.ndarray:
+        """(3,) platform centre by closed-form FK [m]."""
+        return self.geometry.forward_kinematics(self._x[:3])
+
+    @property
+    def platform_mass(self) -> float:
+        """mo(t) [kg]."""
+        return self.uncertainty.platform_mass_at(self._t)
+
+    def reset(self, delta, delta_dot=None, time: float = 0.0) -> None:
+        """Sets the state and time."""
+        self._x[:3] = v.vector("delta", delta)
+        self._x[3:] = 0.0 if delta_dot is None else v.vector("delta_dot", delta_dot)
+        self._t = float(time)
+        self._torque[:] = 0.0
+
+    def set_torque(self, joint_torque) -> None:
+        """Motor torques held until the next call [N m]."""
+        self._torque[:] = v.vector("joint_torque", joint_torque)
+
+    def acceleration(
+        self, t: float, x: np.ndarray, torque: np.ndarray, friction: list[float] | None = None
+    ) -> np.ndarray:
+        """delta_ddot of eq. 3 at (t, x) with the given torque [rad/s^2].
+
+        Args:
+            t: Time [s].
+            x: State [delta, delta_dot].
+            torque: (3,) motor torques [N m].
+            friction: Friction torques to use instead of the Stribeck law at x [N m].
+        """
+        unc = self.uncertainty
+        delta, rate = x[:3], x[3:]
+        mass, cor, grav = self.model.terms(delta, rate, platform_mass=unc.platform_mass_at(t))
+        fe = unc.disturbance_at(t).tolist()
+        if friction is None:
+            friction = [
+                a - b for a, b in zip(unc.joint_load_floats(t, rate.tolist()), fe, strict=True)
+            ]
+        bias = (cor @ rate + grav).tolist()
+        tq = torque.tolist()
+        rhs = [tq[k] - bias[k] - fe[k] - friction[k] for k in range(3)]
+        return np.array(_solve3(mass, rhs))
+
+    def _rhs(self, t: float, x: np.ndarray, torque: np.ndarray, friction) -> np.ndarray:
+        self.evaluations += 1
+        return np.concatenate([x[3:], self.acceleration(t, x, torque, friction)])
+
+    def friction_now(self) -> list[float]:
+        """The Stribeck friction torques at the current state [N m] (zeros when off)."""
+        unc = self.uncertainty
+        if not unc.friction_on:
+            return [0.0, 0.0, 0.0]
+        return unc.friction.torque(self._x[3:], unc.normal_force_at(self._t)).tolist()
+
+    def advance(self, period: float) -> None:
+        """Integrates over ``period`` seconds with the held torque.
+
+        The friction torque is sampled at the start of the period and held, as the MuJoCo plant
+        samples it once per physics step: with sgn(delta_dot) inside the right-hand side the
+        adaptive integrator collapses its step at every velocity reversal (a stuck joint makes
+        it stall for good).
+        """
+        t0 = self._t
+        sol = solve_ivp(
+            self._rhs,
+            (t0, t0 + period),
+            self._x,
+            method="RK45",
+            args=(self._torque.copy(), self.friction_now()),
+            rtol=self.rtol,
+            atol=self.rtol * 1e-3,
+            first_step=period * (1 - 1e-9),
+        )
+        if not sol.success:
+            self._x[:] = math.nan
+        else:
+            self._x[:] = sol.y[:, -1]
+        self._t = t0 + period
+
+    def loop_closure_error(self) -> float:
+        """0: the lumped model is closed by construction [m]."""
+        return 0.0
+
+    last_loop_closure_error = loop_closure_error
+
+    def is_finite(self) -> bool:
+        """Whether the state is finite."""
+        return bool(np.all(np.isfinite(self._x)))

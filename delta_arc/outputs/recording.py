@@ -1,0 +1,1054 @@
+"""Rerun recordings of a run: the robot in 3-D, its paths and time series, as ``.rrd`` or live.
+
+Layout of a recording (timeline ``sim_time``, a duration in seconds of simulated time):
+
+==============================  ===================================================  =========
+entity                          content                                              rows
+==============================  ===================================================  =========
+``robot``                       view coordinates (z up)                              static
+``robot/<body>``                `rr.Transform3D` world pose of a MuJoCo body          pose rate
+``robot/<body>/<shape>``        the body's geoms (capsules, cylinders, boxes, ...)   static
+``robot/path/desired``          desired platform path, `rr.LineStrips3D`             static
+``robot/path/actual``           actual platform path                                 static
+``robot/target``                desired platform position now, `rr.Points3D`         pose rate
+``plots/...``                   `rr.Scalars`, see `TIME_SERIES`                      every tick
+``run/parameters``              `rr.TextDocument` (markdown) + `rr.AnyValues`        static
+``run/summary``                 summary metrics, the same two ways                   static
+==============================  ===================================================  =========
+
+Poses are sampled at about ``pose_rate_hz`` of simulated time (the tick at or before each frame
+time, and always the first and the last tick); time series keep every control tick. Everything
+is sent in columns (`rr.RecordingStream.send_columns`), one call per entity and batch of rows.
+
+Crash safety: files are written to ``FILE.rrd.tmp`` and renamed to ``FILE.rrd`` when the
+recording is closed, so ``FILE.rrd`` is always complete (with its footer) or absent. `RunRecorder`
+closes in ``__exit__``, also when the run raises, so a run that stops early still gets a readable
+``FILE.rrd``. After a hard crash (killed process) only ``FILE.rrd.tmp`` remains: it holds every
+row up to the last `RunRecorder.append` (each append flushes the file) and `read_recording` /
+``delta-arc inspect`` read it, but it has no footer (``rerun rrd verify`` rejects it until
+``rerun rrd optimize`` adds one).
+
+Viewers (``spawn`` / ``connect``) get the same recording on a second stream with the same
+recording id; appends never wait for them, and closing waits at most `VIEWER_TIMEOUT_S` (plus
+Rerun's own 5 s shutdown grace) before it raises `RecordingError`, after the file is complete.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from delta_arc.errors import ConfigError, RecordingError
+from delta_arc.robot import mjcf
+from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
+from delta_arc.sim.runlog import RunLog
+
+TIMELINE = "sim_time"
+ROBOT = "robot"
+PLOTS = "plots"
+RUN = "run"
+DESIRED_PATH = f"{ROBOT}/path/desired"
+ACTUAL_PATH = f"{ROBOT}/path/actual"
+TARGET = f"{ROBOT}/target"
+PARAMETERS = f"{RUN}/parameters"
+SUMMARY = f"{RUN}/summary"
+DEFAULT_POSE_RATE_HZ = 60.0
+MAX_PATH_POINTS = 4000  # per static path strip; plenty for a smooth curve in a 3-D view
+APPLICATION_ID = "delta_arc"
+VIEWER_TIMEOUT_S = 5.0  # how long closing waits for a viewer to take the data [s]
+
+_ARM_COLORS = ((228, 87, 46), (46, 160, 90), (52, 110, 220))
+_DESIRED_COLORS = ((245, 170, 140), (140, 215, 165), (150, 180, 245))
+
+
+@dataclass(frozen=True)
+class TimeSeries:
+    """One time-series entity: a (T, k) array of the log with a name per column.
+
+    Attributes:
+        entity: Entity path.
+        names: Series names, one per column.
+        colors: RGB per column.
+        values: log -> (T, k) values (for k = 1 also (T,)).
+    """
+
+    entity: str
+    names: tuple[str, ...]
+    colors: tuple[tuple[int, int, int], ...]
+    values: Callable[[RunLog], np.ndarray] = field(repr=False)
+
+
+def _arm_angles(k: int) -> Callable[[RunLog], np.ndarray]:
+    return lambda log: np.stack([log["delta"][:, k], log["delta_d"][:, k]], axis=1)
+
+
+def _channel(name: str) -> Callable[[RunLog], np.ndarray]:
+    return lambda log: log[name]
+
+
+_ARMS = tuple(f"_{i}" for i in mjcf.ARMS)
+
+#: Every time series logged at the control rate, in blueprint order.
+TIME_SERIES: tuple[TimeSeries, ...] = (
+    *(
+        TimeSeries(
+            f"{PLOTS}/joint_angle/arm_{i}",
+            (f"delta_{i}", f"delta_d_{i}"),
+            (_ARM_COLORS[k], _DESIRED_COLORS[k]),
+            _arm_angles(k),
+        )
+        for k, i in enumerate(mjcf.ARMS)
+    ),
+    TimeSeries(f"{PLOTS}/error/r", tuple("r" + a for a in _ARMS), _ARM_COLORS, lambda log: log.r),
+    TimeSeries(
+        f"{PLOTS}/error/r_dot",
+        tuple("r_dot" + a for a in _ARMS),
+        _ARM_COLORS,
+        lambda log: log.r_dot,
+    ),
+    TimeSeries(
+        f"{PLOTS}/torque/tau", tuple("tau" + a for a in _ARMS), _ARM_COLORS, _channel("tau")
+    ),
+    TimeSeries(f"{PLOTS}/adaptive/rho_hat", ("rho_hat",), ((150, 80, 200),), _channel("rho_hat")),
+    TimeSeries(
+        f"{PLOTS}/adaptive/gamma_bound", ("Gamma",), ((220, 150, 30),), _channel("gamma_bound")
+    ),
+    TimeSeries(
+        f"{PLOTS}/loop_closure_error",
+        ("loop closure",),
+        ((200, 60, 60),),
+        _channel("loop_closure_error"),
+    ),
+    TimeSeries(
+        f"{PLOTS}/uncertainty/platform_mass",
+        ("mo(t)",),
+        ((60, 140, 200),),
+        _channel("platform_mass"),
+    ),
+    TimeSeries(
+        f"{PLOTS}/uncertainty/normal_force",
+        ("Fn(t)",),
+        ((120, 120, 120),),
+        _channel("normal_force"),
+    ),
+    TimeSeries(
+        f"{PLOTS}/uncertainty/disturbance",
+        tuple("Fe" + a for a in _ARMS),
+        _ARM_COLORS,
+        _channel("disturbance"),
+    ),
+)
+
+
+def _import_rerun():
+    try:
+        import rerun as rr
+        import rerun.blueprint as rrb
+    except ImportError:  # a declared dependency; keep the hint for trimmed installs
+        from delta_arc.errors import DependencyError
+
+        raise DependencyError(
+            "recordings need the Rerun SDK: pip install 'rerun-sdk>=0.41'"
+        ) from None
+    return rr, rrb
+
+
+# --- the robot's shapes --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _BodyShapes:
+    """Static geometry of one MuJoCo body, in the body frame, grouped by Rerun archetype."""
+
+    body_id: int
+    entity: str
+    archetypes: dict[str, Any]  # child name -> rerun archetype
+
+
+def _quat_xyzw(wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo (w, x, y, z) -> Rerun (x, y, z, w), along the last axis."""
+    return np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)
+
+
+def _body_shapes(model, rr) -> list[_BodyShapes]:
+    """One entry per body that has drawable geoms (capsule, cylinder, box, sphere, ellipsoid)."""
+    import mujoco
+
+    g = mujoco.mjtGeom
+    per_body: dict[int, dict[str, list[dict[str, Any]]]] = {}
+    for gid in range(model.ngeom):
+        body = int(model.geom_bodyid[gid])
+        if body == 0:  # the world's floor and decorations: not the robot
+            continue
+        kind = int(model.geom_type[gid])
+        size = model.geom_size[gid]
+        pos = model.geom_pos[gid]
+        quat = model.geom_quat[gid]
+        rgba = np.clip(np.round(model.geom_rgba[gid] * 255), 0, 255).astype(np.uint8)
+        item: dict[str, Any] = {"quat": _quat_xyzw(quat), "rgba": rgba}
+        if kind == g.mjGEOM_CAPSULE:
+            rot = np.empty(9)
+            mujoco.mju_quat2Mat(rot, quat)
+            # Rerun's capsule runs from its origin along +z; MuJoCo's is centred on pos.
+            item.update(
+                shape="capsules",
+                length=2 * size[1],
+                radius=size[0],
+                origin=pos - rot.reshape(3, 3)[:, 2] * size[1],
+            )
+        elif kind == g.mjGEOM_CYLINDER:
+            item.update(shape="cylinders", length=2 * size[1], radius=size[0], origin=pos)
+        elif kind == g.mjGEOM_BOX:
+            item.update(shape="boxes", half_size=size.copy(), origin=pos)
+        elif kind == g.mjGEOM_SPHERE:
+            item.update(shape="ellipsoids", half_size=np.full(3, size[0]), origin=pos)
+        elif kind == g.mjGEOM_ELLIPSOID:
+            item.update(shape="ellipsoids", half_size=size.copy(), origin=pos)
+        else:  # planes, meshes, height fields: nothing the robot uses
+            continue
+        per_body.setdefault(body, {}).setdefault(item["shape"], []).append(item)
+    out = []
+    for body, shapes in sorted(per_body.items()):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body_{body}"
+        archetypes = {}
+        for shape, items in shapes.items():
+            quats = np.array([i["quat"] for i in items])
+            colors = np.array([i["rgba"] for i in items])
+            origins = np.array([i["origin"] for i in items])
+            solid = rr.components.FillMode.Solid
+            if shape == "capsules":
+                archetypes[shape] = rr.Capsules3D(
+                    lengths=[i["length"] for i in items],
+                    radii=[i["radius"] for i in items],
+                    translations=origins,
+                    quaternions=quats,
+                    colors=colors,
+                )
+            elif shape == "cylinders":
+                archetypes[shape] = rr.Cylinders3D(
+                    lengths=[i["length"] for i in items],
+                    radii=[i["radius"] for i in items],
+                    centers=origins,
+                    quaternions=quats,
+                    colors=colors,
+                    fill_mode=solid,
+                )
+            elif shape == "boxes":
+                archetypes[shape] = rr.Boxes3D(
+                    half_sizes=[i["half_size"] for i in items],
+                    centers=origins,
+                    quaternions=quats,
+                    colors=colors,
+                    fill_mode=solid,
+                )
+            else:
+                archetypes[shape] = rr.Ellipsoids3D(
+                    half_sizes=[i["half_size"] for i in items],
+                    centers=origins,
+                    quaternions=quats,
+                    colors=colors,
+                    fill_mode=solid,
+                )
+        out.append(_BodyShapes(body, f"{ROBOT}/{name}", archetypes))
+    return out
+
+
+def pose_ticks(t: np.ndarray, rate_hz: float, previous_time: float | None = None) -> np.ndarray:
+    """Indices of the ticks that start a new pose frame at ``rate_hz`` of simulated time.
+
+    A tick starts a frame when ``floor(t * rate_hz)`` moves on from the tick before it (the tick
+    ``previous_time``, or none for the first tick, which always starts one).
+
+    Args:
+        t: (T,) tick times [s], increasing.
+        rate_hz: Pose frame rate [Hz] of simulated time.
+        previous_time: Time of the tick before ``t[0]`` [s], if any.
+
+    Returns:
+        (F,) increasing indices into ``t``.
+    """
+    frame = np.floor(np.asarray(t, dtype=float) * rate_hz + 1e-9)
+    before = -np.inf if previous_time is None else math.floor(previous_time * rate_hz + 1e-9)
+    return np.flatnonzero(np.diff(frame, prepend=before) > 0)
+
+
+def _decimated(points: np.ndarray, max_points: int) -> np.ndarray:
+    """At most ``max_points`` rows of ``points``, evenly spread, keeping the first and the last."""
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if len(points) <= max_points:
+        return points
+    index = np.unique(np.linspace(0, len(points) - 1, max_points).round().astype(int))
+    return points[index]
+
+
+# --- markdown and values for the run's text ------------------------------------------------------
+
+
+def _json_text(value: Any) -> str:
+    """A meta value as JSON text.
+
+    Stored as text, not as native Arrow types: Rerun fixes an AnyValues component's type per
+    name for the whole process, so 10 in one run and 0.1 in the next would drop the second.
+    """
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    return json.dumps(value, default=str)
+
+
+def _markdown_table(title: str, items: Mapping[str, Any]) -> str:
+    lines = [f"## {title}", "", "| name | value |", "|---|---|"]
+    for key, value in items.items():
+        if isinstance(value, float | np.floating):
+            text = f"{float(value):.6g}"
+        else:
+            text = json.dumps(value, default=str) if not isinstance(value, str) else value
+        cell = text.replace("|", "\\|")
+        lines.append(f"| `{key}` | {cell} |")
+    if not items:
+        lines.append("| (none) | |")
+    return "\n".join(lines) + "\n"
+
+
+# --- the recorder --------------------------------------------------------------------------------
+
+
+def default_blueprint():
+    """The 3-D robot beside the time-series panels (angles, errors, torques, adaptation, ...)."""
+    _, rrb = _import_rerun()
+    ts = rrb.TimeSeriesView
+    plots = rrb.Vertical(
+        ts(origin=f"{PLOTS}/joint_angle", name="delta vs delta_d [rad]"),
+        rrb.Horizontal(
+            ts(origin=f"{PLOTS}/error/r", name="r = delta - delta_d [rad]"),
+            ts(origin=f"{PLOTS}/error/r_dot", name="r_dot [rad/s]"),
+        ),
+        ts(origin=f"{PLOTS}/torque", name="tau [N m]"),
+        rrb.Horizontal(
+            ts(origin=f"{PLOTS}/adaptive/rho_hat", name="rho_hat [-]"),
+            ts(origin=f"{PLOTS}/adaptive/gamma_bound", name="Gamma [N m]"),
+        ),
+        rrb.Tabs(
+            ts(origin=f"{PLOTS}/loop_closure_error", name="loop closure [m]"),
+            ts(origin=f"{PLOTS}/uncertainty/platform_mass", name="payload mo [kg]"),
+            ts(origin=f"{PLOTS}/uncertainty/normal_force", name="friction Fn [N]"),
+            ts(origin=f"{PLOTS}/uncertainty/disturbance", name="disturbance Fe [N m]"),
+        ),
+    )
+    left = rrb.Vertical(
+        rrb.Spatial3DView(origin=ROBOT, name="Delta robot"),
+        rrb.Tabs(
+            rrb.TextDocumentView(origin=SUMMARY, name="summary"),
+            rrb.TextDocumentView(origin=PARAMETERS, name="parameters"),
+        ),
+        row_shares=[3, 1],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(left, plots, column_shares=[2, 3]),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=True,
+    )
+
+
+def viewer_url(address: str) -> str:
+    """A gRPC URL for `rr.GrpcSink` from ``HOST:PORT`` or a full ``rerun+http://`` URL.
+
+    Raises:
+        ConfigError: If the address is neither.
+    """
+    address = address.strip()
+    if address.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        return address
+    host, sep, port = address.rpartition(":")
+    if sep and host and port.isdigit():
+        return f"rerun+http://{host}:{port}/proxy"
+    raise ConfigError(
+        "connect",
+        address,
+        "HOST:PORT or a rerun+http://HOST:PORT/proxy URL",
+        "a viewer started with `rerun` listens on rerun+http://127.0.0.1:9876/proxy",
+    )
+
+
+class RunRecorder:
+    """Streams a `RunLog` into a Rerun recording as it fills, then finishes it.
+
+    Usable during a run (call `append` with the growing log whenever convenient: it sends the
+    rows added since the last call and flushes) and after one (`write_recording`). Use it as a
+    context manager so the recording is finished, and the file renamed into place, even when the
+    run raises.
+
+    Args:
+        path: The ``.rrd`` file to write, or None to only stream to a viewer.
+        model_path: MJCF file for the robot's shapes; the committed scene of the log's
+            ``meta["variant"]`` (default ``"distributed"``) when omitted.
+        spawn: Start a Rerun viewer and stream to it as well.
+        connect: Stream to a running viewer at ``HOST:PORT`` or a ``rerun+http://.../proxy`` URL.
+        pose_rate_hz: Rate of the 3-D poses [Hz] of simulated time.
+        recording_name: Name shown in the viewer (default: controller and plant from meta).
+        spawn_port: Port of a spawned viewer.
+
+    Raises:
+        ConfigError: If there is nowhere to send the recording or a setting is invalid.
+    """
+
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        *,
+        model_path: str | Path | None = None,
+        spawn: bool = False,
+        connect: str | None = None,
+        pose_rate_hz: float = DEFAULT_POSE_RATE_HZ,
+        recording_name: str | None = None,
+        spawn_port: int = 9876,
+    ) -> None:
+        if path is None and not spawn and connect is None:
+            raise ConfigError("path", None, "a .rrd path, spawn=True or connect=ADDRESS")
+        if not (math.isfinite(pose_rate_hz) and pose_rate_hz > 0):
+            raise ConfigError("pose_rate_hz", pose_rate_hz, "a finite rate > 0 Hz")
+        self.path = Path(path) if path is not None else None
+        self._tmp = self.path.with_name(self.path.name + ".tmp") if self.path else None
+        self._model_path = Path(model_path) if model_path is not None else None
+        self._spawn = spawn
+        self._spawn_port = spawn_port
+        self._connect = viewer_url(connect) if connect is not None else None
+        self.pose_rate_hz = float(pose_rate_hz)
+        self._recording_name = recording_name
+        self._rr, _ = _import_rerun()
+        self._rec: _Streams | None = None
+        self._sent = 0  # rows of the log already sent
+        self._last_time: float | None = None
+        self._closed = False
+
+    # --- lifecycle -------------------------------------------------------------------------------
+
+    def __enter__(self) -> RunRecorder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self.close()
+        except RecordingError:
+            if exc_type is None:  # never hide the run's own exception behind a viewer problem
+                raise
+
+    @property
+    def rows_sent(self) -> int:
+        """Ticks of the log sent so far."""
+        return self._sent
+
+    def _start(self, log: RunLog) -> None:
+        import mujoco
+
+        rr = self._rr
+        meta = log.meta
+        model_path = self._model_path or mjcf.model_path(meta.get("variant", "distributed"))
+        try:
+            self._model = mujoco.MjModel.from_xml_path(str(model_path))
+        except (ValueError, OSError) as exc:
+            from delta_arc.errors import ModelError
+
+            raise ModelError(model_path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
+        self._data = mujoco.MjData(self._model)
+        nq = log.arrays["qpos"].shape[1]
+        if nq != self._model.nq:
+            raise ConfigError(
+                "log qpos width", nq, f"nq = {self._model.nq} of {model_path}", "pass model_path="
+            )
+        # Streams only once the model is known to fit: a refused log leaves no file behind.
+        if self._tmp is not None:
+            self._tmp.parent.mkdir(parents=True, exist_ok=True)
+        spawn_port = self._spawn_port if self._spawn else None
+        rec = _Streams(rr, self._tmp, self._connect, spawn_port, default_blueprint())
+        self._rec = rec
+        name = self._recording_name or " / ".join(
+            str(meta[k]) for k in ("controller", "plant", "variant") if k in meta
+        )
+        if name:
+            rec.send_recording_name(name)
+        self._bodies = _body_shapes(self._model, rr)
+        rec.log(ROBOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for body in self._bodies:
+            for child, archetype in body.archetypes.items():
+                rec.log(f"{body.entity}/{child}", archetype, static=True)
+        for series in TIME_SERIES:
+            rec.log(
+                series.entity,
+                rr.SeriesLines(names=list(series.names), colors=list(series.colors)),
+                static=True,
+            )
+        # Style only: static positions would shadow the moving ones.
+        rec.log(TARGET, rr.Points3D.from_fields(radii=0.008, colors=[(40, 200, 80)]), static=True)
+        mujoco.mj_kinematics(self._model, self._data)
+        for body in self._bodies:
+            if self._model.body_weldid[body.body_id] == 0:  # welded to the world: never moves
+                rec.log(
+                    body.entity,
+                    rr.Transform3D(
+                        translation=self._data.xpos[body.body_id],
+                        quaternion=_quat_xyzw(self._data.xquat[body.body_id]),
+                    ),
+                    static=True,
+                )
+        self._moving = [b for b in self._bodies if self._model.body_weldid[b.body_id] != 0]
+        self._log_meta(rec, meta)
+
+    def _log_meta(self, rec, meta: Mapping[str, Any]) -> None:
+        rr = self._rr
+        parameters = {k: v for k, v in meta.items() if k != "summary"}
+        summary = meta.get("summary") or {}
+        for entity, title, items in (
+            (PARAMETERS, "Run parameters", parameters),
+            (SUMMARY, "Summary", summary),
+        ):
+            text = _markdown_table(title, items)
+            rec.log(entity, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+            if items:
+                values = {str(k): _json_text(v) for k, v in items.items()}
+                rec.log(entity, rr.AnyValues(**values), static=True)
+
+    def append(self, log: RunLog) -> int:
+        """Sends the rows of ``log`` added since the last call and flushes; returns their number.
+
+        Raises:
+            RecordingError: If the recorder is closed or the log shrank.
+        """
+        if self._closed:
+            raise RecordingError(self.path or "viewer", "the recorder is closed")
+        if len(log) < self._sent:
+            raise RecordingError(
+                self.path or "viewer", f"the log shrank from {self._sent} to {len(log)} rows"
+            )
+        if len(log) == self._sent:
+            return 0
+        if self._rec is None:
+            self._start(log)
+        start, stop = self._sent, len(log)
+        self._send_rows(log, start, stop)
+        self._sent = stop
+        self._last_time = float(log["t"][stop - 1])
+        self._streams().flush(wait_for_viewers=False)
+        return stop - start
+
+    def _send_rows(self, log: RunLog, start: int, stop: int) -> None:
+        import mujoco
+
+        rr, rec = self._rr, self._streams()
+        t = log["t"][start:stop]
+        index = [rr.TimeColumn(TIMELINE, duration=t)]
+        for series in TIME_SERIES:
+            values = np.asarray(series.values(log), dtype=float)[start:stop]
+            rec.send_columns(
+                series.entity,
+                indexes=index,
+                columns=rr.Scalars.columns(scalars=values.reshape(len(t), -1)),
+            )
+        frames = pose_ticks(t, self.pose_rate_hz, self._last_time)
+        is_last = stop - start - 1
+        if frames[-1:].tolist() != [is_last]:  # show the latest pose a partial log reached
+            frames = np.append(frames, is_last)
+        qpos = log["qpos"][start:stop][frames]
+        finite = np.all(np.isfinite(qpos), axis=1)  # no qpos logged (record_qpos=False), or NaN
+        frames, qpos = frames[finite], qpos[finite]
+        if len(frames) == 0:
+            return
+        m, d = self._model, self._data
+        ids = np.array([b.body_id for b in self._moving], dtype=int)
+        pos = np.empty((len(frames), len(ids), 3))
+        quat = np.empty((len(frames), len(ids), 4))
+        for k, q in enumerate(qpos):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            pos[k] = d.xpos[ids]
+            quat[k] = d.xquat[ids]
+        quat = _quat_xyzw(quat)
+        frame_index = [rr.TimeColumn(TIMELINE, duration=t[frames])]
+        for k, body in enumerate(self._moving):
+            rec.send_columns(
+                body.entity,
+                indexes=frame_index,
+                columns=rr.Transform3D.columns(translation=pos[:, k], quaternion=quat[:, k]),
+            )
+        rec.send_columns(
+            TARGET,
+            indexes=frame_index,
+            columns=rr.Points3D.columns(positions=log["platform_pos_d"][start:stop][frames]),
+        )
+
+    def close(self, log: RunLog | None = None) -> Path | None:
+        """Sends what is left of ``log``, its paths and meta (summary), and finishes the recording.
+
+        Args:
+            log: The finished (or stopped) log; None to finish with what was appended.
+
+        Returns:
+            The ``.rrd`` path, or None when only streaming to a viewer (or nothing was sent).
+
+        Raises:
+            ConfigError: If no row was ever given (an empty recording is not written).
+            RecordingError: If a viewer could not be reached (the file is complete anyway).
+        """
+        if self._closed:
+            return self.path if self.path is not None and self.path.is_file() else None
+        try:
+            if log is not None:
+                if len(log) == 0 and self._sent == 0:
+                    raise ConfigError("log", "0 rows", "at least one tick to record")
+                self.append(log)
+                self._log_paths(log)
+                self._log_meta(self._streams(), log.meta)
+        finally:
+            self._closed = True
+            viewer_error = self._rec.close() if self._rec is not None else None
+            if self._tmp is not None and self.path is not None and self._tmp.is_file():
+                self._tmp.replace(self.path)
+        if viewer_error:
+            written = f"; {self.path} is complete" if self.path is not None else ""
+            raise RecordingError(
+                viewer_error[0], f"no Rerun viewer reached ({viewer_error[1]}){written}"
+            )
+        return self.path if self.path is not None and self.path.is_file() else None
+
+    def _streams(self) -> _Streams:
+        if self._rec is None:
+            raise RuntimeError("RunRecorder used before its first append")
+        return self._rec
+
+    def _log_paths(self, log: RunLog) -> None:
+        rr = self._rr
+        for entity, channel, color, radius in (
+            (DESIRED_PATH, "platform_pos_d", (40, 200, 80), 0.0015),
+            (ACTUAL_PATH, "platform_pos", (230, 90, 50), 0.002),
+        ):
+            strip = _decimated(log[channel], MAX_PATH_POINTS)
+            if len(strip) >= 2:
+                self._streams().log(
+                    entity, rr.LineStrips3D([strip], radii=radius, colors=[color]), static=True
+                )
+
+
+class _Streams:
+    """One recording sent to a file and/or viewers, as two streams with one recording id.
+
+    The file stream flushes blockingly (its data must reach the disk); the viewer stream never
+    waits longer than `VIEWER_TIMEOUT_S`, so an absent viewer cannot stall a run.
+    """
+
+    def __init__(
+        self, rr, file: Path | None, url: str | None, spawn_port: int | None, blueprint
+    ) -> None:
+        import uuid
+
+        recording_id = str(uuid.uuid4())
+        self.file = self.viewer = None
+        self.urls = [url] if url is not None else []
+        if url is not None or spawn_port is not None:
+            self.viewer = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+            if spawn_port is not None:
+                _spawn_viewer(rr, spawn_port, self.viewer)
+                self.urls.append(f"rerun+http://127.0.0.1:{spawn_port}/proxy")
+            sinks = [rr.GrpcSink(u) for u in dict.fromkeys(self.urls)]
+            self.viewer.set_sinks(*sinks, default_blueprint=blueprint)
+        if file is not None:
+            self.file = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+            self.file.set_sinks(rr.FileSink(str(file)), default_blueprint=blueprint)
+        self.streams = [s for s in (self.file, self.viewer) if s is not None]
+
+    def log(self, *args, **kwargs) -> None:
+        for stream in self.streams:
+            stream.log(*args, **kwargs)
+
+    def send_columns(self, *args, **kwargs) -> None:
+        for stream in self.streams:
+            stream.send_columns(*args, **kwargs)
+
+    def send_recording_name(self, name: str) -> None:
+        for stream in self.streams:
+            stream.send_recording_name(name)
+
+    def flush(self, wait_for_viewers: bool) -> None:
+        if self.file is not None:
+            self.file.flush()
+        if self.viewer is not None and not wait_for_viewers:
+            self.viewer.flush(timeout_sec=0.0)
+
+    def close(self) -> tuple[str, str] | None:
+        """Finishes every stream; returns (url, problem) if the viewers were not reached."""
+        error = None
+        if self.file is not None:
+            self.file.flush()
+            self.file.disconnect()
+        if self.viewer is not None:
+            try:
+                self.viewer.flush(timeout_sec=VIEWER_TIMEOUT_S)
+            except RuntimeError as exc:
+                error = (", ".join(self.urls), _first_line(exc))
+            self.viewer.disconnect()
+        return error
+
+
+def _spawn_viewer(rr, port: int, stream) -> None:
+    """Starts the Rerun viewer (the ``rerun`` beside this Python first, else the one on PATH)."""
+    import shutil
+    import sys
+
+    beside = Path(sys.executable).with_name("rerun")
+    executable = str(beside) if beside.is_file() else shutil.which("rerun")
+    if executable is None:
+        from delta_arc.errors import DependencyError
+
+        raise DependencyError(
+            "spawn needs the Rerun viewer: pip install 'rerun-sdk>=0.41' provides `rerun`; "
+            "or start a viewer elsewhere and pass connect=HOST:PORT"
+        )
+    rr.spawn(port=port, connect=False, executable_path=executable, recording=stream)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def write_recording(
+    log: RunLog,
+    path: str | Path | None = None,
+    *,
+    model_path: str | Path | None = None,
+    spawn: bool = False,
+    connect: str | None = None,
+    pose_rate_hz: float = DEFAULT_POSE_RATE_HZ,
+    recording_name: str | None = None,
+) -> Path | None:
+    """Records a finished (or partial, at least one tick) run to ``path`` and/or a viewer.
+
+    Args:
+        log: The run's log.
+        path: The ``.rrd`` file, or None to stream only (``spawn`` or ``connect``).
+        model_path: MJCF file of the robot (default: the scene of ``log.meta["variant"]``).
+        spawn: Start a Rerun viewer and stream to it.
+        connect: Stream to a running viewer (``HOST:PORT`` or ``rerun+http://HOST:PORT/proxy``).
+        pose_rate_hz: Rate of the 3-D poses [Hz] of simulated time.
+        recording_name: Name shown in the viewer.
+
+    Returns:
+        The written ``.rrd`` path, or None when streaming only.
+
+    Raises:
+        ConfigError: If the log is empty, or there is nowhere to send the recording.
+        RecordingError: If a viewer could not be reached (the file is complete anyway).
+    """
+    if len(log) == 0:
+        raise ConfigError("log", "0 rows", "at least one tick to record")
+    recorder = RunRecorder(
+        path,
+        model_path=model_path,
+        spawn=spawn,
+        connect=connect,
+        pose_rate_hz=pose_rate_hz,
+        recording_name=recording_name,
+    )
+    with recorder:
+        return recorder.close(log)
+
+
+# --- reading back --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EntityInfo:
+    """What a recording holds under one entity path.
+
+    Attributes:
+        path: Entity path (``/robot/platform``).
+        rows: Rows on ``sim_time`` (0 for static-only entities).
+        static_rows: Static rows.
+        components: Component names.
+    """
+
+    path: str
+    rows: int
+    static_rows: int
+    components: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class RecordingInfo:
+    """A recording read back (see `read_recording`).
+
+    Attributes:
+        path: The file.
+        application_id: Rerun application id.
+        recording_id: Rerun recording id.
+        entities: Per entity path, sorted.
+        time_range: (first, last) ``sim_time`` [s], or None without temporal data.
+        parameters: Run parameters logged under ``run/parameters``.
+        summary: Summary metrics logged under ``run/summary``.
+        has_footer: False for a file whose writer never finished (a crash).
+        blueprint: Whether a default blueprint is stored.
+    """
+
+    path: str
+    application_id: str
+    recording_id: str
+    entities: tuple[EntityInfo, ...]
+    time_range: tuple[float, float] | None
+    parameters: dict[str, Any]
+    summary: dict[str, Any]
+    has_footer: bool
+    blueprint: bool
+
+    def entity(self, path: str) -> EntityInfo:
+        """The entity at ``path`` (with or without the leading slash).
+
+        Raises:
+            UnknownNameError: If the recording has no such entity.
+        """
+        from delta_arc.errors import UnknownNameError
+
+        wanted = "/" + path.lstrip("/")
+        for info in self.entities:
+            if info.path == wanted:
+                return info
+        raise UnknownNameError("entity", path, [e.path for e in self.entities])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (``delta-arc inspect --json``)."""
+        return {
+            "path": self.path,
+            "application_id": self.application_id,
+            "recording_id": self.recording_id,
+            "timeline": TIMELINE,
+            "time_range_s": list(self.time_range) if self.time_range else None,
+            "entities": [
+                {
+                    "path": e.path,
+                    "rows": e.rows,
+                    "static_rows": e.static_rows,
+                    "components": list(e.components),
+                }
+                for e in self.entities
+            ],
+            "parameters": self.parameters,
+            "summary": self.summary,
+            "has_footer": self.has_footer,
+            "blueprint": self.blueprint,
+        }
+
+
+def _any_values(batch) -> dict[str, Any]:
+    """Values of the last AnyValues row: component name -> value (decoded from JSON text)."""
+    out = {}
+    for name, column in zip(batch.schema.names, batch.columns, strict=True):
+        if name.startswith("rerun.") or ":" in name:
+            continue
+        values = column.to_pylist()[-1]
+        if not values:
+            continue
+        value = values[0] if len(values) == 1 else values
+        if isinstance(value, str):
+            try:
+                value = json.loads(value)
+            except ValueError:
+                pass
+        out[name] = value
+    return out
+
+
+def read_recording(path: str | Path) -> RecordingInfo:
+    """Reads a ``.rrd`` file back with `rerun.chunk.RrdReader`.
+
+    Args:
+        path: The file.
+
+    Returns:
+        Entities, row counts, the ``sim_time`` range, parameters and summary metrics.
+
+    Raises:
+        RecordingError: If the file is missing or is not a Rerun recording.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(path, "no such file (expected a Rerun .rrd recording)")
+    _import_rerun()
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            reader = RrdReader(path)
+            recordings = reader.recordings()
+            blueprints = reader.blueprints()
+        except (RuntimeError, ValueError, OSError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise RecordingError(path, f"not a Rerun recording ({reason})") from None
+    has_footer = not any("footer" in str(w.message) for w in caught)
+    if not recordings:
+        raise RecordingError(path, "a Rerun file without a recording (only a blueprint?)")
+    store = recordings[0]
+    rows: dict[str, int] = {}
+    static_rows: dict[str, int] = {}
+    components: dict[str, set[str]] = {}
+    first, last = math.inf, -math.inf
+    parameters: dict[str, Any] = {}
+    summary: dict[str, Any] = {}
+    try:
+        chunks = reader.stream(store=store).to_chunks()
+    except (RuntimeError, ValueError) as exc:
+        raise RecordingError(path, f"cannot read its chunks ({exc})".splitlines()[0]) from None
+    for chunk in chunks:
+        entity = chunk.entity_path
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if not n.startswith("rerun.") and n != TIMELINE]
+        components.setdefault(entity, set()).update(names)
+        rows.setdefault(entity, 0)
+        static_rows.setdefault(entity, 0)
+        if chunk.is_static:
+            static_rows[entity] += chunk.num_rows
+            if entity in ("/" + PARAMETERS, "/" + SUMMARY):
+                target = parameters if entity == "/" + PARAMETERS else summary
+                target.update(_any_values(batch))
+        elif TIMELINE in chunk.timeline_names:
+            rows[entity] += chunk.num_rows
+            column = batch.column(TIMELINE)
+            if len(column):
+                ns = column.cast("int64").to_numpy(zero_copy_only=False)
+                first = min(first, ns.min() * 1e-9)
+                last = max(last, ns.max() * 1e-9)
+    entities = tuple(
+        EntityInfo(p, rows[p], static_rows[p], tuple(sorted(components[p])))
+        for p in sorted(rows)
+        if not p.startswith("/__")
+    )
+    return RecordingInfo(
+        path=str(path),
+        application_id=str(store.application_id),
+        recording_id=str(store.recording_id),
+        entities=entities,
+        time_range=(float(first), float(last)) if first <= last else None,
+        parameters=parameters,
+        summary=summary,
+        has_footer=has_footer,
+        blueprint=bool(blueprints),
+    )
+
+
+def format_recording(info: RecordingInfo) -> str:
+    """Plain-text report of a recording (``delta-arc inspect``)."""
+    lines = [f"{info.path}: Rerun recording {info.application_id} ({info.recording_id})"]
+    if not info.has_footer:
+        lines.append("  no footer: the writer never finished (crash?); data up to its last flush")
+    if info.time_range:
+        t0, t1 = info.time_range
+        lines.append(f"{TIMELINE}: {t0:.6g} .. {t1:.6g} s")
+    else:
+        lines.append(f"{TIMELINE}: (no temporal data)")
+    lines.append(f"blueprint: {'stored' if info.blueprint else 'none'}")
+    width = max((len(e.path) for e in info.entities), default=10)
+    lines.append(f"entities ({len(info.entities)}):")
+    lines.append(f"  {'path':<{width}}  {'rows':>7}  {'static':>6}  components")
+    for e in info.entities:
+        comps = ", ".join(c.split(":")[-1] for c in e.components)
+        lines.append(f"  {e.path:<{width}}  {e.rows:>7}  {e.static_rows:>6}  {comps}")
+    for title, items in (("parameters", info.parameters), ("summary", info.summary)):
+        lines.append(f"{title}:" + ("" if items else " (none)"))
+        for key, value in items.items():
+            text = f"{value:.6g}" if isinstance(value, float) else str(value)
+            lines.append(f"  {key:<32} {text}")
+    return "\n".join(lines)
+
+
+# --- a synthetic run (tests, benchmarks, demos) --------------------------------------------------
+
+
+def synthetic_log(
+    duration_s: float = 1.0,
+    control_rate_hz: float = 2000.0,
+    *,
+    variant: str = "distributed",
+    amplitude_rad: float = 0.2,
+    frequency_hz: float = 1.0,
+    geometry: DeltaGeometry | None = None,
+) -> RunLog:
+    """A `RunLog` of a smooth made-up motion that really moves the robot (no simulation).
+
+    Each arm follows ``HOME_DELTA + amplitude sin(2 pi f t + 2 pi k / 3)`` with a lagging copy
+    as the desired angle; qpos comes from the closed-form closed-chain configuration, the other
+    channels are smooth signals of the right shapes.
+
+    Args:
+        duration_s: Length of the run [s] (ticks = round(duration * rate), at least 1).
+        control_rate_hz: Tick rate [Hz].
+        variant: Model variant written to ``meta["variant"]``.
+        amplitude_rad: Arm swing [rad].
+        frequency_hz: Swing frequency [Hz].
+        geometry: The robot (the paper's when omitted).
+
+    Returns:
+        A full log with ``meta`` (controller ``"synthetic"``, variant, gamma, rates, summary).
+    """
+    import mujoco
+
+    geometry = geometry or DeltaGeometry()
+    n = max(1, round(duration_s * control_rate_hz))
+    dt = 1.0 / control_rate_hz
+    t = np.arange(n) * dt
+    phase = 2 * math.pi * np.arange(3) / 3
+    w = 2 * math.pi * frequency_hz
+    arg = w * t[:, None] + phase
+    lag = 0.05
+    delta_d = HOME_DELTA + amplitude_rad * np.sin(arg)
+    delta = HOME_DELTA + amplitude_rad * (1 - 0.1 * np.exp(-t[:, None])) * np.sin(arg - lag)
+    model = mujoco.MjModel.from_xml_path(str(mjcf.model_path(variant)))
+    config = mjcf.closed_chain_configuration(geometry, delta)
+    qpos = np.tile(model.qpos0, (n, 1))
+    for name, values in config.joint_values().items():
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        qpos[:, model.jnt_qposadr[jid]] = values
+    summary = {
+        "rms_joint_error_rad_after_1s": float(np.sqrt(np.mean((delta - delta_d) ** 2))),
+        "max_abs_tau_Nm": 1.5,
+        "max_rho_hat": float(1 + 0.5 * (1 - math.exp(-t[-1]))),
+        "diverged": False,
+    }
+    meta = {
+        "controller": "synthetic",
+        "plant": "none (closed-form kinematics)",
+        "variant": variant,
+        "gamma": 1.0,
+        "control_rate_hz": control_rate_hz,
+        "physics_dt_s": mjcf.DEFAULT_TIMESTEP,
+        "duration_s": duration_s,
+        "summary": summary,
+    }
+    log = RunLog.allocate(n, model.nq, meta)
+    cols = {
+        "t": t,
+        "delta": delta,
+        "delta_dot": amplitude_rad * w * np.cos(arg - lag),
+        "delta_d": delta_d,
+        "delta_d_dot": amplitude_rad * w * np.cos(arg),
+        "delta_d_ddot": -amplitude_rad * w**2 * np.sin(arg),
+        "tau": 1.5 * np.sin(arg + 0.3),
+        "rho_hat": 1 + 0.5 * (1 - np.exp(-t)),
+        "gamma_bound": 2 + 0.3 * np.sin(w * t),
+        "platform_pos": geometry.forward_kinematics(delta),
+        "platform_pos_d": geometry.forward_kinematics(delta_d),
+        "loop_closure_error": 1e-5 * (1 + np.sin(3 * w * t) ** 2),
+        "platform_mass": geometry.mo * (1 + 0.2 * np.sin(0.5 * w * t)),
+        "normal_force": 5 + np.cos(w * t),
+        "disturbance": 0.1 * np.sin(2 * arg),
+        "qpos": qpos,
+    }
+    for name, values in cols.items():
+        log.arrays[name][:] = values
+    log.size = n
+    return log

@@ -1,0 +1,711 @@
+"""The MJCF Delta robot: generated from `DeltaGeometry`, its names, and closed-chain configurations.
+
+One body tree hangs under the fixed ``base`` (Pinocchio's MJCF parser reads only the first tree):
+
+- ``upper_arm_i`` on the active hinge ``active_i`` (axis = arm-frame y, angle = delta_i);
+- two rods ``rod_ia`` / ``rod_ib`` per arm, each on a universal joint at the elbow: the cross
+  ``cross_ia`` turns on ``elbow_ia_pitch`` (axis parallel to the active hinge), the rod on
+  ``elbow_ia_roll``; a universal joint leaves a rod no spin about its own axis, so every degree of
+  freedom is physical;
+- ``platform`` on a chain of three slide carriages and a ball joint (six degrees of freedom,
+  nothing keeps it level but the parallelograms). One joint per body throughout: Pinocchio turns
+  several joints in one body into a composite joint, for which its Coriolis matrix and Jacobian
+  time variation are wrong (pin 4.1);
+- each rod end is tied to its platform anchor by ``<equality><connect site1 site2>`` (``loop_ia``).
+
+The XML's zero configuration (all joint values 0, identity quaternion) is a closed assembly: the
+arms horizontal (delta = 0), the rods along the forearm direction and the platform at FK(0). So
+``qpos0`` is consistent (MuJoCo computes constraint scaling there) and joint values need no
+``ref`` offsets, which MuJoCo and Pinocchio treat differently.
+
+Mass variants (explicit ``<inertial>`` on every body; Pinocchio ignores ``<geom mass>``):
+
+- ``lumped``: the paper's Appendix-A distribution. Upper arms are thin uniform rods (ma) with half
+  of the passive arm mass (mp / 2) at the elbow; the platform carries mo plus the other halves.
+  Each rod keeps a small mass ``m_r`` whose inertia is that of two point masses m_r / 2 at its ends
+  (I_perp = m_r lp^2 / 4 about its centre) and each cross a tiny mass at the elbow, all taken off
+  the elbow and platform shares, so the distribution is exactly the paper's apart from tiny
+  inertias (about 1e-7 of M; the carriages' 1e-7 kg each is bookkeeping mass).
+- ``distributed``: uniform solid rods and arms with real inertia, a 5 g cross per universal joint
+  with a matching bearing mass at the platform, and a disc platform: the same masses at the same
+  centres of mass (so the same gravity load), but a kinetic energy the lumped nominal model does
+  not know.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from delta_arc import _validate as v
+from delta_arc.errors import UnknownNameError
+from delta_arc.robot.geometry import ARM_AZIMUTHS, ARM_ROTATIONS, GRAVITY, HOME_DELTA, DeltaGeometry
+
+VARIANTS = ("distributed", "lumped")
+ARMS = (1, 2, 3)
+SIDES = ("a", "b")
+
+#: Physics settings chosen by measurement (scripts/tune_plant.py; numbers in README).
+DEFAULT_TIMESTEP = 0.000125
+DEFAULT_SOLREF = (0.001, 1.0)
+DEFAULT_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
+
+#: Small masses/inertias that keep moving bodies positive definite in MuJoCo [kg], [kg m^2].
+LUMPED_ROD_MASS = 1e-3
+LUMPED_CROSS_MASS = 1e-4
+CARRIAGE_MASS = 1e-7  # the platform's slide carriages: bookkeeping bodies, not hardware
+TINY_INERTIA = 1e-9  # about axes a body never turns about in the ideal model
+DISTRIBUTED_CROSS_MASS = 0.005  # the universal joint's spider in the distributed variant
+CROSS_SIZE = 0.012  # [m]
+
+#: Radii of the solid parts (distributed inertia and drawing) [m].
+UPPER_ARM_RADIUS = 0.01
+ROD_RADIUS = 0.004
+PLATFORM_THICKNESS = 0.01
+
+
+def active_joint(i: int) -> str:
+    """Name of the active hinge of arm i (1-based)."""
+    return f"active_{i}"
+
+
+def motor(i: int) -> str:
+    """Name of the torque motor of arm i (1-based)."""
+    return f"motor_{i}"
+
+
+def rod(i: int, side: str) -> str:
+    """Name of rod ``side`` ('a' or 'b') of arm i."""
+    return f"rod_{i}{side}"
+
+
+def rod_joints(i: int, side: str) -> tuple[str, str]:
+    """Names of the (pitch, roll) hinges of the universal joint at the top of a rod."""
+    return f"elbow_{i}{side}_pitch", f"elbow_{i}{side}_roll"
+
+
+def loop(i: int, side: str) -> str:
+    """Name of the connect constraint closing rod ``side`` of arm i at the platform."""
+    return f"loop_{i}{side}"
+
+
+def cross_body(i: int, side: str) -> str:
+    """Name of the universal joint's cross (spider) at the top of a rod."""
+    return f"cross_{i}{side}"
+
+
+PLATFORM_BODY = "platform"
+PLATFORM_SLIDES = ("platform_x", "platform_y", "platform_z")
+PLATFORM_CARRIAGES = ("carriage_x", "carriage_y", "carriage_z")
+PLATFORM_BALL = "platform_ball"
+PLATFORM_SITE = "platform_center"
+HOME_KEY = "home"
+
+
+def rod_end_site(i: int, side: str) -> str:
+    """Name of the site at the lower end of a rod."""
+    return f"rod_end_{i}{side}"
+
+
+def anchor_site(i: int, side: str) -> str:
+    """Name of the platform site a rod end is tied to."""
+    return f"anchor_{i}{side}"
+
+
+ACTIVE_JOINTS = tuple(active_joint(i) for i in ARMS)
+MOTORS = tuple(motor(i) for i in ARMS)
+LOOPS = tuple(loop(i, s) for i in ARMS for s in SIDES)
+
+
+# --- closed-chain configurations -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ClosedChainConfiguration:
+    """Every joint value of the assembled mechanism, by role (engine-independent).
+
+    Attributes:
+        delta: (..., 3) active joint angles [rad].
+        rod_pitch: (..., 3) universal-joint pitch of each arm's rods (both rods alike) [rad].
+        rod_roll: (..., 3) universal-joint roll of each arm's rods [rad].
+        platform_pos: (..., 3) platform centre in the base frame [m] (slide values + FK(0)).
+        platform_slide: (..., 3) platform slide joint values [m].
+    """
+
+    delta: np.ndarray
+    rod_pitch: np.ndarray
+    rod_roll: np.ndarray
+    platform_pos: np.ndarray
+    platform_slide: np.ndarray
+
+    def joint_values(self) -> dict[str, np.ndarray]:
+        """Joint name -> value (hinges and slides) [rad or m]; the ball joint is identity."""
+        values: dict[str, np.ndarray] = {}
+        for k, i in enumerate(ARMS):
+            values[active_joint(i)] = self.delta[..., k]
+            for side in SIDES:
+                pitch, roll = rod_joints(i, side)
+                values[pitch] = self.rod_pitch[..., k]
+                values[roll] = self.rod_roll[..., k]
+        for k, name in enumerate(PLATFORM_SLIDES):
+            values[name] = self.platform_slide[..., k]
+        return values
+
+
+def rod_zero_pitch(geometry: DeltaGeometry) -> float:
+    """Angle about the arm y axis that turns a rod's -z axis onto its direction at delta = 0."""
+    p0 = geometry.forward_kinematics(np.zeros(3))
+    return math.atan2(geometry.rf + geometry.la - geometry.rm, -p0[2])
+
+
+def closed_chain_configuration(
+    geometry: DeltaGeometry, delta: np.ndarray
+) -> ClosedChainConfiguration:
+    """Completes the closed chain for given active angles with closed-form kinematics.
+
+    Args:
+        geometry: The robot.
+        delta: (..., 3) active joint angles [rad].
+
+    Returns:
+        The joint values of the assembly below the base.
+
+    Raises:
+        UnassemblableConfiguration: If delta admits no assembly.
+    """
+    d = v.batch_of_vectors("delta", delta)
+    p = geometry.forward_kinematics(d)
+    p0 = geometry.forward_kinematics(np.zeros(3))
+    # Forearm direction of each arm, in the base frame: (p - c_i) / lp.
+    u = (p[..., None, :] - geometry.offset_elbows(d)) / geometry.lp
+    # ... in the upper-arm frame: Ry(delta)^T Rz(alpha)^T u.
+    u_arm = np.einsum("ikj,...ik->...ij", ARM_ROTATIONS, u)
+    c, s = np.cos(d), np.sin(d)
+    ux = c * u_arm[..., 0] - s * u_arm[..., 2]
+    uy = u_arm[..., 1]
+    uz = s * u_arm[..., 0] + c * u_arm[..., 2]
+    # The rod's -z axis after Ry(a0 + pitch) Rx(roll) is (-cos r sin a, sin r, -cos r cos a).
+    roll = np.arcsin(np.clip(uy, -1.0, 1.0))
+    pitch = np.arctan2(-ux, -uz) - rod_zero_pitch(geometry)
+    return ClosedChainConfiguration(
+        delta=d, rod_pitch=pitch, rod_roll=roll, platform_pos=p, platform_slide=p - p0
+    )
+
+
+# --- mass distribution ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Inertial:
+    """Mass properties of one body in its own frame.
+
+    Attributes:
+        mass: [kg].
+        pos: (3,) centre of mass [m].
+        diaginertia: (3,) principal moments about the centre of mass [kg m^2] (axes = body axes).
+    """
+
+    mass: float
+    pos: tuple[float, float, float]
+    diaginertia: tuple[float, float, float]
+
+
+def mass_properties(geometry: DeltaGeometry, variant: str) -> dict[str, Inertial]:
+    """Inertials of every kind of body for a mass variant.
+
+    Both variants put the same masses at the same centres of mass (so the same gravity load): per
+    rod, a quarter of mp at the elbow and a quarter at the platform in effect.
+
+    Args:
+        geometry: The robot.
+        variant: ``"lumped"`` or ``"distributed"``.
+
+    Returns:
+        ``{"upper_arm", "cross", "rod", "carriage", "platform"}`` -> Inertial.
+    """
+    v.one_of("variant", variant, VARIANTS)
+    g = geometry
+    la, lp = g.la, g.lp
+    carriage = Inertial(CARRIAGE_MASS, (0.0, 0.0, 0.0), (TINY_INERTIA,) * 3)
+    if variant == "lumped":
+        m_cross, m_rod = LUMPED_CROSS_MASS, LUMPED_ROD_MASS
+        cross = Inertial(m_cross, (0.0, 0.0, 0.0), (TINY_INERTIA,) * 3)
+        # Each rod is two point masses m_rod / 2 at its ends (I_perp = m_rod lp^2 / 4); the
+        # crosses sit at the elbow. Both are taken off the elbow and platform shares.
+        elbow_mass = g.mp / 2 - 2 * m_cross - m_rod
+        arm_mass = g.ma + elbow_mass
+        xc = (g.ma * la / 2 + elbow_mass * la) / arm_mass
+        i_bend = g.ma * la**2 / 12 + g.ma * (la / 2 - xc) ** 2 + elbow_mass * (la - xc) ** 2
+        upper = Inertial(arm_mass, (xc, 0.0, 0.0), (TINY_INERTIA, i_bend, i_bend))
+        i_rod = m_rod * lp**2 / 4
+        rod_inertial = Inertial(m_rod, (0.0, 0.0, -lp / 2), (i_rod, i_rod, TINY_INERTIA))
+        platform_mass = g.mo + 3 * (g.mp / 2 - m_rod) - 3 * CARRIAGE_MASS
+    else:
+        r = UPPER_ARM_RADIUS
+        i_bend = g.ma * (la**2 / 12 + r**2 / 4)
+        upper = Inertial(g.ma, (la / 2, 0.0, 0.0), (g.ma * r**2 / 2, i_bend, i_bend))
+        m_cross = DISTRIBUTED_CROSS_MASS
+        side = CROSS_SIZE
+        cross = Inertial(m_cross, (0.0, 0.0, 0.0), (m_cross * side**2 / 6,) * 3)
+        # Per rod: cross (elbow) + uniform rod + a bearing of the cross's mass at the platform,
+        # which keeps the elbow/platform split of the lumped variant.
+        m_rod = g.mp / 2 - 2 * m_cross
+        r = ROD_RADIUS
+        i_rod = m_rod * (lp**2 / 12 + r**2 / 4)
+        rod_inertial = Inertial(m_rod, (0.0, 0.0, -lp / 2), (i_rod, i_rod, m_rod * r**2 / 2))
+        platform_mass = g.mo + 6 * m_cross - 3 * CARRIAGE_MASS
+    platform = Inertial(platform_mass, (0.0, 0.0, 0.0), platform_inertia(g, platform_mass))
+    return {
+        "upper_arm": upper,
+        "cross": cross,
+        "rod": rod_inertial,
+        "carriage": carriage,
+        "platform": platform,
+    }
+
+
+def platform_inertia(geometry: DeltaGeometry, mass: float) -> tuple[float, float, float]:
+    """Principal inertia of the platform as a solid disc of radius rm [kg m^2]."""
+    r, h = geometry.rm, PLATFORM_THICKNESS
+    side = mass * (r**2 / 4 + h**2 / 12)
+    return (side, side, mass * r**2 / 2)
+
+
+# --- XML generation ------------------------------------------------------------------------------
+
+
+def _fmt(x: float) -> str:
+    text = f"{x:.12g}"
+    return "0" if text == "-0" else text
+
+
+def _vec(xs) -> str:
+    return " ".join(_fmt(float(x)) for x in xs)
+
+
+def _quat_z(angle: float) -> tuple[float, ...]:
+    w, z = math.cos(angle / 2), math.sin(angle / 2)
+    return (w, 0.0, 0.0, z) if w >= 0 else (-w, 0.0, 0.0, -z)
+
+
+def _quat_y(angle: float) -> tuple[float, ...]:
+    return (math.cos(angle / 2), 0.0, math.sin(angle / 2), 0.0)
+
+
+def _sub(parent: ET.Element, tag: str, **attrs: str) -> ET.Element:
+    return ET.SubElement(parent, tag, {k.rstrip("_"): val for k, val in attrs.items()})
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """MuJoCo solver settings written into the model.
+
+    Attributes:
+        timestep: Physics step [s].
+        integrator: MuJoCo integrator name.
+        solver: Constraint solver name.
+        iterations: Maximum solver iterations.
+        tolerance: Solver tolerance.
+        solref: Equality constraint (timeconst [s], dampratio).
+        solimp: Equality constraint impedance (dmin, dmax, width [m], midpoint, power).
+    """
+
+    timestep: float = DEFAULT_TIMESTEP
+    integrator: str = "implicitfast"
+    solver: str = "Newton"
+    iterations: int = 50
+    tolerance: float = 1e-10
+    solref: tuple[float, float] = DEFAULT_SOLREF
+    solimp: tuple[float, float, float, float, float] = DEFAULT_SOLIMP
+
+    def __post_init__(self) -> None:
+        v.positive("physics.timestep", self.timestep)
+        v.one_of(
+            "physics.integrator", self.integrator, ("Euler", "implicit", "implicitfast", "RK4")
+        )
+        v.one_of("physics.solver", self.solver, ("PGS", "CG", "Newton"))
+        v.positive("physics.iterations", self.iterations)
+        v.positive("physics.tolerance", self.tolerance)
+        v.positive("physics.solref[0]", self.solref[0])
+        v.positive("physics.solref[1]", self.solref[1])
+
+
+def robot_xml(
+    geometry: DeltaGeometry | None = None,
+    variant: str = "distributed",
+    physics: PhysicsSettings | None = None,
+) -> str:
+    """The robot MJCF (``models/delta.xml`` for the distributed variant) as a string.
+
+    Args:
+        geometry: Dimensions and masses; the paper's when omitted.
+        variant: ``"distributed"`` (true plant) or ``"lumped"`` (paper's Appendix A).
+        physics: Solver settings; the measured defaults when omitted.
+
+    Returns:
+        The XML text, including the ``home`` keyframe.
+    """
+    geometry = geometry or DeltaGeometry()
+    physics = physics or PhysicsSettings()
+    root = _robot_tree(geometry, variant, physics, home_qpos=None)
+    home = _home_qpos(ET.tostring(root, encoding="unicode"), geometry)
+    root = _robot_tree(geometry, variant, physics, home_qpos=home)
+    return _to_text(root)
+
+
+def _to_text(root: ET.Element) -> str:
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _robot_tree(
+    g: DeltaGeometry, variant: str, physics: PhysicsSettings, home_qpos: np.ndarray | None
+) -> ET.Element:
+    masses = mass_properties(g, variant)
+    root = ET.Element("mujoco", model=f"delta_{variant}")
+    root.append(
+        ET.Comment(
+            " Generated by delta_arc.robot.mjcf from DeltaGeometry; regenerate with "
+            "`python scripts/generate_models.py`, do not edit by hand. "
+        )
+    )
+    _sub(root, "compiler", angle="radian", autolimits="true", inertiafromgeom="false")
+    _sub(
+        root,
+        "option",
+        timestep=_fmt(physics.timestep),
+        integrator=physics.integrator,
+        solver=physics.solver,
+        iterations=str(physics.iterations),
+        tolerance=_fmt(physics.tolerance),
+        gravity=_vec((0, 0, -GRAVITY)),
+    )
+    default = _sub(root, "default")
+    cls = _sub(default, "default", class_="delta")
+    _sub(cls, "joint", type="hinge", damping="0", armature="0", limited="false")
+    _sub(cls, "geom", contype="0", conaffinity="0", group="2", density="0")
+    _sub(cls, "site", group="4", size="0.004")
+    _sub(cls, "equality", solref=_vec(physics.solref), solimp=_vec(physics.solimp))
+    for name, rgba, size in (
+        ("base", "0.35 0.37 0.4 1", None),
+        ("upper_arm", "0.85 0.45 0.1 1", UPPER_ARM_RADIUS),
+        ("rod", "0.75 0.78 0.8 1", ROD_RADIUS),
+        ("platform", "0.2 0.45 0.8 1", None),
+    ):
+        sub = _sub(cls, "default", class_=name)
+        attrs = {"rgba": rgba}
+        if size is not None:
+            attrs.update(type="capsule", size=_fmt(size))
+        _sub(sub, "geom", **attrs)
+    active = _sub(cls, "default", class_="active")
+    _sub(active, "joint", axis="0 1 0")
+    worldbody = _sub(root, "worldbody")
+    base = _sub(worldbody, "body", name="base", childclass="delta")
+    _sub(base, "inertial", pos="0 0 0", mass="1", diaginertia="0.01 0.01 0.01")
+    _sub(
+        base,
+        "geom",
+        class_="base",
+        type="cylinder",
+        size=_vec((g.rf + 0.03, 0.01)),
+        pos="0 0 0.02",
+    )
+    a0 = rod_zero_pitch(g)
+    w2 = g.parallelogram_width / 2
+    for k, i in enumerate(ARMS):
+        alpha = float(ARM_AZIMUTHS[k])
+        hinge = ARM_ROTATIONS[k] @ np.array([g.rf, 0.0, 0.0])
+        _sub(
+            base,
+            "geom",
+            class_="base",
+            type="box",
+            size="0.025 0.03 0.025",
+            pos=_vec(hinge + [0, 0, 0.015]),
+            quat=_vec(_quat_z(alpha)),
+        )
+        arm = _sub(base, "body", name=f"upper_arm_{i}", pos=_vec(hinge), quat=_vec(_quat_z(alpha)))
+        _inertial(arm, masses["upper_arm"])
+        _sub(arm, "joint", name=active_joint(i), class_="active")
+        _sub(arm, "geom", class_="upper_arm", fromto=_vec((0, 0, 0, g.la, 0, 0)))
+        _sub(arm, "geom", class_="upper_arm", fromto=_vec((g.la, -w2, 0, g.la, w2, 0)))
+        _sub(arm, "site", name=f"elbow_{i}", pos=_vec((g.la, 0, 0)))
+        for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
+            pitch, roll = rod_joints(i, side)
+            # One joint per body: Pinocchio's composite joints (several joints in one body) get
+            # the Coriolis matrix and Jacobian time variation wrong (checked with pin 4.1).
+            cross = _sub(
+                arm,
+                "body",
+                name=cross_body(i, side),
+                pos=_vec((g.la, sign * w2, 0)),
+                quat=_vec(_quat_y(a0)),
+            )
+            _inertial(cross, masses["cross"])
+            _sub(cross, "joint", name=pitch, axis="0 1 0")
+            _sub(cross, "geom", class_="rod", type="sphere", size=_fmt(1.5 * ROD_RADIUS))
+            body = _sub(cross, "body", name=rod(i, side))
+            _inertial(body, masses["rod"])
+            _sub(body, "joint", name=roll, axis="1 0 0")
+            _sub(body, "geom", class_="rod", fromto=_vec((0, 0, 0, 0, 0, -g.lp)))
+            _sub(body, "site", name=rod_end_site(i, side), pos=_vec((0, 0, -g.lp)))
+    p0 = g.forward_kinematics(np.zeros(3))
+    parent, pos = base, tuple(p0)
+    for name, axis, carriage_name in zip(
+        PLATFORM_SLIDES, ("1 0 0", "0 1 0", "0 0 1"), PLATFORM_CARRIAGES, strict=True
+    ):
+        parent = _sub(parent, "body", name=carriage_name, pos=_vec(pos))
+        _inertial(parent, masses["carriage"])
+        _sub(parent, "joint", name=name, type="slide", axis=axis)
+        pos = (0.0, 0.0, 0.0)
+    platform = _sub(parent, "body", name=PLATFORM_BODY)
+    _inertial(platform, masses["platform"])
+    _sub(platform, "joint", name=PLATFORM_BALL, type="ball")
+    _sub(
+        platform,
+        "geom",
+        class_="platform",
+        type="cylinder",
+        size=_vec((g.rm + 0.01, PLATFORM_THICKNESS / 2)),
+    )
+    _sub(platform, "geom", class_="platform", type="sphere", size="0.012", pos="0 0 -0.015")
+    _sub(platform, "site", name=PLATFORM_SITE, pos="0 0 0")
+    for k, i in enumerate(ARMS):
+        for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
+            anchor = ARM_ROTATIONS[k] @ np.array([g.rm, sign * w2, 0.0])
+            _sub(platform, "site", name=anchor_site(i, side), pos=_vec(anchor))
+    equality = _sub(root, "equality")
+    for i in ARMS:
+        for side in SIDES:
+            _sub(
+                equality,
+                "connect",
+                name=loop(i, side),
+                class_="delta",
+                site1=rod_end_site(i, side),
+                site2=anchor_site(i, side),
+            )
+    actuator = _sub(root, "actuator")
+    for i in ARMS:
+        _sub(actuator, "motor", name=motor(i), joint=active_joint(i), gear="1")
+    if home_qpos is not None:
+        keyframe = _sub(root, "keyframe")
+        _sub(keyframe, "key", name=HOME_KEY, qpos=_vec(home_qpos), ctrl="0 0 0")
+    return root
+
+
+def _inertial(body: ET.Element, inertial: Inertial) -> None:
+    _sub(
+        body,
+        "inertial",
+        pos=_vec(inertial.pos),
+        mass=_fmt(inertial.mass),
+        diaginertia=_vec(inertial.diaginertia),
+    )
+
+
+def _home_qpos(xml_text: str, geometry: DeltaGeometry) -> np.ndarray:
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(xml_text)
+    return qpos_from_configuration(
+        model, closed_chain_configuration(geometry, np.full(3, HOME_DELTA))
+    )
+
+
+def qpos_from_configuration(model, config: ClosedChainConfiguration) -> np.ndarray:
+    """MuJoCo qpos (nq,) for one closed-chain configuration, joints found by name.
+
+    Args:
+        model: ``mujoco.MjModel`` of the robot (or a scene including it).
+        config: Unbatched configuration.
+
+    Returns:
+        (nq,) qpos; the ball joint gets the identity quaternion (MuJoCo order w, x, y, z).
+    """
+    import mujoco
+
+    qpos = model.qpos0.copy()
+    for name, value in config.joint_values().items():
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid < 0:
+            raise UnknownNameError("joint", name, _joint_names(model))
+        qpos[model.jnt_qposadr[jid]] = float(value)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, PLATFORM_BALL)
+    adr = model.jnt_qposadr[jid]
+    qpos[adr : adr + 4] = (1.0, 0.0, 0.0, 0.0)
+    return qpos
+
+
+def _joint_names(model) -> list[str]:
+    import mujoco
+
+    return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+
+
+def scene_xml(robot_file: str = "delta.xml") -> str:
+    """The scene MJCF that includes the robot file and adds floor, lights and cameras."""
+    root = ET.Element("mujoco", model="delta_scene")
+    root.append(ET.Comment(" Generated by delta_arc.robot.mjcf; do not edit by hand. "))
+    _sub(root, "include", file=robot_file)
+    _sub(root, "statistic", center="0 0 -0.3", extent="0.8")
+    visual = _sub(root, "visual")
+    _sub(visual, "global", offwidth="1920", offheight="1080", azimuth="120", elevation="-20")
+    _sub(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3", specular="0 0 0")
+    _sub(visual, "rgba", haze="0.15 0.25 0.35 1")
+    asset = _sub(root, "asset")
+    _sub(
+        asset,
+        "texture",
+        type="skybox",
+        builtin="gradient",
+        rgb1="0.3 0.5 0.7",
+        rgb2="0 0 0",
+        width="512",
+        height="3072",
+    )
+    _sub(
+        asset,
+        "texture",
+        type="2d",
+        name="groundplane",
+        builtin="checker",
+        mark="edge",
+        rgb1="0.2 0.3 0.4",
+        rgb2="0.1 0.2 0.3",
+        markrgb="0.8 0.8 0.8",
+        width="300",
+        height="300",
+    )
+    _sub(
+        asset,
+        "material",
+        name="groundplane",
+        texture="groundplane",
+        texuniform="true",
+        texrepeat="5 5",
+        reflectance="0.2",
+    )
+    world = _sub(root, "worldbody")
+    _sub(world, "light", pos="0 0 1.5", dir="0 0 -1", directional="true")
+    _sub(
+        world,
+        "geom",
+        name="floor",
+        type="plane",
+        size="0 0 0.05",
+        pos="0 0 -0.65",
+        material="groundplane",
+        contype="0",
+        conaffinity="0",
+    )
+    # Cameras that frame the whole workspace (platform between z = -0.2 and -0.5 m).
+    _sub(world, "camera", name="overview", pos="0.95 -0.95 0.15", xyaxes="1 1 0 -0.25 0.25 0.93")
+    _sub(world, "camera", name="side", pos="0 -1.35 -0.25", xyaxes="1 0 0 0 0 1")
+    # From below: a camera above the base sees only the base plate.
+    _sub(world, "camera", name="bottom", pos="0 -0.42 -0.62", xyaxes="-1 0 0 0 0.568 -0.823")
+    return _to_text(root)
+
+
+# --- model files ---------------------------------------------------------------------------------
+
+#: Committed model files, relative to the models directory: file name -> (kind, variant).
+MODEL_FILES = {
+    "delta.xml": ("robot", "distributed"),
+    "delta_lumped.xml": ("robot", "lumped"),
+    "scene.xml": ("scene", "delta.xml"),
+    "scene_lumped.xml": ("scene", "delta_lumped.xml"),
+}
+
+
+def generated_files(geometry: DeltaGeometry | None = None) -> dict[str, str]:
+    """File name -> XML text of every committed model file, freshly generated."""
+    out = {}
+    for name, (kind, arg) in MODEL_FILES.items():
+        out[name] = robot_xml(geometry, arg) if kind == "robot" else scene_xml(arg)
+    return out
+
+
+def models_dir() -> Path:
+    """The directory holding the model files: the repository's ``models/``.
+
+    Falls back to a per-user cache written from the generator when the package is installed
+    without the repository (e.g. from a wheel).
+    """
+    repo = Path(__file__).resolve().parents[2] / "models"
+    if (repo / "scene.xml").is_file():
+        return repo
+    return generated_models_dir(DeltaGeometry())
+
+
+def _cache_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    root = Path(base) / "delta_arc" / "models"
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        if os.access(root, os.W_OK):
+            return root
+    except OSError:
+        pass
+    return Path(tempfile.gettempdir()) / "delta_arc-models"
+
+
+def generated_models_dir(geometry: DeltaGeometry) -> Path:
+    """A directory with every model file of ``geometry``, generated once and cached by content.
+
+    The directory name is a digest of the generated XML, so another geometry (or another
+    version of the generator) gets its own; it is written atomically (a temporary directory
+    renamed into place), so concurrent runs never see a half-written model.
+    """
+    files = generated_files(geometry)
+    digest = hashlib.sha256("".join(f"{k}\n{t}" for k, t in sorted(files.items())).encode())
+    target = _cache_root() / digest.hexdigest()[:20]
+    if all((target / name).is_file() for name in files):
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=target.parent))
+    for name, text in files.items():
+        (tmp / name).write_text(text)
+    try:
+        tmp.rename(target)
+    except OSError:  # another process won the race: its files are the same
+        shutil.rmtree(tmp, ignore_errors=True)
+    return target
+
+
+def write_models(directory: Path, geometry: DeltaGeometry | None = None) -> list[Path]:
+    """Writes every model file into ``directory``; returns the paths written."""
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in generated_files(geometry).items():
+        path = directory / name
+        path.write_text(text)
+        paths.append(path)
+    return paths
+
+
+def model_path(
+    variant: str = "distributed", scene: bool = True, geometry: DeltaGeometry | None = None
+) -> Path:
+    """Path of a model file: the committed one for the paper's robot, else generated.
+
+    Args:
+        variant: ``"distributed"`` or ``"lumped"``.
+        scene: The scene (floor, lights, cameras) rather than the bare robot.
+        geometry: The robot; another than the paper's is generated on the fly and cached by
+            content (`generated_models_dir`).
+    """
+    v.one_of("variant", variant, VARIANTS)
+    suffix = "" if variant == "distributed" else "_lumped"
+    name = ("scene" if scene else "delta") + suffix + ".xml"
+    if geometry is None or geometry == DeltaGeometry():
+        return models_dir() / name
+    return generated_models_dir(geometry) / name

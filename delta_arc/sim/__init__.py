@@ -1,0 +1,1 @@
+"""The loop: scenarios, the runner (the clock), the compiled loop and the run log."""

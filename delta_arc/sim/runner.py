@@ -1,0 +1,790 @@
+"""The fixed-rate control loop: the runner owns the clock, the components do the rest.
+
+Every control period the runner observes the plant, asks the controller for a torque, saturates
+it (actuation) and holds it (zero-order hold) over ``n_substeps = control_dt / physics_dt``
+physics steps, a whole number or the scenario is refused. The MuJoCo plant applies the
+uncertainty at every physics step. A run goes in blocks of ticks: the trajectory is sampled for
+the block, the block runs, its rows go to the sinks (the streamed log, the recording, a viewer)
+and to the running metrics, so memory does not grow with the duration.
+
+Two loops, chosen by ``run.loop``:
+
+- ``compiled``: each block is one compiled call (`delta_arc.sim.compiled_loop`) composed from the
+  components' compiled forms: the controller's ``step``, the nominal model's ``terms``, the
+  plant's arrays and MuJoCo's ``mj_step``. No Python runs between ticks. ``auto`` (the default)
+  picks it whenever every component has a compiled form, built-in or the user's.
+- ``python``: the runner's own loop calling the Python objects: any controller (a user's pure
+  Python one), Pinocchio itself, and the ``ode`` plant. It is the reference the compiled loop is
+  tested against (same log, bit for bit, for the kernels both execute).
+
+A run that diverges (non-finite state, joint speed or loop-closure error past its limit, a torque
+past ``run.max_torque``, the state leaving the workspace) stops with `SimulationDiverged` naming
+the time and the reason; the log up to then is kept. Ctrl-C stops a run the same way. Same
+scenario, same log, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from delta_arc.control import BuildContext, Controller, Observation
+from delta_arc.dynamics.nominal import LumpedNominal, NominalModel, PinocchioNominal
+from delta_arc.dynamics.ode import OdePlant
+from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.uncertainty import Uncertainty
+from delta_arc.errors import (
+    ConfigError,
+    ConfigurationOutsideWorkspace,
+    ModelError,
+    SimulationDiverged,
+)
+from delta_arc.robot import mjcf
+from delta_arc.robot.geometry import DeltaGeometry
+from delta_arc.sim import compiled_loop as cl
+from delta_arc.sim.runlog import CHANNELS, RunLog
+from delta_arc.sim.scenario import Scenario
+from delta_arc.trajectory import TRAJECTORIES, JointReference, Trajectory, Waypoints
+
+#: Ticks per block: ~0.5 s simulated at 4 kHz; tens of milliseconds of wall time compiled.
+BLOCK_TICKS = 2000
+
+# --- building a scenario's parts -----------------------------------------------------------------
+
+
+def build_uncertainty(scenario: Scenario) -> Uncertainty:
+    """The plant's uncertainty from the ``[uncertainty]`` section."""
+    return scenario.uncertainty.build()
+
+
+def build_trajectory(scenario: Scenario) -> Trajectory:
+    """The desired path from the ``[trajectory]`` section."""
+    t = scenario.trajectory
+    if t.kind == "waypoints":
+        return Waypoints.from_csv(t.file)
+    cls = TRAJECTORIES[t.kind]
+    if t.kind == "helix":
+        return cls(t.radius, t.omega, t.depth, t.descent)
+    if t.kind == "pick_and_place":
+        return cls(t.pick, t.place, t.lift, t.leg_time, t.dwell)
+    return cls(t.point)
+
+
+def build_nominal(scenario: Scenario, geometry: DeltaGeometry | None = None) -> NominalModel:
+    """The controller's nominal model (payload = the nominal platform mass)."""
+    geometry = geometry or scenario.robot()
+    name = scenario.controller.nominal_model
+    mass = scenario.uncertainty.platform_mass
+    if name == "lumped":
+        return LumpedNominal(geometry, platform_mass=mass)
+    return PinocchioNominal(name.removeprefix("pinocchio-"), platform_mass=mass, geometry=geometry)
+
+
+def build_controller(
+    scenario: Scenario, model: NominalModel, uncertainty: Uncertainty | None = None
+) -> Controller:
+    """The controller ``controller.kind`` names, from its parameters in the scenario."""
+    c = scenario.controller
+    cls = c.controller_class()
+    context = BuildContext(
+        model=model,
+        uncertainty=(uncertainty or build_uncertainty(scenario)).nominal(),
+        control_dt=scenario.run.control_dt,
+    )
+    controller = cls.from_parameters(c.parameters(), context)
+    if not isinstance(controller, Controller):
+        raise ConfigError("controller.kind", c.kind, "a class whose from_parameters builds it")
+    return controller
+
+
+def build_plant(
+    scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry | None = None
+) -> DeltaPlant | OdePlant:
+    """The plant named by ``run.plant``, its physics timestep set from the scenario."""
+    geometry = geometry or scenario.robot()
+    run = scenario.run
+    if run.plant == "ode":
+        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol)
+    variant = "lumped" if run.plant == "mujoco-lumped" else "distributed"
+    plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
+    plant.model.opt.timestep = run.physics_dt
+    return plant
+
+
+# --- results -------------------------------------------------------------------------------------
+
+
+@dataclass
+class RunResult:
+    """What a run produced.
+
+    Attributes:
+        log: The per-tick log at the stored rate (partial if the run stopped early; empty when
+            the run was asked not to keep it).
+        summary: Metrics and run parameters (see `summarize`).
+        divergence: The divergence that stopped the run, if any.
+        interrupted: Whether Ctrl-C stopped the run.
+    """
+
+    log: RunLog
+    summary: dict[str, Any]
+    divergence: SimulationDiverged | None = None
+    interrupted: bool = False
+
+
+class Sink(Protocol):
+    """Where a run's blocks go as it runs (the streamed log, a recording, a live viewer)."""
+
+    def append(self, block: RunLog) -> None:
+        """Takes a block of consecutive ticks (``block.size`` rows, at the stored rate)."""
+
+    def close(self, summary: dict[str, Any]) -> None:
+        """Called once at the end, also after a divergence or Ctrl-C."""
+
+
+#: ``progress(phase, done, total)``: phase "compile" (0 of 1 before compiling, 1 of 1 after)
+#: or "simulate" (ticks done of the total).
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass
+class Metrics:
+    """Tracking, adaptation and effort metrics, accumulated block by block (every tick).
+
+    Args:
+        settle_time: Errors "after 1 s" count ticks from this time on [s].
+        dt: The control period [s] (for the torque integral).
+    """
+
+    settle_time: float = 1.0
+    dt: float = math.nan
+    _n: int = 0
+    _late_n: int = 0
+    _late_sq: float = 0.0
+    _late_max: float = -math.inf
+    _late_cart: float = -math.inf
+    _max_r: float = -math.inf
+    _final_r: float = math.nan
+    _rho_max: float = -math.inf
+    _t_rho_max: float = math.nan
+    _final_rho: float = math.nan
+    _tau_max: float = -math.inf
+    _tau_sq: float = 0.0
+    _closure: float = -math.inf
+    _any_rho: bool = field(default=False)
+
+    def update(self, log: RunLog) -> None:
+        """Adds a block (a `RunLog` of consecutive ticks)."""
+        n = log.size
+        if not n:
+            return
+        t = log["t"]
+        r = np.abs(log.r)
+        late = t >= self.settle_time - 1e-12
+        cart = np.linalg.norm(log["platform_pos"] - log["platform_pos_d"], axis=1)
+        if late.any():
+            self._late_n += int(late.sum()) * 3
+            self._late_sq += float(np.sum(r[late] ** 2))
+            self._late_max = max(self._late_max, float(np.max(r[late])))
+            self._late_cart = max(self._late_cart, float(np.max(cart[late])))
+        self._max_r = max(self._max_r, float(np.max(r)))
+        self._final_r = float(np.max(r[-1]))
+        rho = log["rho_hat"]
+        finite = np.isfinite(rho)
+        if finite.any():
+            k = int(np.argmax(np.where(finite, rho, -np.inf)))
+            if not self._any_rho or rho[k] > self._rho_max:
+                self._rho_max, self._t_rho_max = float(rho[k]), float(t[k])
+            self._any_rho = True
+        self._final_rho = float(rho[-1])
+        tau = log["tau"]
+        self._tau_max = max(self._tau_max, float(np.max(np.abs(tau))))
+        self._tau_sq += float(np.sum(tau**2))
+        self._closure = max(self._closure, float(np.max(log["loop_closure_error"])))
+        self._n += n
+
+    def result(self) -> dict[str, Any]:
+        """The metrics (nan where a metric has no samples)."""
+
+        def val(x: float) -> float:
+            return x if self._n and math.isfinite(x) else math.nan
+
+        late = self._late_n > 0
+        return {
+            "rms_joint_error_rad_after_1s": math.sqrt(self._late_sq / self._late_n)
+            if late
+            else math.nan,
+            "max_joint_error_rad_after_1s": self._late_max if late else math.nan,
+            "max_cartesian_error_m_after_1s": self._late_cart if late else math.nan,
+            "max_joint_error_rad": val(self._max_r),
+            "final_joint_error_rad": self._final_r if self._n else math.nan,
+            "max_rho_hat": self._rho_max if self._any_rho else math.nan,
+            "t_max_rho_hat_s": self._t_rho_max if self._any_rho else math.nan,
+            "final_rho_hat": self._final_rho if self._n else math.nan,
+            "max_abs_torque_nm": val(self._tau_max),
+            "torque_l2_integral": self._tau_sq * self.dt if self._n else math.nan,
+            "max_loop_closure_error_m": val(self._closure),
+        }
+
+
+def summarize(log: RunLog, settle_time: float = 1.0) -> dict[str, Any]:
+    """Tracking, adaptation and effort metrics of a whole log (errors after ``settle_time``).
+
+    Returns:
+        A dict of floats (nan where a metric has no samples).
+    """
+    t = log["t"]
+    dt = float(log.meta.get("control_dt_s", t[1] - t[0] if len(t) > 1 else math.nan))
+    metrics = Metrics(settle_time, dt)
+    metrics.update(log)
+    return metrics.result()
+
+
+#: The documented keys of a run's summary.json (more may be present).
+SUMMARY_KEYS = (
+    "controller",
+    "plant",
+    "nominal_model",
+    "loop",
+    "gamma",
+    "control_rate_hz",
+    "physics_dt_s",
+    "final_time_s",
+    "rms_joint_error_rad_after_1s",
+    "max_joint_error_rad_after_1s",
+    "max_cartesian_error_m_after_1s",
+    "max_rho_hat",
+    "t_max_rho_hat_s",
+    "max_abs_torque_nm",
+    "torque_l2_integral",
+    "max_loop_closure_error_m",
+    "wall_time_s",
+    "realtime_factor",
+    "diverged",
+    "diverged_at_s",
+    "divergence_reason",
+)
+
+
+class _Divergence(Exception):
+    def __init__(self, time: float, reason: str) -> None:
+        self.time, self.reason = time, reason
+
+
+# --- the run -------------------------------------------------------------------------------------
+
+
+def run(
+    scenario: Scenario,
+    *,
+    controller: Controller | None = None,
+    trajectory: Trajectory | None = None,
+    sinks: Sequence[Sink] = (),
+    progress: Progress | None = None,
+    record_qpos: bool = True,
+    keep_log: bool = True,
+) -> RunResult:
+    """Simulates a scenario, optionally with the user's own controller or trajectory.
+
+    Args:
+        scenario: What to run (plant, rates, uncertainty, initial state; and the controller
+            and trajectory unless given here).
+        controller: A controller object to use instead of the scenario's ``[controller]``; its
+            own nominal model (``controller.model``) is the one evaluated each tick.
+        trajectory: A trajectory to use instead of the scenario's ``[trajectory]``.
+        sinks: Objects taking the log block by block as the run goes (see `Sink`).
+        progress: Called with the run's phase and progress (see `Progress`).
+        record_qpos: Log the MuJoCo qpos every stored tick (needed for 3-D views and video).
+        keep_log: Keep the whole log in memory for `RunResult.log` (``False`` for long runs
+            that stream to sinks: memory then stays flat in the duration).
+
+    Returns:
+        The result; never raises for a divergence or Ctrl-C (see `RunResult`).
+
+    Raises:
+        ConfigError: For a control rate that is not a whole number of physics steps, or a
+            component the requested loop cannot run.
+        UnreachablePath: If the desired path leaves the workspace (checked before running).
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _Run(scenario, controller, trajectory, sinks, progress, record_qpos).go(keep_log)
+
+
+class _Run:
+    """One run: the components, the clock, the blocks."""
+
+    def __init__(
+        self, scenario: Scenario, controller: Controller | None, trajectory: Trajectory | None,
+        sinks: Sequence[Sink], progress: Progress | None, record_qpos: bool,
+    ) -> None:  # fmt: skip
+        if not isinstance(scenario, Scenario):
+            raise ConfigError("scenario", scenario, "a Scenario (delta_arc.load_scenario(...))")
+        if controller is not None and not isinstance(controller, Controller):
+            raise ConfigError("controller", controller, "a delta_arc.Controller")
+        if trajectory is not None and not isinstance(trajectory, Trajectory):
+            raise ConfigError("trajectory", trajectory, "a delta_arc.Trajectory")
+        self.scenario, self.sinks, self.progress = scenario, list(sinks), progress
+        self.record_qpos = record_qpos
+        rs = self.rs = scenario.run
+        self.geometry = scenario.robot()
+        self.ode = rs.plant == "ode"
+        self.substeps = 1 if self.ode else rs.substeps()
+        self.dt = rs.control_dt
+        self.ticks = int(math.floor(rs.duration / self.dt + 1e-9))
+        self.log_every = rs.log_every()
+        self.trajectory = trajectory or build_trajectory(scenario)
+        self._precheck_path()
+        self.uncertainty = build_uncertainty(scenario)
+        if controller is None:
+            controller = build_controller(scenario, build_nominal(scenario, self.geometry))
+        self.controller = controller
+        self.model = controller.model
+        if self.model is not None and self.model.geometry != self.geometry:
+            raise ConfigError(
+                "controller.model",
+                type(self.model).__name__,
+                "a nominal model of the scenario's robot",
+                f"it describes {self.model.geometry}, the plant {self.geometry}",
+            )
+        self.plant = build_plant(scenario, self.uncertainty, self.geometry)
+        self.nq = self.plant.model.nq if not self.ode else _robot_nq(self.geometry)
+        self.limit = scenario.actuation.torque_limit or math.inf
+        self.loop = resolve_loop(rs.loop, self.plant, controller)
+        gamma = controller.info.get("gamma", getattr(controller, "gamma", math.nan))
+        self.meta = {
+            "scenario": scenario.to_dict(),
+            "controller": controller.name,
+            "controller_class": f"{type(controller).__module__}.{type(controller).__qualname__}",
+            "nominal_model": self.model.name if self.model is not None else None,
+            "plant": rs.plant,
+            "variant": "lumped" if rs.plant != "mujoco" else "distributed",
+            "model_path": str(getattr(self.plant, "path", "")) or None,
+            **controller.info,
+            "gamma": gamma,
+            "control_rate_hz": rs.control_rate_hz,
+            "control_dt_s": self.dt,
+            "physics_dt_s": None if self.ode else rs.physics_dt,
+            "n_substeps": self.substeps,
+            "log_rate_hz": rs.control_rate_hz / self.log_every,
+            "loop": self.loop,
+        }
+
+    def _precheck_path(self) -> None:
+        """Samples the whole path coarsely before running: refuse it early if it leaves."""
+        n = min(self.ticks, 20001)
+        t = np.linspace(0.0, (self.ticks - 1) * self.dt, n) if self.ticks else np.zeros(0)
+        if n:
+            self.trajectory.reference(t, self.geometry)
+
+    # --- the clock ------------------------------------------------------------------------------
+
+    def go(self, keep_log: bool) -> RunResult:
+        scenario, controller, plant = self.scenario, self.controller, self.plant
+        controller.reset()
+        plant.reset(
+            delta=np.array(scenario.initial.delta), delta_dot=np.array(scenario.initial.delta_dot)
+        )
+        engine = _CompiledEngine(self) if self.loop == "compiled" else _PythonEngine(self)
+        engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
+        metrics = Metrics(1.0, self.dt)
+        kept: list[RunLog] = []
+        divergence: SimulationDiverged | None = None
+        interrupted = False
+        done = 0
+        wall = 0.0
+        try:
+            for k0 in range(0, self.ticks, BLOCK_TICKS):
+                n = min(BLOCK_TICKS, self.ticks - k0)
+                ref = self.trajectory.reference((k0 + np.arange(n)) * self.dt, self.geometry)
+                wall0 = _time.perf_counter()
+                try:
+                    engine.block(k0, ref)
+                except (_Divergence, KeyboardInterrupt):
+                    wall += _time.perf_counter() - wall0
+                    done = self._emit(engine, k0, ref, metrics, kept, keep_log)
+                    raise
+                wall += _time.perf_counter() - wall0
+                done = self._emit(engine, k0, ref, metrics, kept, keep_log)
+                if self.progress is not None:
+                    self.progress("simulate", done, self.ticks)
+            wall0 = _time.perf_counter()
+            engine.final_check(self.ticks)
+            wall += _time.perf_counter() - wall0
+        except _Divergence as exc:
+            divergence = SimulationDiverged(exc.time, exc.reason)
+        except KeyboardInterrupt:
+            interrupted = True
+        engine.finish()
+        final_time = done * self.dt if divergence is None else divergence.time
+        summary = {
+            "scenario": scenario.name,
+            "controller": controller.name,
+            "plant": self.rs.plant,
+            "nominal_model": self.meta["nominal_model"],
+            "gamma": self.meta["gamma"],
+            "control_rate_hz": self.rs.control_rate_hz,
+            "physics_dt_s": self.meta["physics_dt_s"],
+            "loop": self.loop,
+            "final_time_s": final_time,
+            **metrics.result(),
+            "wall_time_s": wall,
+            "realtime_factor": final_time / wall if wall > 0 else math.nan,
+            "diverged": divergence is not None,
+            "diverged_at_s": divergence.time if divergence else None,
+            "divergence_reason": divergence.reason if divergence else None,
+            "interrupted": interrupted,
+            "mujoco_warnings": plant.warnings() if not self.ode else {},
+        }
+        for sink in self.sinks:
+            sink.close(summary)
+        log = (
+            RunLog.concatenate(kept, self.nq, self.meta)
+            if keep_log
+            else RunLog.allocate(0, self.nq, self.meta)
+        )
+        log.meta["summary"] = summary
+        return RunResult(log, summary, divergence, interrupted)
+
+    def _emit(self, engine, k0: int, ref: JointReference, metrics, kept, keep_log) -> int:
+        """The rows the engine wrote for this block, as a log block: metrics, sinks, kept."""
+        rows = engine.rows_written
+        if not rows:
+            return k0
+        block = self._block_log(engine.rows[:rows], ref, rows)
+        metrics.update(block)
+        stored = block.every(self.log_every, offset=(-k0) % self.log_every)
+        if stored.size:
+            for sink in self.sinks:
+                sink.append(stored)
+            if keep_log:
+                kept.append(stored)
+        return k0 + rows
+
+    def _block_log(self, rows: np.ndarray, ref: JointReference, n: int) -> RunLog:
+        log = RunLog.allocate(n, self.nq, self.meta)
+        a = log.arrays
+        for name, (lo, hi) in cl.ROW_FIELDS.items():
+            a[name][:] = rows[:, lo] if hi == lo + 1 else rows[:, lo:hi]
+        if self.record_qpos:
+            if self.ode:
+                a["qpos"][:] = closed_chain_qpos(self.geometry, a["delta"])
+            else:
+                a["qpos"][:] = rows[:, cl.ROW_QPOS :]
+        a["t"][:] = ref.t[:n]
+        a["delta_d"][:], a["delta_d_dot"][:] = ref.delta[:n], ref.delta_dot[:n]
+        a["delta_d_ddot"][:], a["platform_pos_d"][:] = ref.delta_ddot[:n], ref.p[:n]
+        unc = self.uncertainty
+        times = ref.t[:n].tolist()
+        a["platform_mass"][:] = [unc.platform_mass_at(t) for t in times]
+        a["normal_force"][:] = [unc.normal_force_at(t) for t in times]
+        a["disturbance"][:] = [unc.disturbance_at(t) for t in times]
+        log.size = n
+        return log
+
+
+# --- choosing the loop ---------------------------------------------------------------------------
+
+
+def resolve_loop(requested: str, plant, controller: Controller) -> str:
+    """The loop a run uses: ``"compiled"`` or ``"python"`` (``"python"`` for the ode plant).
+
+    Raises:
+        ConfigError: For ``"compiled"`` where it does not apply (says why).
+    """
+    why_not = compiled_unsupported(plant, controller)
+    if requested == "auto":
+        return "python" if why_not else "compiled"
+    if requested == "compiled" and why_not:
+        raise ConfigError("run.loop", requested, "'auto' or 'python' for this run", why_not)
+    return requested
+
+
+def compiled_unsupported(plant, controller: Controller) -> str | None:
+    """Why the compiled loop cannot run these components, or ``None`` if it can."""
+    if not hasattr(plant, "compiled_arrays"):
+        return f"the {type(plant).__name__} plant has no compiled form"
+    try:
+        form = controller.compiled()
+    except ConfigError as exc:
+        return f"controller {controller.name!r}: {exc}"
+    if form is None:
+        return f"controller {controller.name!r} has no compiled form (a Python controller)"
+    if controller.model is not None:
+        try:
+            model_form = controller.model.compiled()
+        except ModelError as exc:
+            return f"the nominal model's compiled form cannot take this model: {exc}"
+        if model_form is None:
+            return f"the nominal model {controller.model.name!r} has no compiled form"
+    return None
+
+
+# --- the two engines -----------------------------------------------------------------------------
+
+
+class _Engine:
+    """Runs blocks of ticks into ``rows`` (the `compiled_loop.ROW_FIELDS` layout)."""
+
+    def __init__(self, run: _Run) -> None:
+        self.r = run
+        width = cl.ROW_QPOS + (run.plant.model.nq if not run.ode else 0)
+        self.rows = np.full((BLOCK_TICKS, width), np.nan)
+        self.rows_written = 0
+
+    def prepare(self, progress: Progress | None) -> None:
+        """Compiles or warms up what the loop calls, before the clock starts."""
+
+    def block(self, k0: int, ref: JointReference) -> None:
+        """Runs ticks k0 .. k0 + len(ref.t) - 1; raises `_Divergence` (rows kept)."""
+        raise NotImplementedError
+
+    def final_check(self, ticks: int) -> None:
+        """Checks the state the last period left."""
+
+    def finish(self) -> None:
+        """Syncs the Python objects after the run."""
+
+
+class _PythonEngine(_Engine):
+    """The runner's own loop over the Python objects."""
+
+    def prepare(self, progress: Progress | None) -> None:
+        r = self.r
+        if not r.ticks:
+            return
+        ref = r.trajectory.reference(np.zeros(1), r.geometry)
+        obs = self._observe(0, ref, 0)
+        try:  # warms up the kernels the objects call; the run itself reports any failure
+            r.controller.step(obs, r.dt)
+        except ConfigurationOutsideWorkspace:
+            pass
+        r.controller.reset()
+        r.plant.uncertainty.joint_load_floats(0.0, obs.delta_dot)
+        r.plant.last_loop_closure_error()
+
+    def _observe(self, k: int, ref: JointReference, i: int) -> Observation:
+        p = self.r.plant
+        return Observation(
+            float(ref.t[i]), p.delta, p.delta_dot, ref.delta[i], ref.delta_dot[i],
+            ref.delta_ddot[i],
+        )  # fmt: skip
+
+    def block(self, k0: int, ref: JointReference) -> None:
+        r, plant, controller = self.r, self.r.plant, self.r.controller
+        rows = self.rows
+        self.rows_written = 0
+        for i in range(len(ref.t)):
+            k = k0 + i
+            if k > 0:
+                self._check(k * r.dt)
+            obs = self._observe(k, ref, i)
+            try:
+                tau = controller.step(obs, r.dt)
+            except ConfigurationOutsideWorkspace as exc:
+                raise _Divergence(obs.t, f"left the workspace: {exc.reason}") from None
+            tau = np.clip(tau, -r.limit, r.limit)
+            row = rows[i]
+            row[0:3], row[3:6], row[6:9] = obs.delta, obs.delta_dot, tau
+            row[9], row[10] = controller.rho_hat, controller.gamma_bound
+            row[11:14] = plant.platform_pos
+            row[14] = plant.last_loop_closure_error()
+            if r.record_qpos and not r.ode:
+                row[cl.ROW_QPOS :] = plant.data.qpos
+            self.rows_written = i + 1
+            peak = float(np.max(np.abs(tau)))  # nan if any is nan
+            if not peak <= r.rs.max_torque:
+                raise _Divergence(obs.t, _torque_reason(peak, r.rs))
+            plant.set_torque(tau)
+            try:
+                if r.ode:
+                    plant.advance(r.dt)
+                else:
+                    plant.step(r.substeps)
+            except ConfigurationOutsideWorkspace as exc:  # the ode plant's model left its domain
+                raise _Divergence((k + 1) * r.dt, f"left the workspace: {exc.reason}") from None
+
+    def _check(self, t: float) -> None:
+        r, plant = self.r, self.r.plant
+        if not plant.is_finite():
+            raise _Divergence(t, "non-finite state")
+        speed = max(abs(x) for x in plant.delta_dot.tolist())
+        if speed > r.rs.max_joint_speed:
+            raise _Divergence(t, _speed_reason(speed, r.rs))
+        closure = plant.last_loop_closure_error()
+        if closure > r.rs.max_loop_closure_error:
+            raise _Divergence(t, _closure_reason(closure, r.rs))
+
+    def final_check(self, ticks: int) -> None:
+        if ticks:
+            self._check(ticks * self.r.dt)
+
+
+class _CompiledEngine(_Engine):
+    """Blocks of ticks in one compiled call each (`compiled_loop.block_runner`)."""
+
+    def __init__(self, run: _Run) -> None:
+        super().__init__(run)
+        plant, controller = run.plant, run.controller
+        rs = run.rs
+        self.pi, self.pf, self.loop_rows = plant.compiled_arrays(
+            record_qpos=run.record_qpos, max_torque=rs.max_torque,
+            max_joint_speed=rs.max_joint_speed, max_loop_closure_error=rs.max_loop_closure_error,
+            torque_limit=run.limit,
+        )  # fmt: skip
+        self.form = controller.compiled()
+        model_form = controller.model.compiled() if controller.model is not None else None
+        if model_form is None:
+            from delta_arc.dynamics.nominal import CompiledNominal
+
+            model_form = CompiledNominal(cl.zero_terms, np.zeros(1), np.zeros(1, np.int64))
+        self.model_form = model_form
+        self.state = self.form.state.copy()
+        self.signals = np.full(2, math.nan)
+        self.ref10 = np.zeros((BLOCK_TICKS, cl.REF_WIDTH))
+        self.out = np.zeros(3)
+        self.fn = cl.block_runner(self.form.step, model_form.terms)
+
+    def _args(self, k0: int, n: int) -> tuple:
+        r = self.r
+        m, d = r.plant.model, r.plant.data
+        return (
+            k0, n, m._address, d._address, d.qpos, d.qvel, d.efc_pos, d.ctrl, d.qfrc_applied,
+            m.body_mass, m.body_inertia, self.pi, self.pf, self.loop_rows,
+            r.plant.uncertainty.params, self.ref10[:n], self.model_form.fparams,
+            self.model_form.iparams, self.form.params, self.state, r.dt, r.substeps,
+            self.rows[:n], self.out,
+        )  # fmt: skip
+
+    def prepare(self, progress: Progress | None) -> None:
+        import numba
+
+        from delta_arc._jit import warm_marker
+
+        args = self._args(0, 0)
+        marker = warm_marker(self.fn)
+        first = not marker.exists()
+        if first and progress is not None:
+            progress("compile", 0, 1)
+        self.fn.compile(tuple(numba.typeof(a) for a in args))
+        cl.check_state.compile(tuple(numba.typeof(a) for a in self._check_args()))
+        if first:
+            marker.touch()
+            if progress is not None:
+                progress("compile", 1, 1)
+
+    def _check_args(self) -> tuple:
+        d = self.r.plant.data
+        return (d.qpos, d.qvel, d.efc_pos, self.loop_rows, self.pi, self.pf, self.out)
+
+    def block(self, k0: int, ref: JointReference) -> None:
+        n = len(ref.t)
+        ref10 = self.ref10
+        ref10[:n, 0] = ref.t
+        ref10[:n, 1:4], ref10[:n, 4:7], ref10[:n, 7:10] = ref.delta, ref.delta_dot, ref.delta_ddot
+        self.rows_written = 0
+        self.out[:] = (0.0, 0.0, self.r.plant.data.time)
+        try:
+            status = int(self.fn(*self._args(k0, n)))
+        finally:  # also when Ctrl-C lands as the call returns
+            self.rows_written = int(self.out[1])
+        if status:
+            self._raise(status, k0)
+
+    def _raise(self, status: int, k0: int) -> None:
+        r, value = self.r, float(self.out[0])
+        k = k0 + self.rows_written  # the tick that stopped
+        if status in cl.CHECK_STATUSES:  # the state the last period left, at k dt
+            t = k * r.dt
+            if status == cl.STATUS_NONFINITE:
+                raise _Divergence(t, "non-finite state")
+            if status == cl.STATUS_SPEED:
+                raise _Divergence(t, _speed_reason(value, r.rs))
+            raise _Divergence(t, _closure_reason(value, r.rs))
+        if status == cl.STATUS_TORQUE:
+            t = (k - 1) * r.dt  # the row is written, as in the python loop
+            raise _Divergence(t, _torque_reason(value, r.rs))
+        model = r.controller.model
+        delta = r.plant.delta
+        reason = model.status_error(status, delta).reason if model is not None else str(status)
+        raise _Divergence(k * r.dt, f"left the workspace: {reason}")
+
+    def final_check(self, ticks: int) -> None:
+        if not ticks:
+            return
+        status = int(cl.check_state(*self._check_args()))
+        if status:
+            self.rows_written = 0
+            self._raise(status, ticks)
+
+    def finish(self) -> None:
+        r = self.r
+        owner = self.form.owner
+        if owner is not None and hasattr(owner, "sync_state"):
+            last = self.rows_written
+            signals = self.rows[last - 1, 9:11] if last else self.signals
+            owner.sync_state(self.state, signals)
+        r.plant._torque[:] = r.plant.data.ctrl[r.plant._ctrl]
+
+
+def _torque_reason(peak: float, rs) -> str:
+    return f"torque {peak:.3g} N m > run.max_torque={rs.max_torque:g}"
+
+
+def _speed_reason(speed: float, rs) -> str:
+    return f"joint speed {speed:.3g} rad/s > run.max_joint_speed={rs.max_joint_speed:g}"
+
+
+def _closure_reason(closure: float, rs) -> str:
+    return (
+        f"loop-closure error {closure:.3g} m > "
+        f"run.max_loop_closure_error={rs.max_loop_closure_error:g}"
+    )
+
+
+# --- qpos for the ode plant ----------------------------------------------------------------------
+
+
+def _robot_nq(geometry: DeltaGeometry) -> int:
+    import mujoco
+
+    path = mjcf.model_path("lumped", scene=False, geometry=geometry)
+    return mujoco.MjModel.from_xml_path(str(path)).nq
+
+
+def closed_chain_qpos(geometry: DeltaGeometry, delta: np.ndarray) -> np.ndarray:
+    """(T, nq) MuJoCo qpos of the closed chain for (T, 3) active angles (closed form)."""
+    import mujoco
+
+    path = mjcf.model_path("lumped", scene=False, geometry=geometry)
+    model = mujoco.MjModel.from_xml_path(str(path))
+    config = mjcf.closed_chain_configuration(geometry, delta)
+    qpos = np.tile(model.qpos0, (len(delta), 1))
+    for name, values in config.joint_values().items():
+        qpos[:, model.joint(name).qposadr[0]] = values
+    ball = model.joint(mjcf.PLATFORM_BALL).qposadr[0]
+    qpos[:, ball : ball + 4] = (1.0, 0.0, 0.0, 0.0)
+    return qpos
+
+
+__all__ = [
+    "BLOCK_TICKS",
+    "CHANNELS",
+    "SUMMARY_KEYS",
+    "Metrics",
+    "RunResult",
+    "Sink",
+    "build_controller",
+    "build_nominal",
+    "build_plant",
+    "build_trajectory",
+    "build_uncertainty",
+    "run",
+    "summarize",
+]

@@ -1,0 +1,584 @@
+"""Scenarios: every setting of a run, from a TOML file shipped with the package or the user's.
+
+A scenario has five sections, each a frozen, validated dataclass: ``[run]``, ``[controller]``,
+``[trajectory]``, ``[uncertainty]`` and ``[initial]``. Every value can be overridden with
+``section.key=value`` (the value in TOML syntax: ``controller.gamma=12.54``,
+``uncertainty.friction_on=false``, ``initial.delta=[0.3, 0.3, 0.3]``). Unknown keys and
+ill-typed values are refused with the valid keys listed.
+
+The shipped ``paper`` scenario is section 5.2 exactly: the helix, the paper's gains, uncertainty
+bounds 0.8 and gamma from the optimal design for beta = (1, 1, 1) (6.7754, the paper's 6.78).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from delta_arc import _validate as v
+from delta_arc.dynamics.uncertainty import StribeckFriction, Uncertainty
+from delta_arc.errors import ConfigError, UnknownNameError
+from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
+
+PLANTS = ("mujoco", "mujoco-lumped", "ode")
+NOMINAL_MODELS = ("pinocchio-lumped", "pinocchio-distributed", "lumped")
+LOOPS = ("auto", "compiled", "python")
+TRAJECTORY_KINDS = ("helix", "pick_and_place", "fixed_point", "waypoints")
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How the simulation runs.
+
+    Attributes:
+        duration: Simulated time [s].
+        control_rate_hz: Control ticks per second; a whole number of physics steps per tick.
+        physics_dt: MuJoCo timestep [s] (ignored by the ``ode`` plant).
+        plant: ``"mujoco"`` (distributed masses, the true plant), ``"mujoco-lumped"`` or
+            ``"ode"`` (the paper's lumped equations integrated by scipy).
+        loop: How the MuJoCo plant is driven: ``"compiled"`` (blocks of ticks in one compiled
+            call composed from the components' compiled forms, MuJoCo's ``mj_step`` called from
+            it), ``"python"`` (the runner's own loop calling the Python objects: any
+            controller, Pinocchio itself), or ``"auto"`` (default: compiled where every
+            component has a compiled form, else python); see scripts/bench_sim.py.
+        ode_rtol: Relative tolerance of the ``ode`` plant's integrator.
+        max_joint_speed: Divergence limit on |delta_dot| [rad/s].
+        max_loop_closure_error: Divergence limit on the loop-closure error [m].
+        max_torque: Divergence limit on a commanded torque |tau_i| [N m] (the paper's stay
+            below ~30; a controller sampled too slowly chatters with exploding torques).
+        seed: Seed for anything random in the scenario (Monte Carlo draws, sensor noise).
+        log_rate_hz: Rate of the stored log [Hz]: 0 (default) keeps every tick; else a rate
+            that divides the control rate (every n-th tick is stored; metrics use every tick).
+    """
+
+    duration: float = 10.0
+    control_rate_hz: float = 4000.0
+    physics_dt: float = 0.000125
+    plant: str = "mujoco"
+    loop: str = "auto"
+    ode_rtol: float = 1e-7
+    max_joint_speed: float = 100.0
+    max_loop_closure_error: float = 1e-3
+    max_torque: float = 1000.0
+    seed: int = 0
+    log_rate_hz: float = 0.0
+
+    def __post_init__(self) -> None:
+        v.positive("run.duration", self.duration)
+        v.positive("run.control_rate_hz", self.control_rate_hz)
+        v.positive("run.physics_dt", self.physics_dt)
+        v.one_of("run.plant", self.plant, PLANTS)
+        v.one_of("run.loop", self.loop, LOOPS)
+        v.positive("run.ode_rtol", self.ode_rtol)
+        v.positive("run.max_joint_speed", self.max_joint_speed)
+        v.positive("run.max_loop_closure_error", self.max_loop_closure_error)
+        v.positive("run.max_torque", self.max_torque)
+        if self.duration < self.control_dt * (1 - 1e-9):
+            raise ConfigError(
+                "run.duration",
+                self.duration,
+                f">= one control period ({self.control_dt:g} s at {self.control_rate_hz:g} Hz)",
+                "a shorter run logs nothing",
+            )
+        v.non_negative("run.log_rate_hz", self.log_rate_hz)
+        if self.log_rate_hz:
+            self.log_every()
+
+    def log_every(self) -> int:
+        """Ticks per stored log row (1 when every tick is stored).
+
+        Raises:
+            ConfigError: For a log rate that is not the control rate over a whole number.
+        """
+        if not self.log_rate_hz:
+            return 1
+        ratio = self.control_rate_hz / self.log_rate_hz
+        n = round(ratio)
+        if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+            raise ConfigError(
+                "run.log_rate_hz",
+                self.log_rate_hz,
+                f"the control rate {self.control_rate_hz:g} Hz over a whole number (<= it)",
+                f"e.g. {self.control_rate_hz / 4:g} or {self.control_rate_hz / 40:g}",
+            )
+        return n
+
+    @property
+    def control_dt(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    def substeps(self) -> int:
+        """Physics steps per control period.
+
+        Raises:
+            ConfigError: If the control period is not a whole number of physics steps.
+        """
+        ratio = self.control_dt / self.physics_dt
+        n = round(ratio)
+        if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+            base = 1.0 / self.physics_dt
+            choices = ", ".join(f"{base / k:g}" for k in (1, 2, 4, 5, 10) if base / k >= 1)
+            raise ConfigError(
+                "run.control_rate_hz",
+                self.control_rate_hz,
+                f"a rate whose period is a whole number of {self.physics_dt * 1e3:g} ms physics "
+                f"steps (the ratio is {ratio:.4g})",
+                f"e.g. {choices} Hz, or change run.physics_dt",
+            )
+        return n
+
+
+CONTROLLER_COMMON = ("kind", "nominal_model")
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Which controller, the nominal model it believes in, and its parameters.
+
+    The keys of the ``[controller]`` table are ``kind``, ``nominal_model`` and the fields of the
+    kind's ``Parameters`` dataclass (`delta_arc.control.Controller`): for ``"arc"`` those of
+    `delta_arc.control.ARCParameters` (gains, gamma or ``"design"``, the named readings of the
+    text), for ``"nominal"`` a, b, d, for ``"pd"`` kp, kd; for a user's class its own.
+
+    Attributes:
+        kind: ``"arc"`` (C1 + C2 + C3), ``"nominal"`` (C1 + C2), ``"pd"``, an installed
+            plugin's name, ``"package.module:Class"`` or ``"path/to/file.py:Class"``
+            (`delta_arc.control.registry`).
+        nominal_model: The model the controller believes in: ``"pinocchio-lumped"`` (paper's
+            masses, derived by Pinocchio from the MJCF: the default), ``"pinocchio-distributed"``
+            (the plant's own masses) or ``"lumped"`` (Appendix A in closed form, the
+            cross-check).
+        params: The kind's parameters (missing ones take the class's defaults).
+    """
+
+    kind: str = "arc"
+    nominal_model: str = "pinocchio-lumped"
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        v.one_of("controller.nominal_model", self.nominal_model, NOMINAL_MODELS)
+        if not isinstance(self.params, dict):
+            raise ConfigError("controller", self.params, "a table of the controller's parameters")
+        object.__setattr__(self, "params", dict(self.params))
+        # Validates the kind and every parameter; keeps every value, normalised.
+        object.__setattr__(self, "params", dataclasses.asdict(self.parameters()))
+
+    def __getattr__(self, name: str) -> Any:
+        """A parameter of the kind by name (``settings.gamma``)."""
+        params = self.__dict__.get("params", {})
+        if name in params:
+            return params[name]
+        raise AttributeError(f"controller {self.__dict__.get('kind')!r} has no parameter {name!r}")
+
+    def controller_class(self) -> type:
+        """The class ``kind`` names (see `delta_arc.control.controller_class`)."""
+        from delta_arc.control.registry import controller_class
+
+        return controller_class(self.kind)
+
+    def parameter_defaults(self) -> dict[str, Any]:
+        """``{key: default}`` of the kind's ``Parameters``."""
+        cls = self.controller_class().Parameters
+        out = {}
+        for f in dataclasses.fields(cls):
+            if f.default is not dataclasses.MISSING:
+                out[f.name] = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                out[f.name] = f.default_factory()
+            else:
+                out[f.name] = None  # required: no default
+        return out
+
+    def parameters(self) -> Any:
+        """The kind's validated ``Parameters`` instance.
+
+        Raises:
+            UnknownNameError: For a key the kind does not take (lists the valid ones).
+            ConfigError: For a value of the wrong type or out of range.
+        """
+        cls = self.controller_class().Parameters
+        defaults = self.parameter_defaults()
+        values = {}
+        for key, value in self.params.items():
+            if key not in defaults:
+                valid = [f"controller.{n}" for n in (*CONTROLLER_COMMON, *defaults)]
+                raise UnknownNameError(
+                    f"scenario key for controller {self.kind!r}", f"controller.{key}", valid
+                )
+            values[key] = _coerce_field(cls, key, value, defaults[key])
+        missing = [k for k, d in defaults.items() if d is None and k not in values]
+        if missing:
+            raise ConfigError(
+                f"controller.{missing[0]}", None, f"a value (required by {self.kind!r})"
+            )
+        try:
+            return cls(**values)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"controller ({self.kind})", values, str(exc)) from None
+
+    def flat(self) -> dict[str, Any]:
+        """``{key: value}`` of the table: kind, nominal_model and every parameter."""
+        return {"kind": self.kind, "nominal_model": self.nominal_model, **self.params}
+
+    def with_values(self, values: dict[str, Any]) -> ControllerSettings:
+        """A copy with ``{key: value}`` applied; a new ``kind`` keeps the parameters it shares."""
+        kind = values.get("kind", self.kind)
+        if not isinstance(kind, str):
+            raise ConfigError("controller.kind", kind, "a controller name (a string)")
+        params = dict(self.params)
+        if kind != self.kind:
+            new = ControllerSettings(kind, self.nominal_model).parameter_defaults()
+            params = {k: x for k, x in params.items() if k in new}
+        nominal = values.get("nominal_model", self.nominal_model)
+        if not isinstance(nominal, str):
+            raise ConfigError("controller.nominal_model", nominal, f"one of {NOMINAL_MODELS}")
+        params.update({k: x for k, x in values.items() if k not in CONTROLLER_COMMON})
+        return ControllerSettings(kind, nominal, params)
+
+
+def _coerce_field(cls: type, key: str, value: Any, default: Any) -> Any:
+    """`_coerce` for a parameter dataclass field; fields annotated ``... | str`` take strings."""
+    hints = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+    if isinstance(value, str) and "str" in hints.get(key, ""):
+        return value
+    if default is None:
+        return value
+    if isinstance(default, str) and not isinstance(value, str) and "float" in hints.get(key, ""):
+        default = 0.0  # a number where the default is a word ("design")
+    return _coerce(f"controller.{key}", value, default)
+
+
+@dataclass(frozen=True)
+class ActuationSettings:
+    """What happens between the controller's torque and the motor shafts.
+
+    Attributes:
+        torque_limit: Per-motor saturation |tau_i| <= limit [N m]; 0 (default) for none.
+    """
+
+    torque_limit: float = 0.0
+
+    def __post_init__(self) -> None:
+        v.non_negative("actuation.torque_limit", self.torque_limit)
+
+
+@dataclass(frozen=True)
+class GeometrySettings:
+    """The robot's dimensions and masses (`delta_arc.robot.DeltaGeometry`; the paper's).
+
+    Another robot than the paper's gets its MJCF generated on the fly (cached by content), so the
+    MuJoCo plant, the Pinocchio nominal models and the closed-form model describe the same robot.
+    The platform mass is ``uncertainty.platform_mass`` (the nominal payload).
+    """
+
+    la: float = 0.2
+    lp: float = 0.4
+    rf: float = 0.15
+    rm: float = 0.08
+    parallelogram_width: float = 0.05
+    ma: float = 0.2
+    mp: float = 0.2
+    delta_min: float = -math.pi / 3
+    delta_max: float = math.pi / 2
+    singularity_margin: float = 0.05
+
+    def __post_init__(self) -> None:
+        self.build(0.3)  # validates every field through the DeltaGeometry it describes
+
+    def build(self, platform_mass: float) -> DeltaGeometry:
+        """The `DeltaGeometry` with these values and the given platform mass [kg]."""
+        return DeltaGeometry(**dataclasses.asdict(self), mo=platform_mass)
+
+
+@dataclass(frozen=True)
+class TrajectorySettings:
+    """The desired path (see `delta_arc.trajectory`).
+
+    Attributes:
+        kind: ``"helix"`` (the paper's), ``"pick_and_place"``, ``"fixed_point"`` or
+            ``"waypoints"`` (a CSV file through a quintic spline).
+        radius, omega, depth, descent: Helix parameters [m, rad/s, m, m/s].
+        pick, place, lift, leg_time, dwell: Pick-and-place parameters [m, m, m, s, s].
+        point: Fixed point [m].
+        file: Waypoint CSV file (``t, x, y, z`` rows; relative to the working directory).
+    """
+
+    kind: str = "helix"
+    radius: float = 0.1
+    omega: float = 1.0
+    depth: float = 0.4
+    descent: float = 0.02 / math.pi
+    pick: tuple[float, float, float] = (-0.1, 0.0, -0.45)
+    place: tuple[float, float, float] = (0.1, 0.05, -0.45)
+    lift: float = 0.05
+    leg_time: float = 0.4
+    dwell: float = 0.2
+    point: tuple[float, float, float] = (0.0, 0.0, -0.4)
+    file: str = ""
+
+    def __post_init__(self) -> None:
+        v.one_of("trajectory.kind", self.kind, TRAJECTORY_KINDS)
+        if self.kind == "waypoints" and not self.file:
+            raise ConfigError(
+                "trajectory.file", self.file, "a CSV file of t, x, y, z rows for kind waypoints"
+            )
+
+
+@dataclass(frozen=True)
+class UncertaintySettings:
+    """The injected uncertainty (`delta_arc.dynamics.uncertainty.Uncertainty` has each field)."""
+
+    dm: float = 0.8
+    dfn: float = 0.8
+    dfe: float = 0.8
+    platform_mass: float = 0.3
+    normal_force: float = 15.0
+    disturbance: tuple[float, float, float] = (2.0, 4.0, 6.0)
+    friction_on: bool = True
+    disturbance_on: bool = True
+    phase_m: float = 0.0
+    phase_n: float = 0.0
+    phase_e: float = 0.0
+    mu_d: float = 0.1
+    mu_s: float = 0.2
+    mu_v: float = 2.0
+    stribeck_velocity: float = 0.1
+    friction_arm: float = 0.04
+
+    def __post_init__(self) -> None:
+        self.build()  # validates every field through the Uncertainty it describes
+
+    def build(self) -> Uncertainty:
+        """The plant's `Uncertainty` with these values (the field names are the same)."""
+        values = dataclasses.asdict(self)
+        friction = {f.name: values.pop(f.name) for f in dataclasses.fields(StribeckFriction)}
+        return Uncertainty(**values, friction=StribeckFriction(**friction))
+
+
+@dataclass(frozen=True)
+class InitialSettings:
+    """The initial state (section 5.1).
+
+    Attributes:
+        delta: Joint angles at t0 [rad].
+        delta_dot: Joint rates at t0 [rad/s].
+    """
+
+    delta: tuple[float, float, float] = (HOME_DELTA,) * 3
+    delta_dot: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "delta", tuple(v.vector("initial.delta", self.delta)))
+        object.__setattr__(self, "delta_dot", tuple(v.vector("initial.delta_dot", self.delta_dot)))
+
+
+SECTIONS: dict[str, type] = {
+    "run": RunSettings,
+    "controller": ControllerSettings,
+    "trajectory": TrajectorySettings,
+    "uncertainty": UncertaintySettings,
+    "initial": InitialSettings,
+    "actuation": ActuationSettings,
+    "geometry": GeometrySettings,
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """All settings of one run.
+
+    Attributes:
+        name: Scenario name (the shipped file's stem, or the user's file name).
+        run, controller, trajectory, uncertainty, initial, actuation, geometry: The sections.
+    """
+
+    name: str = "custom"
+    run: RunSettings = field(default_factory=RunSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    trajectory: TrajectorySettings = field(default_factory=TrajectorySettings)
+    uncertainty: UncertaintySettings = field(default_factory=UncertaintySettings)
+    initial: InitialSettings = field(default_factory=InitialSettings)
+    actuation: ActuationSettings = field(default_factory=ActuationSettings)
+    geometry: GeometrySettings = field(default_factory=GeometrySettings)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict (TOML/JSON-ready) of every section."""
+        out: dict[str, Any] = {"name": self.name}
+        for section in SECTIONS:
+            values = _section_values(getattr(self, section))
+            out[section] = {k: list(x) if isinstance(x, tuple) else x for k, x in values.items()}
+        return out
+
+    def robot(self) -> DeltaGeometry:
+        """The robot this scenario runs (the ``[geometry]`` section, payload from uncertainty)."""
+        return self.geometry.build(self.uncertainty.platform_mass)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
+        """A copy with ``{"section.key": value}`` applied (values already parsed).
+
+        Raises:
+            UnknownNameError: For an unknown section or key (lists the valid ones).
+            ConfigError: For a value of the wrong type or out of range.
+        """
+        if not isinstance(overrides, dict):
+            raise ConfigError("overrides", overrides, 'a dict {"section.key": value}')
+        sections = {name: _section_values(getattr(self, name)) for name in SECTIONS}
+        controller: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if not isinstance(key, str):
+                raise ConfigError("override key", key, '"section.key" (a string)')
+            section, _, name = key.partition(".")
+            if section == "controller":  # validated against the kind's own parameters
+                if not name:
+                    raise UnknownNameError("scenario key", key, ["controller.kind", "..."])
+                controller[name] = value
+                continue
+            _check_key(section, name)
+            sections[section][name] = _coerce(key, value, sections[section][name])
+        built = {s: SECTIONS[s](**values) for s, values in sections.items() if s != "controller"}
+        return Scenario(name=self.name, controller=self.controller.with_values(controller), **built)
+
+    def flat(self) -> dict[str, Any]:
+        """``{"section.key": value}`` for every setting."""
+        return {
+            f"{section}.{k}": x
+            for section, values in self.to_dict().items()
+            if isinstance(values, dict)
+            for k, x in values.items()
+        }
+
+
+def _section_values(section: Any) -> dict[str, Any]:
+    if isinstance(section, ControllerSettings):
+        return section.flat()
+    return dataclasses.asdict(section)
+
+
+def valid_keys(controller_kind: str = "arc") -> list[str]:
+    """Every ``section.key`` a scenario accepts (the controller's for ``controller_kind``)."""
+    keys = []
+    for s, cls in SECTIONS.items():
+        if cls is ControllerSettings:
+            names = ControllerSettings(controller_kind).flat()
+            keys += [f"controller.{n}" for n in names]
+        else:
+            keys += [f"{s}.{f.name}" for f in dataclasses.fields(cls)]
+    return keys
+
+
+def _check_key(section: str, name: str) -> None:
+    if section not in SECTIONS:
+        raise UnknownNameError("scenario section", section, list(SECTIONS))
+    names = [f.name for f in dataclasses.fields(SECTIONS[section])]
+    if name not in names:
+        raise UnknownNameError(
+            "scenario key", f"{section}.{name}", [f"{section}.{n}" for n in names]
+        )
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    """Checks ``value`` against the type of the field's default; ints are accepted as floats."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(key, value, "true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(key, value, "an integer")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(key, value, "a number")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(key, value, 'a string (quote it in TOML: key="...")')
+        return value
+    if isinstance(default, tuple | list):
+        if not isinstance(value, list | tuple) or len(value) != len(default):
+            raise ConfigError(key, value, f"a list of {len(default)} numbers")
+        if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in value):
+            raise ConfigError(key, value, f"a list of {len(default)} numbers")
+        return tuple(float(x) for x in value)
+    raise ConfigError(key, value, f"a value like {default!r}")
+
+
+def from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
+    """A scenario from a nested dict (a parsed TOML file); missing values take the defaults.
+
+    Raises:
+        UnknownNameError: For an unknown section or key.
+        ConfigError: For an ill-typed value.
+    """
+    defaults = Scenario(name=name)
+    overrides: dict[str, Any] = {}
+    for section, values in data.items():
+        if section == "name":
+            name = str(values)
+            continue
+        if not isinstance(values, dict):
+            raise UnknownNameError("scenario section", section, list(SECTIONS))
+        for key, value in values.items():
+            overrides[f"{section}.{key}"] = value
+    return dataclasses.replace(defaults, name=name).with_overrides(overrides)
+
+
+def shipped() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    files = resources.files("delta_arc") / "scenarios"
+    return sorted(p.name.removesuffix(".toml") for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def load(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name (``"paper"``) or a TOML file by path.
+
+    Raises:
+        UnknownNameError: For a name that is neither shipped nor an existing file.
+        ConfigError: For a file that is not valid TOML.
+    """
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.is_file():
+        if not path.is_file():
+            raise ConfigError("scenario", str(path), "an existing .toml file")
+        text, name = path.read_text(), path.stem
+    else:
+        if str(name_or_path) not in shipped():
+            raise UnknownNameError("scenario", str(name_or_path), shipped())
+        name = str(name_or_path)
+        text = (resources.files("delta_arc") / "scenarios" / f"{name}.toml").read_text()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("scenario", str(name_or_path), f"valid TOML ({exc})") from None
+    scenario = from_dict(data, name=name)
+    waypoints = scenario.trajectory.file
+    if path.is_file() and waypoints and not Path(waypoints).is_absolute():
+        # A waypoint file named in a scenario file is relative to that file.
+        resolved = str((path.parent / waypoints).resolve())
+        scenario = scenario.with_overrides({"trajectory.file": resolved})
+    return scenario
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"section.key=value"`` -> (key, parsed value); the value in TOML syntax, else a string.
+
+    Raises:
+        ConfigError: If there is no ``=``.
+    """
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError("--set", text, "section.key=value, e.g. controller.gamma=12.54")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"x = {raw}")["x"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # bare words: strings without quotes
+    return key.strip(), value

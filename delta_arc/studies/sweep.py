@@ -1,0 +1,1104 @@
+"""Sweeps: one base scenario, a grid or list of overrides, one run per point, one results table.
+
+A sweep spec (TOML, shipped in ``delta_arc/sweeps/`` or the user's) names a base scenario, the
+overrides applied to every point (``[set]``), a cartesian ``[grid]`` and/or explicit
+``[[points]]``, and which per-point artefacts to keep (``[outputs]``)::
+
+    base = "paper"                      # shipped name or FILE.toml (relative to the spec)
+    [set]
+    "run.duration" = 2.0
+    [grid]                              # last key varies fastest
+    "uncertainty.dm" = [0.0, 0.4, 0.8]
+    "uncertainty.dfe" = [0.0, 0.8]
+    [[points]]                          # each point is crossed with the whole grid
+    "controller.gamma" = 1.87
+    [outputs]
+    save_logs = false                   # points/<id>/log.npz
+    figures = false                     # points/<id>/*.png
+
+Precedence: base < ``set`` < grid < point. Every point is validated (its Scenario built, the
+control rate checked against the physics step) before anything runs.
+
+Each point is `run_point` of its scenario, a pure function (the runner is deterministic), so a
+sweep gives the same table on every executor: ``serial``, ``process`` (a spawn-context process
+pool, one worker per core) or ``dask`` (an existing cluster or a `LocalCluster`). Only the
+wall-clock columns `WALL_CLOCK_COLUMNS` differ between executions. Workers only compute; the
+calling process writes every file, so remote Dask workers need delta_arc installed but no shared
+file system. Spawned workers re-import the caller's main module: a script that runs a sweep on
+the process or dask executor needs an ``if __name__ == "__main__":`` guard.
+
+Output directory::
+
+    results.csv, results.parquet   one row per point, sorted by point_id
+    spec.json                      the sweep as run
+    points/<point_id>/summary.json the run's summary (its presence marks the point done)
+    points/<point_id>/point.json   index, overrides and the full scenario of the point
+    points/<point_id>/failed.json  error and traceback of a point that raised
+
+A point's id is its index in the expansion order and a hash of its full scenario
+(``0007-3f2a9c1d``): ``resume=True`` skips every point whose directory holds a summary, and a
+point whose scenario changed (other base, other ``set``) gets a new id and runs again. Failed
+points are not done: a resumed sweep retries them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import shutil
+import time
+import tomllib
+import traceback
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from delta_arc.errors import ConfigError, DeltaArcError, DependencyError, UnknownNameError
+from delta_arc.sim import scenario as sc
+
+if TYPE_CHECKING:
+    from delta_arc.sim.runlog import RunLog
+
+EXECUTORS = ("serial", "process", "dask")
+STATUSES = ("ok", "diverged", "failed")
+
+#: Columns that depend on the machine and its load, not on the scenario: they are kept in the
+#: table but differ between otherwise identical executions.
+WALL_CLOCK_COLUMNS = ("wall_time_s", "realtime_factor")
+
+_SPEC_KEYS = ("base", "set", "grid", "points", "outputs")
+_OUTPUT_FLAGS = ("save_logs", "figures")
+_TMP_PREFIX = ".tmp-"
+_OLD_PREFIX = ".old-"
+
+
+# --- the spec ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One point of an expanded sweep.
+
+    Attributes:
+        index: Position in the expansion order.
+        point_id: ``"<index>-<hash of the scenario>"``, the name of its directory.
+        values: ``{swept key: value}`` as the scenario holds it (lists for vectors).
+        overrides: Every override applied to the base (``set``, grid and point).
+        scenario: The scenario it runs.
+    """
+
+    index: int
+    point_id: str
+    values: Mapping[str, Any]
+    overrides: Mapping[str, Any]
+    scenario: sc.Scenario
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A base scenario and the overrides of every point; keys are checked on construction.
+
+    Attributes:
+        base: Shipped scenario name, path to a scenario ``.toml``, or a `Scenario`.
+        set: ``{"section.key": value}`` applied to every point.
+        grid: ``{"section.key": [values]}``; the points are the cartesian product, the last key
+            varying fastest.
+        points: Explicit points ``{"section.key": value}``; each is crossed with the grid
+            (with no grid they are the sweep).
+        save_logs: Keep each point's ``log.npz`` (``[outputs] save_logs``).
+        figures: Draw each point's paper-style PNGs (``[outputs] figures``).
+        name: Name of the sweep (the spec file's stem).
+
+    Raises:
+        UnknownNameError: For a key that is not a scenario key (lists the valid ones).
+        ConfigError: For a grid axis that is not a non-empty list, a key both in the grid and
+            in a point, or an output flag that is not a bool.
+    """
+
+    base: str | Path | sc.Scenario = "paper"
+    set: Mapping[str, Any] = field(default_factory=dict)
+    grid: Mapping[str, Sequence[Any]] = field(default_factory=dict)
+    points: Sequence[Mapping[str, Any]] = ()
+    save_logs: bool = False
+    figures: bool = False
+    name: str = "sweep"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.base, str | Path | sc.Scenario):
+            raise ConfigError("base", self.base, "a scenario name, a .toml path or a Scenario")
+        for flag in _OUTPUT_FLAGS:
+            if not isinstance(getattr(self, flag), bool):
+                raise ConfigError(f"outputs.{flag}", getattr(self, flag), "true or false")
+        fixed = _flat_keys(self.set, "set")
+        grid = _flat_keys(self.grid, "grid")
+        flat_points = (
+            [_flat_keys(p, f"points[{k}]") for k, p in enumerate(self.points)]
+            if (isinstance(self.points, Sequence) and not isinstance(self.points, str | Mapping))
+            else []
+        )
+        valid = _valid_keys(self.base, [fixed, grid, *flat_points])
+        _check_keys(fixed, "set", valid)
+        _check_keys(grid, "grid", valid)
+        axes = {}
+        for key, values in grid.items():
+            if isinstance(values, str) or not isinstance(values, Sequence) or not values:
+                raise ConfigError(
+                    f"grid.{key}", values, "a non-empty list of values", "e.g. [0.0, 0.4, 0.8]"
+                )
+            axes[key] = tuple(values)
+        if isinstance(self.points, Mapping | str) or not isinstance(self.points, Sequence):
+            raise ConfigError("points", self.points, "a list of {key: value} tables")
+        points = []
+        for k, point in enumerate(self.points):
+            flat = _flat_keys(point, f"points[{k}]")
+            _check_keys(flat, "point", valid)
+            both = sorted(set(flat) & set(axes))
+            if both:
+                raise ConfigError(
+                    f"points[{k}]", dict(flat), "keys that are not in the grid", f"{both} are both"
+                )
+            points.append(MappingProxyType(flat))
+        object.__setattr__(self, "set", MappingProxyType(fixed))
+        object.__setattr__(self, "grid", MappingProxyType(axes))
+        object.__setattr__(self, "points", tuple(points))
+
+    @property
+    def swept_keys(self) -> tuple[str, ...]:
+        """The keys that vary over the points: the grid's, then the points' (first seen)."""
+        keys = list(self.grid)
+        for point in self.points:
+            keys += [k for k in point if k not in keys]
+        return tuple(keys)
+
+    def __len__(self) -> int:
+        return max(len(self.points), 1) * math.prod(len(v) for v in self.grid.values())
+
+    def base_scenario(self) -> sc.Scenario:
+        """The base scenario, loaded.
+
+        Raises:
+            UnknownNameError: For a base that is neither shipped nor an existing file.
+        """
+        return self.base if isinstance(self.base, sc.Scenario) else sc.load(self.base)
+
+    def expand(self) -> tuple[SweepPoint, ...]:
+        """Every point with its scenario, in the deterministic expansion order.
+
+        Raises:
+            UnknownNameError: For an unknown base scenario.
+            ConfigError: For a value a scenario refuses (names the key), a control rate that is
+                not a whole number of physics steps, or two points with the same scenario.
+        """
+        base = self.base_scenario()
+        keys = self.swept_keys
+        combos = list(itertools.product(*self.grid.values()))
+        out: list[SweepPoint] = []
+        seen: dict[str, int] = {}
+        width = max(4, len(str(len(self) - 1)))
+        for index, (point, combo) in enumerate(
+            itertools.product(self.points or (MappingProxyType({}),), combos)
+        ):
+            overrides = {**self.set, **dict(zip(self.grid, combo, strict=True)), **point}
+            scenario = base.with_overrides(overrides)
+            if scenario.run.plant != "ode":
+                scenario.run.substeps()
+            digest = scenario_hash(scenario)
+            if digest in seen:
+                raise ConfigError(
+                    "points",
+                    {k: overrides[k] for k in keys if k in overrides},
+                    "points with distinct scenarios",
+                    f"points {seen[digest]} and {index} are the same scenario",
+                )
+            seen[digest] = index
+            flat = scenario.flat()
+            out.append(
+                SweepPoint(
+                    index=index,
+                    point_id=f"{index:0{width}d}-{digest}",
+                    values=MappingProxyType({k: flat.get(k) for k in keys}),
+                    overrides=MappingProxyType(overrides),
+                    scenario=scenario,
+                )
+            )
+        return tuple(out)
+
+    def extended(
+        self,
+        *,
+        base: str | Path | sc.Scenario | None = None,
+        set: Mapping[str, Any] | None = None,  # the spec's [set]
+        grid: Mapping[str, Sequence[Any]] | None = None,
+        save_logs: bool | None = None,
+        figures: bool | None = None,
+    ) -> SweepSpec:
+        """A copy with another base, more ``set`` values, more (or replaced) grid axes.
+
+        A key given to ``grid`` leaves ``set``; a key given to ``set`` leaves the grid. An output
+        flag left at None keeps the spec's.
+        """
+        fixed = dict(self.set)
+        axes = dict(self.grid)
+        for key, value in _flat_keys(set or {}, "set").items():
+            axes.pop(key, None)
+            fixed[key] = value
+        for key, values in _flat_keys(grid or {}, "grid").items():
+            fixed.pop(key, None)
+            axes[key] = values
+        return dataclasses.replace(
+            self,
+            base=self.base if base is None else base,
+            set=fixed,
+            grid=axes,
+            points=tuple(dict(p) for p in self.points),
+            save_logs=self.save_logs if save_logs is None else save_logs,
+            figures=self.figures if figures is None else figures,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the spec (JSON-ready); a `Scenario` base becomes its dict."""
+        base = self.base.to_dict() if isinstance(self.base, sc.Scenario) else str(self.base)
+        return {
+            "name": self.name,
+            "base": base,
+            "set": dict(self.set),
+            "grid": {k: list(v) for k, v in self.grid.items()},
+            "points": [dict(p) for p in self.points],
+            "outputs": {flag: getattr(self, flag) for flag in _OUTPUT_FLAGS},
+        }
+
+
+def scenario_hash(scenario: sc.Scenario) -> str:
+    """Eight hex digits of a hash of every setting of a scenario (its name included)."""
+    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
+def _flat_keys(mapping: Any, where: str) -> dict[str, Any]:
+    """``{"controller": {"gamma": 1}}`` (TOML's bare dotted keys) -> ``{"controller.gamma": 1}``."""
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(where, mapping, 'a table of {"section.key": value}')
+    flat: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if isinstance(value, Mapping):
+            for name, inner in value.items():
+                flat[f"{key}.{name}"] = inner
+        else:
+            flat[str(key)] = value
+    return flat
+
+
+def _valid_keys(base: Any, tables: list[Mapping[str, Any]]) -> list[str]:
+    """Every key a point may set: the scenario keys with the controllers' of every kind in play.
+
+    The controller keys are those of the base scenario's kind and of every ``controller.kind``
+    the spec sets (each point's scenario is validated again when it is built).
+    """
+    kinds = set()
+    try:
+        kinds.add(
+            base.controller.kind if isinstance(base, sc.Scenario) else sc.load(base).controller.kind
+        )
+    except DeltaArcError:
+        kinds.add("arc")  # the base's own error surfaces when it is loaded
+    for table in tables:
+        for key, value in table.items():
+            values = value if key in tables[1] and isinstance(value, Sequence) else [value]
+            if key == "controller.kind":
+                kinds.update(x for x in values if isinstance(x, str))
+    keys: list[str] = []
+    for kind in sorted(kinds):
+        keys += [k for k in sc.valid_keys(kind) if k not in keys]
+    return keys
+
+
+def _check_keys(keys: Mapping[str, Any], where: str, valid: list[str]) -> None:
+    for key in keys:
+        if key not in valid:
+            section = key.partition(".")[0] + "."
+            in_section = [k for k in valid if k.startswith(section)]
+            raise UnknownNameError(f"{where} key", key, in_section or valid)
+
+
+def shipped_specs() -> list[str]:
+    """Names of the sweep specs shipped with the package."""
+    files = resources.files("delta_arc") / "sweeps"
+    return sorted(p.name.removesuffix(".toml") for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def load_spec(name_or_path: str | Path) -> SweepSpec:
+    """A shipped sweep spec by name (``"figure6"``) or a TOML file by path.
+
+    Raises:
+        UnknownNameError: For a name that is neither shipped nor an existing file, or an unknown
+            table or key in the file.
+        ConfigError: For a file that is not valid TOML or holds an ill-formed sweep.
+    """
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.is_file():
+        if not path.is_file():
+            raise ConfigError("sweep spec", str(path), "an existing .toml file")
+        text, name, root = path.read_text(), path.stem, path.resolve().parent
+    else:
+        if str(name_or_path) not in shipped_specs():
+            raise UnknownNameError("sweep spec", str(name_or_path), shipped_specs())
+        name, root = str(name_or_path), None
+        text = (resources.files("delta_arc") / "sweeps" / f"{name}.toml").read_text()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("sweep spec", str(name_or_path), f"valid TOML ({exc})") from None
+    return spec_from_dict(data, name=name, root=root)
+
+
+def spec_from_dict(
+    data: Mapping[str, Any], name: str = "sweep", root: str | Path | None = None
+) -> SweepSpec:
+    """A spec from a parsed TOML file; a relative base path is taken relative to ``root``.
+
+    Raises:
+        UnknownNameError: For an unknown table or key.
+        ConfigError: For an ill-formed value.
+    """
+    for key in data:
+        if key not in _SPEC_KEYS:
+            raise UnknownNameError("sweep spec table", key, _SPEC_KEYS)
+    base = data.get("base", "paper")
+    if not isinstance(base, str):
+        raise ConfigError("base", base, "a scenario name or a path to a .toml file")
+    if root is not None and (base.endswith(".toml") or "/" in base):
+        base_path = Path(base)
+        base = str(base_path if base_path.is_absolute() else Path(root) / base_path)
+    outputs = data.get("outputs", {})
+    if not isinstance(outputs, Mapping):
+        raise ConfigError("outputs", outputs, "a table: [outputs] save_logs = true")
+    for key in outputs:
+        if key not in _OUTPUT_FLAGS:
+            raise UnknownNameError("outputs key", key, _OUTPUT_FLAGS)
+    points = data.get("points", [])
+    if isinstance(points, Mapping) or not isinstance(points, list):
+        raise ConfigError("points", points, 'an array of tables: [[points]] "section.key" = v')
+    return SweepSpec(
+        base=base,
+        set=data.get("set", {}),
+        grid=data.get("grid", {}),
+        points=points,
+        **outputs,
+        name=name,
+    )
+
+
+def parse_grid_option(text: str) -> tuple[str, list[Any]]:
+    """``"section.key=v1,v2,..."`` -> (key, values); each value in TOML syntax, else a string.
+
+    Commas inside brackets or quotes do not split: ``initial.delta=[0.3,0.3,0.3],[0.4,0.4,0.4]``
+    is two values.
+
+    Raises:
+        ConfigError: If there is no ``=`` or no value.
+    """
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip() or not raw.strip():
+        raise ConfigError("--grid", text, "KEY=V1,V2,...", "e.g. --grid uncertainty.dm=0,0.4,0.8")
+    pieces, depth, quote, start = [], 0, "", 0
+    for k, ch in enumerate(raw):
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            pieces.append(raw[start:k])
+            start = k + 1
+    pieces.append(raw[start:])
+    values = [sc.parse_override(f"x={piece}")[1] for piece in pieces if piece.strip()]
+    if not values:
+        raise ConfigError("--grid", text, "KEY=V1,V2,...", "e.g. --grid uncertainty.dm=0,0.4,0.8")
+    return key.strip(), values
+
+
+# --- one point -----------------------------------------------------------------------------------
+
+
+def run_point(scenario: Mapping[str, Any], keep_log: bool = False) -> dict[str, Any]:
+    """Runs one point; the worker function of every executor (top level, so it pickles).
+
+    Args:
+        scenario: The point's scenario as `Scenario.to_dict` gives it.
+        keep_log: Also return the run's log.
+
+    Returns:
+        ``{"status", "error", "traceback", "summary", "log"}``: status is ``"ok"``,
+        ``"diverged"``, ``"failed"`` (the run raised; error and traceback say why; no summary)
+        or ``"interrupted"`` (Ctrl-C reached the run); the summary is JSON-plain (nan -> None).
+    """
+    from delta_arc.outputs.run_dir import jsonable
+    from delta_arc.sim import runner
+    from delta_arc.sim.runlog import RunLog
+
+    try:
+        result = runner.run(sc.from_dict(dict(scenario)), record_qpos=False)
+    except Exception as exc:  # a failing point is data: the sweep goes on
+        return _failure(exc)
+    summary = json.loads(json.dumps(jsonable(result.summary)))
+    if result.interrupted:
+        status = "interrupted"
+    else:
+        status = "diverged" if summary["diverged"] else "ok"
+    log = None
+    if keep_log:
+        size = result.log.size
+        arrays = {k: a[:size].copy() for k, a in result.log.arrays.items()}
+        log = RunLog(arrays, size, result.log.meta)
+    return {"status": status, "error": None, "traceback": None, "summary": summary, "log": log}
+
+
+def _failure(exc: BaseException) -> dict[str, Any]:
+    return {
+        "status": "failed",
+        "error": f"{type(exc).__name__}: {exc}",
+        "traceback": "".join(traceback.format_exception(exc)),
+        "summary": None,
+        "log": None,
+    }
+
+
+# --- executors -----------------------------------------------------------------------------------
+
+
+def _ignore_sigint() -> None:
+    """Process-pool workers leave Ctrl-C to the parent, which stops the sweep cleanly."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignores Ctrl-C while child processes are started, so that they ignore it too."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class _Serial:
+    def __init__(self, todo: Sequence[SweepPoint], keep_log: bool) -> None:
+        self._todo, self._keep_log = todo, keep_log
+
+    def results(self) -> Iterator[tuple[SweepPoint, dict[str, Any]]]:
+        for point in self._todo:
+            try:
+                outcome = run_point(point.scenario.to_dict(), self._keep_log)
+            except Exception as exc:  # as a process or Dask worker would report it
+                outcome = _failure(exc)
+            yield point, outcome
+
+    def stop(self) -> Iterator[tuple[SweepPoint, dict[str, Any]]]:
+        return iter(())
+
+    def close(self, abandon: bool = False) -> None:
+        pass
+
+
+class _Process:
+    """A spawn-context pool: no worker inherits the parent's threads, MuJoCo or GL state."""
+
+    def __init__(self, todo: Sequence[SweepPoint], keep_log: bool, workers: int) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_ignore_sigint,
+        )
+        with _sigint_ignored():  # the workers start while submitting
+            self._futures = {
+                self._pool.submit(run_point, p.scenario.to_dict(), keep_log): p for p in todo
+            }
+        self._yielded: set[Any] = set()
+
+    def _outcome(self, future) -> dict[str, Any]:
+        try:
+            return future.result()
+        except Exception as exc:  # the worker process died (BrokenProcessPool) or unpickling
+            return _failure(exc)
+
+    def results(self) -> Iterator[tuple[SweepPoint, dict[str, Any]]]:
+        from concurrent.futures import as_completed
+
+        for future in as_completed(self._futures):
+            self._yielded.add(future)
+            yield self._futures[future], self._outcome(future)
+
+    def stop(self) -> Iterator[tuple[SweepPoint, dict[str, Any]]]:
+        """Cancels the queued points, then waits for the running ones (Ctrl-C again abandons)."""
+        from concurrent.futures import as_completed
+
+        running = [f for f in self._futures if f not in self._yielded and not f.cancel()]
+        for future in as_completed(running):
+            if not future.cancelled():
+                yield self._futures[future], self._outcome(future)
+
+    def close(self, abandon: bool = False) -> None:
+        if abandon:  # the only way to stop a running task; the pool's processes are private
+            for process in list(getattr(self._pool, "_processes", {}).values()):
+                process.terminate()
+        self._pool.shutdown(wait=not abandon, cancel_futures=True)
+
+
+class _Dask:
+    """One task per point on an existing cluster or a `LocalCluster` of one-thread workers."""
+
+    def __init__(
+        self, todo: Sequence[SweepPoint], keep_log: bool, address: str | None, workers: int
+    ) -> None:
+        try:
+            import distributed
+        except ImportError:
+            raise DependencyError(
+                "the dask executor needs Dask distributed: pip install 'delta_arc[dask]' "
+                "(or pip install 'dask[distributed]')"
+            ) from None
+        import logging
+        import uuid
+
+        self._cluster = None
+        if address in (None, "local"):
+            with _sigint_ignored():  # inherited by the spawned workers: Ctrl-C is the parent's
+                self._cluster = distributed.LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+            self._client = distributed.Client(self._cluster)
+        else:
+            try:
+                self._client = distributed.Client(address, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ConfigError(
+                    "--dask",
+                    address,
+                    "'local' or the address of a running Dask scheduler (tcp://HOST:PORT)",
+                    f"cannot connect: {exc}",
+                ) from None
+        token = uuid.uuid4().hex[:8]
+        self._futures = {
+            self._client.submit(
+                run_point,
+                p.scenario.to_dict(),
+                keep_log,
+                key=f"delta-arc-point-{p.point_id}-{token}",
+                pure=False,
+            ): p
+            for p in todo
+        }
+
+    def _outcome(self, future) -> dict[str, Any]:
+        try:
+            return future.result()
+        except Exception as exc:  # KilledWorker, a worker without delta_arc, ...
+            return _failure(exc)
+
+    def results(self) -> Iterator[tuple[SweepPoint, dict[str, Any]]]:
+        import distributed
+
+        for future in distributed.as_completed(list(self._futures)):
+            yield self._futures[future], self._outcome(future)
+
+    def stop(self) -> Iterator[tuple[SweepPoint, dict[str, Any]]]:
+        self._client.cancel([f for f in self._futures if not f.done()])
+        return iter(())
+
+    def close(self, abandon: bool = False) -> None:
+        with contextlib.suppress(Exception):  # a cluster that is already gone
+            self._client.close()
+        if self._cluster is not None:
+            with contextlib.suppress(Exception):
+                self._cluster.close()
+
+
+# --- the sweep -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The table of a sweep and what was written.
+
+    Attributes:
+        spec: The sweep.
+        out_dir: Where it was written.
+        table: One row dict per finished point, sorted by point_id: ``point_id``, the swept
+            keys, ``status`` (``"ok"``, ``"diverged"``, ``"failed"``), ``error`` and every
+            summary metric (None where missing).
+        columns: The table's columns in order.
+        point_ids: Ids of every point of the spec, in expansion order.
+        ran: Ids of the points run by this call.
+        skipped: Ids of the points found done (``resume``).
+        not_run: Ids of the points an interruption left out.
+        interrupted: Whether Ctrl-C stopped the sweep.
+        paths: ``{"csv", "parquet", "spec", "points"}`` -> path (no parquet without pyarrow).
+        elapsed_s: Wall time of the call [s].
+    """
+
+    spec: SweepSpec
+    out_dir: Path
+    table: tuple[dict[str, Any], ...]
+    columns: tuple[str, ...]
+    point_ids: tuple[str, ...] = ()
+    ran: tuple[str, ...] = ()
+    skipped: tuple[str, ...] = ()
+    not_run: tuple[str, ...] = ()
+    interrupted: bool = False
+    paths: Mapping[str, Path] = field(default_factory=dict)
+    elapsed_s: float = 0.0
+
+    def counts(self) -> dict[str, int]:
+        """Points per status."""
+        return {s: sum(row["status"] == s for row in self.table) for s in STATUSES}
+
+    def rows_in_spec_order(self) -> list[dict[str, Any] | None]:
+        """One entry per point of the spec in expansion order: its row, or None if not run."""
+        rows = {row["point_id"]: row for row in self.table}
+        return [rows.get(point_id) for point_id in self.point_ids]
+
+    def log(self, point: str | Mapping[str, Any]) -> RunLog:
+        """The saved log of a point (by id or row); needs ``save_logs``.
+
+        Raises:
+            DeltaArcError: If the point has no ``log.npz`` (a failed point, or no save_logs).
+        """
+        from delta_arc.sim.runlog import RunLog
+
+        point_id = point if isinstance(point, str) else point["point_id"]
+        path = self.out_dir / "points" / point_id / "log.npz"
+        if not path.is_file():
+            raise DeltaArcError(
+                f"{path}: no log for point {point_id} (failed, or the sweep ran without "
+                "save_logs=True)"
+            )
+        return RunLog.load(path)
+
+    def column(self, name: str) -> np.ndarray:
+        """A column: float array (None -> nan) when its values are numbers, else object array.
+
+        Raises:
+            UnknownNameError: For a column the table does not have.
+        """
+        if name not in self.columns:
+            raise UnknownNameError("results column", name, self.columns)
+        values = [row.get(name) for row in self.table]
+        if all(v is None or _is_number(v) for v in values):
+            return np.array([math.nan if v is None else v for v in values], dtype=float)
+        out = np.empty(len(values), dtype=object)
+        out[:] = values
+        return out
+
+    def grid(
+        self, metric: str, x: str, y: str, where: Mapping[str, Any] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A metric over two swept keys, for a heat map (``pcolormesh(xs, ys, Z)``).
+
+        Args:
+            metric: A column, e.g. ``"max_rho_hat"``.
+            x: The swept key along the columns of Z, e.g. ``"uncertainty.dm"``.
+            y: The swept key along the rows of Z, e.g. ``"uncertainty.dfe"``.
+            where: Keep only rows whose columns equal these values, e.g. ``{"status": "ok"}``
+                (diverged points keep the metrics of the run up to the divergence) or a fixed
+                value of a third swept key.
+
+        Returns:
+            ``(xs, ys, Z)``: the sorted distinct values of x and y, and Z of shape
+            (len(ys), len(xs)) with nan where no row (or a failed point) gives the metric.
+
+        Raises:
+            UnknownNameError: For a column the table does not have.
+            ConfigError: If several rows share a cell (a third key varies: pass ``where``).
+        """
+        for name in (metric, x, y, *(where or {})):
+            if name not in self.columns:
+                raise UnknownNameError("results column", name, self.columns)
+        rows = [r for r in self.table if all(r.get(k) == v for k, v in (where or {}).items())]
+        xs, ys = _axis([r[x] for r in rows]), _axis([r[y] for r in rows])
+        z = np.full((len(ys), len(xs)), np.nan)
+        filled: dict[tuple[int, int], str] = {}
+        for row in rows:
+            cell = (ys.index(_hashable(row[y])), xs.index(_hashable(row[x])))
+            if cell in filled:
+                others = [k for k in self.spec.swept_keys if k not in (x, y)]
+                raise ConfigError(
+                    "where",
+                    dict(where or {}),
+                    f"a filter leaving one row per ({x}, {y})",
+                    f"points {filled[cell]} and {row['point_id']} share a cell; "
+                    f"fix the other swept keys {others}, e.g. where={{{others[0]!r}: ...}}"
+                    if others
+                    else f"points {filled[cell]} and {row['point_id']} share a cell",
+                )
+            filled[cell] = row["point_id"]
+            value = row.get(metric)
+            if value is not None and not isinstance(value, int | float):
+                raise ConfigError("metric", metric, "a numeric column", f"it holds {value!r}")
+            z[cell] = math.nan if value is None else float(value)
+        return np.array(xs), np.array(ys), z
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _hashable(value: Any) -> Any:
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _axis(values: list[Any]) -> list[Any]:
+    distinct = list(dict.fromkeys(_hashable(v) for v in values))
+    if all(_is_number(v) for v in distinct):
+        return sorted(distinct)
+    return distinct
+
+
+def run_sweep(
+    spec: SweepSpec | str | Path,
+    out_dir: str | Path,
+    *,
+    executor: str = "process",
+    dask: str | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    max_workers: int | None = None,
+) -> SweepResult:
+    """Runs every point of a sweep and writes the results table; never raises for a point.
+
+    A point that raises is recorded as ``"failed"`` with its error, a diverging one as
+    ``"diverged"``; the sweep goes on. Ctrl-C stops it: queued points are dropped, running
+    process-pool points are waited for (Ctrl-C again abandons them), and the table of what
+    finished is written (``interrupted`` is set).
+
+    Args:
+        spec: The sweep, or a shipped spec name / spec file for `load_spec`.
+        out_dir: Output directory (created).
+        executor: ``"serial"``, ``"process"`` or ``"dask"``.
+        dask: Dask scheduler address (``tcp://HOST:PORT``) or ``"local"`` (the default) for a
+            `LocalCluster`; only with the dask executor.
+        resume: Skip the points whose ``points/<id>/summary.json`` (and the logs or figures the
+            spec asks for) exist.
+        progress: Show a progress bar on stderr (points done, failed, diverged, time left).
+        max_workers: Processes or local Dask workers (default: one per core, at most one per
+            point to run).
+
+    Raises:
+        UnknownNameError: For an unknown executor, spec or key.
+        ConfigError: For a bad value in any point (before anything runs), or ``dask`` with
+            another executor.
+        DependencyError: For the dask executor without Dask installed.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec)
+    if executor not in EXECUTORS:
+        raise UnknownNameError("executor", executor, EXECUTORS)
+    if dask is not None and executor != "dask":
+        raise ConfigError("dask", dask, "no address unless executor='dask'", "use --executor dask")
+    if max_workers is not None and (isinstance(max_workers, bool) or max_workers < 1):
+        raise ConfigError("max_workers", max_workers, "an integer >= 1")
+    points = spec.expand()
+    out = Path(out_dir)
+    points_dir = out / "points"
+    points_dir.mkdir(parents=True, exist_ok=True)
+    _remove_leftovers(points_dir)
+    _write_text(out / "spec.json", json.dumps(spec.to_dict(), indent=2, default=str) + "\n")
+
+    rows: dict[str, dict[str, Any]] = {}
+    skipped = []
+    for point in points:
+        if resume and _is_done(points_dir / point.point_id, spec):
+            summary = _read_summary(points_dir / point.point_id)
+            if summary is not None:
+                rows[point.point_id] = _row(point, _status_of(summary), None, summary)
+                skipped.append(point.point_id)
+    todo = [p for p in points if p.point_id not in rows]
+    ran: list[str] = []
+    interrupted = False
+    bar = _progress_bar(len(todo), len(skipped), progress)
+
+    def record(point: SweepPoint, outcome: dict[str, Any]) -> None:
+        if outcome["status"] == "interrupted":
+            return
+        _write_point(points_dir, point, outcome, spec)
+        rows[point.point_id] = _row(point, outcome["status"], outcome["error"], outcome["summary"])
+        ran.append(point.point_id)
+        if bar is not None:
+            failed = sum(rows[i]["status"] == "failed" for i in ran)
+            diverged = sum(rows[i]["status"] == "diverged" for i in ran)
+            bar.set_postfix_str(f"failed={failed} diverged={diverged}", refresh=False)
+            bar.update(1)
+
+    runner_ = None
+    abandon = False
+    try:
+        if todo:
+            keep_log = spec.save_logs or spec.figures
+            runner_ = _make_executor(executor, todo, keep_log, dask, max_workers)
+            try:
+                for point, outcome in runner_.results():
+                    if outcome["status"] == "interrupted":  # Ctrl-C reached a serial run
+                        raise KeyboardInterrupt
+                    record(point, outcome)
+            except KeyboardInterrupt:
+                interrupted = True
+                try:
+                    for point, outcome in runner_.stop():
+                        record(point, outcome)
+                except KeyboardInterrupt:
+                    abandon = True
+    finally:
+        if runner_ is not None:
+            runner_.close(abandon=abandon)
+        if bar is not None:
+            bar.close()
+
+    finished = [rows[p.point_id] for p in points if p.point_id in rows]
+    columns = _columns(spec.swept_keys, finished)
+    table = tuple({c: row.get(c) for c in columns} for row in finished)
+    paths = {"points": points_dir, "spec": out / "spec.json"}
+    paths.update(write_table(table, columns, out))
+    return SweepResult(
+        spec=spec,
+        out_dir=out,
+        table=table,
+        columns=columns,
+        point_ids=tuple(p.point_id for p in points),
+        ran=tuple(sorted(ran)),
+        skipped=tuple(skipped),
+        not_run=tuple(p.point_id for p in points if p.point_id not in rows),
+        interrupted=interrupted,
+        paths=MappingProxyType(paths),
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def _make_executor(name, todo, keep_log, dask, max_workers):
+    if name == "serial":
+        return _Serial(todo, keep_log)
+    workers = min(max_workers or default_workers(), len(todo))
+    if name == "process":
+        return _Process(todo, keep_log, workers)
+    return _Dask(todo, keep_log, dask, workers)
+
+
+def _progress_bar(total: int, done_before: int, enabled: bool):
+    if not enabled:
+        return None
+    import sys
+
+    from tqdm import tqdm
+
+    desc = f"sweep ({done_before} done before)" if done_before else "sweep"
+    return tqdm(total=total, desc=desc, unit="point", file=sys.stderr, mininterval=0.5)
+
+
+# --- files ---------------------------------------------------------------------------------------
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f"{_TMP_PREFIX}{path.name}")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def _remove_leftovers(points_dir: Path) -> None:
+    """Removes the half-written point directories of a sweep that was killed."""
+    for path in points_dir.iterdir():
+        if path.is_dir() and path.name.startswith((_TMP_PREFIX, _OLD_PREFIX)):
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def _is_done(directory: Path, spec: SweepSpec) -> bool:
+    if not (directory / "summary.json").is_file():
+        return False
+    if spec.save_logs and not (directory / "log.npz").is_file():
+        return False
+    return not spec.figures or (directory / "errors.png").is_file()
+
+
+def _read_summary(directory: Path) -> dict[str, Any] | None:
+    try:
+        summary = json.loads((directory / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) and "diverged" in summary else None
+
+
+def _status_of(summary: Mapping[str, Any]) -> str:
+    return "diverged" if summary.get("diverged") else "ok"
+
+
+def _write_point(
+    points_dir: Path, point: SweepPoint, outcome: Mapping[str, Any], spec: SweepSpec
+) -> None:
+    """Writes a point's directory whole: built beside it, then renamed into place."""
+    tmp = points_dir / f"{_TMP_PREFIX}{point.point_id}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    info = {
+        "point_id": point.point_id,
+        "index": point.index,
+        "values": dict(point.values),
+        "overrides": dict(point.overrides),
+        "scenario": point.scenario.to_dict(),
+    }
+    (tmp / "point.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
+    if outcome["status"] == "failed":
+        failure = {"error": outcome["error"], "traceback": outcome["traceback"]}
+        (tmp / "failed.json").write_text(json.dumps(failure, indent=2) + "\n")
+    else:
+        log = outcome.get("log")
+        if log is not None and spec.save_logs:
+            log.save(tmp / "log.npz")
+        if log is not None and spec.figures and log.size:
+            from delta_arc.outputs.plots import write_run_figures
+
+            write_run_figures(log, tmp)
+        (tmp / "summary.json").write_text(json.dumps(outcome["summary"], indent=2) + "\n")
+    final = points_dir / point.point_id
+    if final.exists():
+        old = points_dir / f"{_OLD_PREFIX}{point.point_id}"
+        final.rename(old)
+        tmp.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        tmp.rename(final)
+
+
+def _row(
+    point: SweepPoint, status: str, error: str | None, summary: Mapping[str, Any] | None
+) -> dict[str, Any]:
+    row: dict[str, Any] = {"point_id": point.point_id, **point.values}
+    row["status"] = status
+    row["error"] = error
+    for key, value in (summary or {}).items():
+        if key in row:
+            key = f"summary.{key}"
+        row[key] = json.dumps(value, sort_keys=True) if isinstance(value, dict | list) else value
+    return row
+
+
+def _columns(swept: Sequence[str], table: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    columns = ["point_id", *swept, "status", "error"]
+    for row in table:
+        columns += [k for k in row if k not in columns]
+    return tuple(columns)
+
+
+def _csv_cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, list | tuple | dict):
+        return json.dumps(value)
+    return str(value)
+
+
+def write_table(
+    table: Sequence[Mapping[str, Any]], columns: Sequence[str], out_dir: str | Path
+) -> dict[str, Path]:
+    """Writes ``results.csv`` and, with pyarrow installed, ``results.parquet``.
+
+    In the CSV a missing value is empty and a list is JSON; the Parquet columns are typed
+    (a column of mixed types is stored as JSON text).
+
+    Returns:
+        ``{"csv": path, "parquet": path}`` of what was written.
+    """
+    out = Path(out_dir)
+    csv_path = out / "results.csv"
+    tmp = csv_path.with_name(f"{_TMP_PREFIX}{csv_path.name}")
+    with tmp.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for row in table:
+            writer.writerow([_csv_cell(row.get(c)) for c in columns])
+    tmp.replace(csv_path)
+    written = {"csv": csv_path}
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return written
+    arrays = [_arrow_column(pa, [row.get(c) for row in table]) for c in columns]
+    parquet_path = out / "results.parquet"
+    tmp = parquet_path.with_name(f"{_TMP_PREFIX}{parquet_path.name}")
+    pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), tmp)
+    tmp.replace(parquet_path)
+    written["parquet"] = parquet_path
+    return written
+
+
+def _arrow_column(pa, values: list[Any]):
+    kinds = {type(v) for v in values if v is not None}
+    if kinds == {int, float}:
+        values = [None if v is None else float(v) for v in values]
+    elif len(kinds) < 2:
+        try:
+            return pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):
+            pass
+    text = [v if v is None or isinstance(v, str) else json.dumps(v) for v in values]
+    return pa.array(text, type=pa.string())
+
+
+def format_result(result: SweepResult) -> str:
+    """A few lines for the terminal: points per status, failures and the files written."""
+    counts = result.counts()
+    total = len(result.spec)
+    lines = [
+        f"{result.spec.name}: {len(result.table)}/{total} points: "
+        + ", ".join(f"{counts[s]} {s}" for s in STATUSES)
+        + f" ({len(result.ran)} run, {len(result.skipped)} already done) "
+        f"in {result.elapsed_s:.1f} s"
+    ]
+    if result.not_run:
+        lines.append(f"  interrupted: {len(result.not_run)} points not run (rerun with --resume)")
+    failed = [row for row in result.table if row["status"] == "failed"]
+    for row in failed[:5]:
+        lines.append(f"  failed {row['point_id']}: {row['error']}")
+    if len(failed) > 5:
+        lines.append(f"  ... {len(failed) - 5} more failed points")
+    for name in ("csv", "parquet", "points"):
+        if name in result.paths:
+            lines.append(f"  {name:>8}: {result.paths[name]}")
+    if "parquet" not in result.paths:
+        lines.append("   parquet: not written (pip install pyarrow)")
+    return "\n".join(lines)

@@ -1,0 +1,119 @@
+"""The trajectory protocol: a path p_d(t) mapped to delta_d, delta_d_dot, delta_d_ddot exactly.
+
+The joint-space references come from closed-form IK, ``delta_dot = J^-1 p_dot`` and
+``delta_ddot = J^-1 (p_ddot - J_dot delta_dot)``: no finite differences. A path is sampled on the
+run's control grid before the run and refused, with its first unreachable time and point, if it
+leaves the workspace.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from delta_arc.errors import ConfigurationOutsideWorkspace, ShapeError, UnreachablePoint
+from delta_arc.robot.geometry import DeltaGeometry
+
+
+class UnreachablePath(UnreachablePoint):
+    """A desired path that leaves the workspace.
+
+    Attributes:
+        time: The first sampled time at which the path is unreachable [s].
+    """
+
+    def __init__(self, point, workspace: str, time: float) -> None:
+        self.time = float(time)
+        super().__init__(point, f"the path leaves it at t={self.time:.4f} s; {workspace}")
+
+
+class JointReference(NamedTuple):
+    """Desired motion sampled at times t.
+
+    Attributes:
+        t: (T,) times [s].
+        p: (T, 3) platform position [m].
+        delta: (T, 3) joint angles [rad].
+        delta_dot: (T, 3) joint rates [rad/s].
+        delta_ddot: (T, 3) joint accelerations [rad/s^2].
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    delta: np.ndarray
+    delta_dot: np.ndarray
+    delta_ddot: np.ndarray
+
+
+class Trajectory(ABC):
+    """A smooth Cartesian path of the platform centre, p_d(t) with its two time derivatives."""
+
+    @abstractmethod
+    def platform(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p, p_dot, p_ddot at times t, each (T, 3) [m, m/s, m/s^2]."""
+
+    def joints(self, t, geometry: DeltaGeometry | None = None) -> JointReference:
+        """The joint-space reference at times t.
+
+        Args:
+            t: (T,) sample times [s].
+            geometry: The robot.
+
+        Raises:
+            UnreachablePath: With the first unreachable time and point.
+        """
+        geometry = geometry or DeltaGeometry()
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p, p_dot, p_ddot = self.platform(t)
+        ok = geometry.is_reachable(p)
+        if not np.all(ok):
+            k = int(np.flatnonzero(~ok)[0])
+            raise UnreachablePath(p[k], geometry.workspace_description, t[k])
+        delta = geometry.inverse_kinematics(p)
+        delta_dot = geometry.joint_rates(delta, p, p_dot)
+        delta_ddot = geometry.joint_accelerations(delta, delta_dot, p, p_ddot)
+        return JointReference(t, p, delta, delta_dot, delta_ddot)
+
+    def reference(self, t, geometry: DeltaGeometry) -> JointReference:
+        """What the runner samples: the joint-space reference on the control grid (`joints`).
+
+        The runner evaluates a trajectory ahead of the loop, block by block; this is its whole
+        protocol (there is no per-tick call, so any Python code may compute it).
+        """
+        return self.joints(t, geometry)
+
+
+class JointTrajectory(Trajectory):
+    """A reference given in joint space: implement `joint_reference`; p_d follows by FK."""
+
+    @abstractmethod
+    def joint_reference(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """delta_d, delta_d_dot, delta_d_ddot at times t, each (T, 3) [rad, rad/s, rad/s^2]."""
+
+    def platform(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Not used: a joint-space reference has no Cartesian derivatives of its own."""
+        raise NotImplementedError("JointTrajectory defines joint_reference, not platform")
+
+    def joints(self, t, geometry: DeltaGeometry | None = None) -> JointReference:
+        """The reference at times t, with p by forward kinematics.
+
+        Raises:
+            ShapeError: If `joint_reference` returns arrays not of shape (T, 3).
+            UnreachablePath: If the angles leave the workspace (with the first such time).
+        """
+        geometry = geometry or DeltaGeometry()
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        arrays = [np.asarray(x, dtype=float) for x in self.joint_reference(t)]
+        for name, x in zip(("delta_d", "delta_d_dot", "delta_d_ddot"), arrays, strict=True):
+            if x.shape != (len(t), 3):
+                raise ShapeError(f"{type(self).__name__}.joint_reference {name}", x.shape, "(T, 3)")
+        delta, delta_dot, delta_ddot = arrays
+        try:
+            p = geometry.forward_kinematics(delta)
+        except ConfigurationOutsideWorkspace as exc:
+            bad = np.flatnonzero(~np.isfinite(delta).all(axis=1))
+            k = int(bad[0]) if bad.size else 0
+            raise UnreachablePath(np.full(3, np.nan), exc.reason, t[k]) from None
+        return JointReference(t, p, delta, delta_dot, delta_ddot)

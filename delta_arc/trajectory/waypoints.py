@@ -1,0 +1,110 @@
+"""Waypoints through a smooth interpolation: a quintic spline with continuous acceleration.
+
+The path passes through every waypoint (t_k, p_k) on a quintic B-spline with zero velocity and
+acceleration at the first and the last waypoint, so p, p_dot and p_ddot are continuous
+everywhere, including where the path holds the first point before t_0 and the last point after
+t_N. Waypoints come from Python or from a CSV file with the columns ``t, x, y, z`` (seconds and
+metres in the base frame; a header line is optional).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from delta_arc.errors import ConfigError
+from delta_arc.trajectory.base import Trajectory
+
+
+@dataclass(frozen=True)
+class Waypoints(Trajectory):
+    """A path through waypoints (see the module docstring).
+
+    Attributes:
+        times: (N,) strictly increasing times [s], N >= 2.
+        points: (N, 3) platform positions in the base frame [m].
+    """
+
+    times: np.ndarray
+    points: np.ndarray
+    _spline: object = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import make_interp_spline
+
+        t = np.asarray(self.times, dtype=float)
+        p = np.asarray(self.points, dtype=float)
+        if t.ndim != 1 or len(t) < 2:
+            raise ConfigError("trajectory.waypoints", t.shape, "at least two waypoints")
+        if p.shape != (len(t), 3):
+            raise ConfigError("trajectory.waypoints", p.shape, f"points of shape ({len(t)}, 3)")
+        if not (np.isfinite(t).all() and np.isfinite(p).all()):
+            raise ConfigError("trajectory.waypoints", "non-finite", "finite times and points")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+            raise ConfigError(
+                "trajectory.waypoints", f"t[{k + 1}]={t[k + 1]:g}", f"> t[{k}]={t[k]:g} s"
+            )
+        t.setflags(write=False)
+        p.setflags(write=False)
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "points", p)
+        ends = [(1, np.zeros(3)), (2, np.zeros(3))]
+        # Two waypoints leave a quintic no room for four end conditions: add the midpoint.
+        if len(t) < 3:
+            t = np.array([t[0], 0.5 * (t[0] + t[1]), t[1]])
+            p = np.array([p[0], 0.5 * (p[0] + p[1]), p[1]])
+        spline = make_interp_spline(t, p, k=5, bc_type=(ends, ends), axis=0)
+        object.__setattr__(self, "_spline", spline)
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> Waypoints:
+        """Reads ``t, x, y, z`` rows (header optional).
+
+        Raises:
+            ConfigError: For a missing or unreadable file, or rows that are not four numbers.
+        """
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(
+                "trajectory.file", str(path), f"a readable CSV file ({exc})"
+            ) from None
+        rows = []
+        for n, row in enumerate(csv.reader(text.splitlines()), start=1):
+            if not row or all(not c.strip() for c in row):
+                continue
+            try:
+                values = [float(c) for c in row]
+            except ValueError:
+                if n == 1:
+                    continue  # the header
+                raise ConfigError(
+                    "trajectory.file", f"{path}:{n}", "rows of four numbers t, x, y, z"
+                ) from None
+            if len(values) != 4:
+                raise ConfigError(
+                    "trajectory.file", f"{path}:{n}", "rows of four numbers t, x, y, z"
+                )
+            rows.append(values)
+        if len(rows) < 2:
+            raise ConfigError("trajectory.file", str(path), "at least two waypoint rows t, x, y, z")
+        data = np.array(rows)
+        return cls(data[:, 0], data[:, 1:])
+
+    def platform(self, t):
+        """p, p_dot, p_ddot (held at the end waypoints outside [t_0, t_N])."""
+        t = np.asarray(t, dtype=float)
+        tc = np.clip(t, self.times[0], self.times[-1])
+        spline = self._spline
+        p = spline(tc)
+        p_dot = spline(tc, 1)
+        p_ddot = spline(tc, 2)
+        outside = (t < self.times[0]) | (t > self.times[-1])
+        p_dot[outside] = 0.0
+        p_ddot[outside] = 0.0
+        return p, p_dot, p_ddot

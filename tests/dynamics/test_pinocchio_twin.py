@@ -1,0 +1,91 @@
+"""The compiled twin of the Pinocchio reduction, and the kernels' parameter layouts."""
+
+import math
+
+import numpy as np
+import pytest
+
+from delta_arc.control import ARCParameters
+from delta_arc.control.arc import ARC_FIELDS
+from delta_arc.dynamics.plant import closure_error
+from delta_arc.dynamics.uncertainty import UNCERTAINTY_FIELDS, Uncertainty, uncertainty_params
+from delta_arc.robot.geometry import DeltaGeometry
+from delta_arc.robot.kinematics import GEOMETRY_FIELDS, geometry_params
+
+
+def test_parameter_arrays_follow_their_documented_layouts():
+    assert len(geometry_params(DeltaGeometry())) == len(GEOMETRY_FIELDS)
+    assert len(uncertainty_params(Uncertainty())) == len(UNCERTAINTY_FIELDS)
+    prm = ARCParameters(gamma=3.5).array(Uncertainty().nominal())
+    assert len(prm) == len(ARC_FIELDS) + len(UNCERTAINTY_FIELDS)
+    named = dict(zip(ARC_FIELDS, prm, strict=False))
+    assert (named["gamma"], named["a"], named["integrator_exact"]) == (3.5, 5.0, 1.0)
+
+
+def test_loop_closure_error_is_the_largest_gap_and_keeps_a_nan():
+    rows = np.arange(6, dtype=np.int64)
+    gaps = np.array([3.0, 4.0, 0.0, 0.0, 1.0, 0.0])
+    assert closure_error(gaps, rows) == 5.0
+    for first in (True, False):
+        bad = gaps.copy()
+        bad[0 if first else 4] = math.nan
+        assert math.isnan(closure_error(bad, rows))
+
+
+# --- the compiled twin of the Pinocchio reduction -------------------------------------------------
+
+
+@pytest.fixture(scope="module", params=["lumped", "distributed"])
+def pin_model(request):
+    from delta_arc.dynamics.nominal import PinocchioNominal
+
+    return PinocchioNominal(request.param)
+
+
+def assert_twin_equals_pinocchio(model, delta, rate):
+    twin, ref = model.terms_compiled(delta, rate), model.terms(delta, rate)
+    for name, a, b in zip(("M", "C", "G"), twin, ref, strict=True):
+        # Measured: 4e-15 relative (rounding of a different summation order).
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max(), err_msg=name)
+
+
+def test_compiled_twin_equals_pinocchio_over_the_workspace(pin_model):
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        delta = 0.3322 + rng.uniform(-0.4, 0.4, 3)
+        assert_twin_equals_pinocchio(pin_model, delta, rng.uniform(-3.0, 3.0, 3))
+
+
+def test_compiled_twin_follows_a_new_platform_mass(pin_model):
+    delta, rate = np.array([0.2, 0.4, 0.3]), np.array([1.0, -0.5, 0.2])
+    before = pin_model.terms_compiled(delta, rate).mass_matrix
+    pin_model.set_platform_mass(0.6)
+    try:
+        assert_twin_equals_pinocchio(pin_model, delta, rate)
+        assert not np.allclose(pin_model.terms_compiled(delta, rate).mass_matrix, before)
+    finally:
+        pin_model.set_platform_mass(0.3)
+
+
+def test_compiled_twin_refuses_what_pinocchio_refuses(pin_model):
+    from delta_arc.errors import ConfigurationOutsideWorkspace
+
+    outside = np.array([1.7, 0.3, 0.3])  # above delta_max
+    with pytest.raises(ConfigurationOutsideWorkspace) as twin:
+        pin_model.terms_compiled(outside, np.zeros(3))
+    with pytest.raises(ConfigurationOutsideWorkspace) as ref:
+        pin_model.terms(outside, np.zeros(3))
+    assert twin.value.reason == ref.value.reason
+
+
+def test_compiled_twin_counts_a_massless_body_with_rotational_inertia():
+    import pinocchio as pin
+
+    from delta_arc.dynamics.nominal import PinocchioNominal
+    from delta_arc.robot import mjcf
+
+    model = PinocchioNominal("lumped")
+    arm = model.model.getJointId(mjcf.ACTIVE_JOINTS[0])
+    model.model.inertias[arm] = pin.Inertia(0.0, np.zeros(3), np.diag([1e-3, 2e-3, 3e-3]))
+    model.set_platform_mass(model.platform_mass)  # drops the exported arrays: re-exported
+    assert_twin_equals_pinocchio(model, np.array([0.2, 0.4, 0.3]), np.array([1.0, -0.5, 0.2]))

@@ -1,0 +1,284 @@
+import dataclasses
+import json
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from delta_arc.control import Controller, KernelController
+from delta_arc.errors import ConfigError
+from delta_arc.sim import runner
+from delta_arc.sim import scenario as sc
+from delta_arc.trajectory import UnreachablePath
+
+FAST = {"run.control_rate_hz": 4000.0, "run.physics_dt": 0.00025}
+
+
+def paper(**overrides):
+    return sc.load("paper").with_overrides({**FAST, **overrides})
+
+
+def on_the_path(s):
+    ref = runner.build_trajectory(s).joints(np.array([0.0]))
+    return {"initial.delta": ref.delta[0].tolist(), "initial.delta_dot": ref.delta_dot[0].tolist()}
+
+
+NO_VARIATION = {"uncertainty.dm": 0.0, "uncertainty.dfn": 0.0, "uncertainty.dfe": 0.0}
+
+
+def test_runner_owns_the_clock_with_whole_physics_steps_per_tick():
+    s = paper(**{"run.duration": 0.01, "run.physics_dt": 0.000125})
+    result = runner.run(s, record_qpos=False)
+    log = result.log
+    assert log.meta["n_substeps"] == 2
+    np.testing.assert_array_equal(log["t"], np.arange(40) * 0.00025)
+    assert result.summary["final_time_s"] == pytest.approx(0.01)
+
+
+def test_control_period_that_is_not_a_whole_number_of_physics_steps_is_refused():
+    with pytest.raises(ConfigError, match="run.control_rate_hz=3000"):
+        runner.run(paper(**{"run.control_rate_hz": 3000.0, "run.duration": 0.01}))
+
+
+def test_path_leaving_the_workspace_is_refused_before_the_run():
+    with pytest.raises(UnreachablePath, match=r"t=\d"):
+        runner.run(paper(**{"trajectory.descent": 0.2, "run.duration": 2.0}))
+
+
+def test_same_scenario_gives_bit_identical_logs():
+    s = paper(**{"run.duration": 0.1})
+    a, b = runner.run(s).log, runner.run(s).log
+    for name in a.arrays:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_nominal_controller_with_matched_model_and_no_variation_tracks_closely():
+    s = paper(
+        **{
+            "run.duration": 0.5,
+            "run.plant": "mujoco-lumped",
+            "controller.kind": "nominal",
+            **NO_VARIATION,
+        }
+    )
+    result = runner.run(s.with_overrides(on_the_path(s)), record_qpos=False)
+    # Measured 1.9e-5 rad: only the loops' softness separates plant and nominal model.
+    assert result.summary["max_joint_error_rad"] < 1e-4
+    assert not result.summary["diverged"]
+
+
+def test_nominal_controller_on_the_true_plant_sees_the_unknown_inertia():
+    s = paper(**{"run.duration": 0.5, "controller.kind": "nominal", **NO_VARIATION})
+    error = runner.run(s.with_overrides(on_the_path(s)), record_qpos=False).summary[
+        "max_joint_error_rad"
+    ]
+    # The distributed rods' inertia is not in the lumped nominal model: measured 5.6e-4 rad.
+    assert 1e-4 < error < 5e-3
+
+
+def test_ode_and_mujoco_lumped_plants_agree_over_the_first_second():
+    s = paper(**{"run.duration": 1.0})
+    ode = runner.run(s.with_overrides({"run.plant": "ode"}), record_qpos=False).log
+    mj = runner.run(s.with_overrides({"run.plant": "mujoco-lumped"}), record_qpos=False).log
+    gap = np.abs(ode["delta"] - mj["delta"]).max(axis=1)
+    # Measured: 6.7e-4 rad at t = 6.5 ms, in the violent first transient (the initial error is
+    # 0.44 rad, torques ~25 N m), and 1.8e-5 rad after 0.5 s.
+    assert gap.max() < 1.5e-3
+    assert gap[ode["t"] > 0.5].max() < 1e-4
+    np.testing.assert_allclose(mj["rho_hat"], ode["rho_hat"], rtol=0.02)
+
+
+def test_too_low_a_control_rate_diverges_and_reports_time_and_reason():
+    s = paper(**{"run.duration": 1.0, "run.control_rate_hz": 1000.0})
+    result = runner.run(s)
+    assert result.summary["diverged"] is True
+    assert 0.0 < result.summary["diverged_at_s"] < 0.5
+    reason = result.summary["divergence_reason"]
+    assert "run.max_" in reason or "workspace" in reason  # names the limit it crossed
+    assert result.divergence is not None and f"t={result.divergence.time:.4f}" in str(
+        result.divergence
+    )
+    log = result.log
+    assert 0 < log.size < 1000
+    for name in ("delta", "tau", "rho_hat", "qpos"):
+        assert np.all(np.isfinite(log[name])), name  # everything kept is a number
+
+
+def test_the_removed_callback_loop_is_refused_with_the_valid_loops():
+    with pytest.raises(ConfigError, match="run.loop='callback'.*auto"):
+        paper(**{"run.loop": "callback"})
+
+
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_interrupted_run_keeps_what_was_logged(loop):
+    def progress(phase, done, total):
+        if phase == "simulate" and done >= runner.BLOCK_TICKS:
+            raise KeyboardInterrupt  # Ctrl-C after the first block
+
+    result = runner.run(paper(**{"run.duration": 1.0, "run.loop": loop}), progress=progress)
+    assert result.summary["loop"] == loop
+    n = runner.BLOCK_TICKS
+    assert result.interrupted and result.log.size == n
+    assert result.summary["final_time_s"] == pytest.approx(n * 0.00025)
+    assert np.all(result.log["qpos"].any(axis=1))  # every kept row is filled in
+    assert np.all(result.log["platform_mass"] > 0)
+
+
+# --- the compiled loop ---------------------------------------------------------------------------
+
+TWO_STEPS = {"run.physics_dt": 0.000125}  # the default: uncertainty applied between the steps
+
+
+def both_loops(s):
+    compiled = runner.run(s.with_overrides({"run.loop": "compiled"}))
+    python = runner.run(s.with_overrides({"run.loop": "python"}))
+    assert compiled.summary["loop"] == "compiled" and python.summary["loop"] == "python"
+    return compiled, python
+
+
+def assert_same_logs(a, b):
+    assert a.size == b.size
+    for name in a.arrays:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"controller.kind": "arc"},
+        {"controller.kind": "arc", "run.plant": "mujoco-lumped"},
+        {"controller.kind": "arc", "actuation.torque_limit": 5.0},  # clips the first transient
+        {"controller.kind": "arc", "controller.adaptation_integrator": "euler",
+         "controller.dead_zone": "off", "controller.gamma_form": "quadratic",
+         "controller.leakage_exponent": "positive", "uncertainty.phase_m": 0.3},
+        {"controller.kind": "nominal"},
+        {"controller.kind": "pd"},
+    ],
+)  # fmt: skip
+def test_compiled_loop_gives_the_python_loops_log_bit_for_bit(overrides):
+    s = paper(**{"run.duration": 0.05, **TWO_STEPS, **overrides})
+    compiled, python = both_loops(s)
+    assert compiled.log.size == 200
+    assert_same_logs(compiled.log, python.log)
+    if "actuation.torque_limit" in overrides:
+        assert np.abs(compiled.log["tau"]).max() == 5.0
+    keys = sorted(set(compiled.summary) - {"wall_time_s", "realtime_factor", "loop"})
+    same = [json.dumps(r.summary[k]) for k in keys for r in (compiled, python)]  # nan == nan
+    assert same[0::2] == same[1::2]
+
+
+def test_compiled_loop_reports_a_divergence_like_the_python_loop():
+    s = paper(**{"run.duration": 1.0, "run.control_rate_hz": 1000.0, **TWO_STEPS})
+    compiled, python = both_loops(s)
+    assert compiled.summary["diverged"] and python.summary["diverged"]
+    assert compiled.summary["diverged_at_s"] == python.summary["diverged_at_s"]
+    assert compiled.summary["divergence_reason"] == python.summary["divergence_reason"]
+    assert_same_logs(compiled.log, python.log)
+
+
+def test_compiled_loop_reports_leaving_the_workspace_like_the_python_loop():
+    # C1 + C2 alone loses the path (the paper's figure 9) and the arms leave the workspace.
+    s = paper(**{"run.duration": 1.0, "controller.kind": "nominal"})
+    compiled, python = both_loops(s)
+    reason = compiled.summary["divergence_reason"]
+    assert reason is not None and reason.startswith("left the workspace")
+    assert reason == python.summary["divergence_reason"]
+    assert compiled.summary["diverged_at_s"] == python.summary["diverged_at_s"]
+    assert_same_logs(compiled.log, python.log)
+
+
+@pytest.mark.parametrize("nominal", ["pinocchio-lumped", "pinocchio-distributed"])
+def test_compiled_loop_with_a_pinocchio_model_tracks_the_python_loop(nominal):
+    # The compiled loop evaluates the compiled twin of the Pinocchio reduction, the Python loop
+    # Pinocchio itself: equal to rounding, so the runs agree to rounding, not bit for bit.
+    s = paper(**{"run.duration": 0.05, **TWO_STEPS, "controller.nominal_model": nominal})
+    compiled, python = both_loops(s)
+    assert compiled.log.size == python.log.size == 200
+    for name, tol in (("delta", 1e-12), ("delta_dot", 1e-9), ("tau", 1e-9), ("rho_hat", 1e-12)):
+        np.testing.assert_allclose(compiled.log[name], python.log[name], rtol=0, atol=tol)
+
+
+def test_auto_loop_compiles_every_nominal_model_on_a_mujoco_plant():
+    s = paper(**{"run.duration": 0.01})
+    assert s.run.loop == "auto"
+    for nominal in ("lumped", "pinocchio-lumped", "pinocchio-distributed"):
+        summary = runner.run(s.with_overrides({"controller.nominal_model": nominal})).summary
+        assert summary["loop"] == "compiled", nominal
+    assert runner.run(s.with_overrides({"run.plant": "ode"})).summary["loop"] == "python"
+
+
+class PythonPD(Controller):
+    """A user's pure-Python controller: PD with gravity compensation."""
+
+    name = "python_pd"
+
+    def compute(self, observation, dt):
+        o = observation
+        return self.model.gravity(o.delta) - 50.0 * (o.delta - o.delta_d)
+
+
+def test_a_python_controller_runs_in_the_python_loop_and_compiled_is_refused_with_why():
+    s = paper()
+    model = runner.build_nominal(s)
+    plant = runner.build_plant(s, runner.build_uncertainty(s))
+    assert runner.resolve_loop("auto", plant, PythonPD(model)) == "python"
+    with pytest.raises(ConfigError, match="has no compiled form"):
+        runner.resolve_loop("compiled", plant, PythonPD(model))
+    result = runner.run(paper(**{"run.duration": 0.05}), controller=PythonPD(model))
+    assert result.summary["loop"] == "python" and result.log.size == 200
+    assert result.summary["controller"] == "python_pd"
+
+
+@numba.njit(cache=True)
+def nan_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    for k in range(3):
+        tau[k] = grav[k]
+    if obs[0] >= 0.01:
+        tau[int(params[0])] = math.nan
+
+
+class NanAfter10ms(KernelController):
+    """Gravity compensation whose torque turns nan in one slot after 10 ms."""
+
+    kernel = nan_step
+
+    def __init__(self, model, slot):
+        super().__init__(model)
+        self.slot = slot
+
+    def kernel_params(self):
+        return np.array([float(self.slot)])
+
+
+@pytest.mark.parametrize("slot", [0, 1, 2])
+def test_a_nan_torque_in_any_slot_is_a_divergence_in_both_loops(slot):
+    s = paper(**{"run.duration": 0.05})
+    model = runner.build_nominal(s)
+    results = [
+        runner.run(s.with_overrides({"run.loop": loop}), controller=NanAfter10ms(model, slot))
+        for loop in ("compiled", "python")
+    ]
+    for r in results:
+        assert r.summary["diverged"] and r.summary["diverged_at_s"] == pytest.approx(0.01)
+        assert r.summary["divergence_reason"].startswith("torque nan N m > run.max_torque")
+    assert_same_logs(results[0].log, results[1].log)
+
+
+def test_a_run_shorter_than_one_tick_is_refused_before_running():
+    with pytest.raises(ConfigError, match="run.duration=0.0001.*one control period"):
+        paper(**{"run.duration": 0.0001})
+
+
+def test_changing_the_arc_parameters_changes_the_torque():
+    s = paper()
+    model = runner.build_nominal(s)
+    arc = runner.build_controller(s, model, runner.build_uncertainty(s))
+    ref = runner.build_trajectory(s).joints(np.array([0.0]))
+    obs = runner.Observation(0.0, np.full(3, 0.3322), np.zeros(3), ref.delta[0],
+                             ref.delta_dot[0], ref.delta_ddot[0])  # fmt: skip
+    before = arc.step(obs, 2.5e-4)
+    arc.params = dataclasses.replace(arc.params, gamma=27.14)
+    arc.reset()  # a KernelController takes new parameters at reset
+    after = arc.step(obs, 2.5e-4)
+    assert not np.allclose(before, after)
