@@ -6,8 +6,8 @@ the paper scenario at the default rates, the closed loop of each case as simulat
 wall second (realtime factor), as the ratio to bare physics, and per tick:
 
 - the built-in ARC with each nominal model (the scenario's default first), compiled and Python;
-- the compiled loop's floor: a no-op compiled controller without a model (what the loop, the
-  uncertainty and ``mj_step`` cost with no control arithmetic);
+- the compiled loop's floor: a bare compiled PD without a model (what the loop, the
+  uncertainty and ``mj_step`` cost with next to no control arithmetic);
 - a user's controllers written only through the public protocol (examples/sliding_mode.py): the
   compiled `SlidingMode` and its pure-Python twin `PySlidingMode` (which runs in the Python loop).
 
@@ -38,12 +38,12 @@ from sliding_mode import PySlidingMode, SlidingMode  # noqa: E402
 
 @numba.njit(cache=True)
 def noop_step(obs, mass, cor, grav, params, state, dt, tau, signals):
-    for k in range(3):
-        tau[k] = -0.9  # about the holding torque: the arms stay in the workspace
+    for k in range(3):  # a bare PD: a few flops, no model
+        tau[k] = -20.0 * (obs[1 + k] - obs[7 + k]) - (obs[4 + k] - obs[10 + k]) - 0.9
 
 
 class NoOp(da.KernelController):
-    """A compiled controller that does nothing (the loop's floor)."""
+    """A compiled controller with next to no arithmetic (the loop's floor)."""
 
     name = "noop"
     kernel = noop_step
@@ -94,7 +94,7 @@ def main() -> None:
         for loop in ("compiled", "python"):
             s = base.with_overrides({"controller.nominal_model": nominal, "run.loop": loop})
             cases.append((f"ARC, {nominal}", loop, s, None))
-    cases.append(("no-op controller, no model", "compiled", base, lambda: NoOp(None)))
+    cases.append(("bare PD, no model (loop floor)", "compiled", base, lambda: NoOp(None)))
     for nominal in ("pinocchio-lumped", "lumped"):
         s = base.with_overrides({"controller.nominal_model": nominal})
         model = runner.build_nominal(s, geometry)
