@@ -19,6 +19,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
         prog="delta-arc",
         description="Adaptive robust control of a Delta robot under fuzzy uncertainty.",
     )
+    parser.add_argument(
+        "--version",
+        action=_VersionAction,
+        help="print the package version, git commit and library versions, then exit",
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_simulate_parser(sub)
     _add_sweep_parser(sub)
@@ -27,6 +32,19 @@ def get_argument_parser() -> argparse.ArgumentParser:
     _add_inspect_parser(sub)
     _add_render_parser(sub)
     return parser
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the provenance line(s), computed only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from delta_arc.provenance import version_text
+
+        print(version_text())
+        parser.exit()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
