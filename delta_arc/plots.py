@@ -1,11 +1,16 @@
 """Paper-style figures of runs: errors (fig. 3), rho_hat (fig. 4), torques (fig. 5), 3-D paths.
 
 Every function takes run logs and returns a matplotlib Figure; `write_run_figures` saves the
-set for one run. The Agg backend is selected on import (headless).
+set for one run, each as a PNG and a vector PDF (`save_figure`). The Agg backend is selected on
+import (headless).
+
+Where a transient hides what a claim is about, a figure has a second column zoomed on the
+window that matters: the band after 1 s for tracking errors, the first 50 ms for torques.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -14,27 +19,74 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from delta_arc.runlog import RunLog  # noqa: E402
 
 ARM_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 LINESTYLES = ("-", "--", "-.", ":", (0, (3, 1, 1, 1)))
+PNG_DPI = 150
+SETTLED_AFTER_S = 1.0  # the claims about errors concern t >= 1 s
+TORQUE_ZOOM_S = 0.05  # the torque peaks all happen in the first tens of ms
+
+#: (first, last, column title) windows of the two-column time plots.
+ERROR_WINDOWS = ((0.0, math.inf, "whole run"), (SETTLED_AFTER_S, math.inf, "after 1 s (zoom)"))
+TORQUE_WINDOWS = (
+    (0.0, TORQUE_ZOOM_S, "first 50 ms (zoom)"),
+    (TORQUE_ZOOM_S, math.inf, "after 50 ms"),
+)
+
+
+def save_figure(fig: plt.Figure, png_path: str | Path, dpi: int = PNG_DPI) -> Path:
+    """Saves ``fig`` as a PNG and, beside it, a vector PDF of the same name; closes it.
+
+    Returns:
+        The PNG path.
+    """
+    png_path = Path(png_path)
+    fig.savefig(png_path, dpi=dpi)
+    fig.savefig(png_path.with_suffix(".pdf"))
+    plt.close(fig)
+    return png_path
+
+
+def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Boolean mask of the ticks in [lo, hi] (lo inclusive; the whole run when nothing is)."""
+    mask = (t >= lo) & (t <= hi)
+    return mask if mask.any() else np.ones_like(t, dtype=bool)
+
+
+def _time_columns(
+    rows: int, windows, title: str, height_per_row: float = 2.3
+) -> tuple[plt.Figure, np.ndarray]:
+    fig, axes = plt.subplots(
+        rows, len(windows), figsize=(10, 0.8 + height_per_row * rows), squeeze=False
+    )
+    for col, (_, _, name) in enumerate(windows):
+        axes[0, col].set_title(name, fontsize=9)
+        axes[-1, col].set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    return fig, axes
 
 
 def tracking_errors(log: RunLog, title: str = "Trajectory tracking errors") -> plt.Figure:
-    """Figure 3: r and r_dot per arm over time."""
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    """Figure 3: r and r_dot per arm over time; right column: the band after 1 s, zoomed."""
+    fig, axes = _time_columns(2, ERROR_WINDOWS, title)
     t = log["t"]
-    for k in range(3):
-        axes[0].plot(t, log.r[:, k], color=ARM_COLOURS[k], label=f"$r_{k + 1}$")
-        axes[1].plot(t, log.r_dot[:, k], color=ARM_COLOURS[k], label=rf"$\dot r_{k + 1}$")
-    axes[0].set_ylabel("r [rad]")
-    axes[1].set_ylabel(r"$\dot r$ [rad/s]")
-    axes[1].set_xlabel("t [s]")
-    for ax in axes:
+    for col, (lo, hi, _) in enumerate(ERROR_WINDOWS):
+        w = _window(t, lo, hi)
+        for k in range(3):
+            axes[0, col].plot(t[w], log.r[w, k], color=ARM_COLOURS[k], label=f"$r_{k + 1}$")
+            axes[1, col].plot(
+                t[w], log.r_dot[w, k], color=ARM_COLOURS[k], label=rf"$\dot r_{k + 1}$"
+            )
+    axes[0, 0].set_ylabel("r [rad]")
+    axes[1, 0].set_ylabel(r"$\dot r$ [rad/s]")
+    for ax in axes.flat:
         ax.grid(alpha=0.3)
+    for ax in axes[:, 0]:
         ax.legend(loc="upper right", ncol=3, fontsize=8)
-    axes[0].set_title(title)
     fig.tight_layout()
     return fig
 
@@ -63,73 +115,163 @@ def rho_hat(log: RunLog, title: str = r"Adaptive parameter $\hat\rho$") -> plt.F
 
 
 def torques(log: RunLog, title: str = r"Control torques $\tau$") -> plt.Figure:
-    """Figure 5: motor torques over time."""
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    for k in range(3):
-        ax.plot(log["t"], log["tau"][:, k], color=ARM_COLOURS[k], label=rf"$\tau_{k + 1}$")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(r"$\tau$ [N m]")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", ncol=3, fontsize=8)
+    """Figure 5: motor torques over time; left: the first 50 ms, where the peak is, zoomed."""
+    fig, axes = _time_columns(1, TORQUE_WINDOWS, title, height_per_row=3.0)
+    t = log["t"]
+    for col, (lo, hi, _) in enumerate(TORQUE_WINDOWS):
+        w = _window(t, lo, hi)
+        for k in range(3):
+            axes[0, col].plot(
+                t[w], log["tau"][w, k], color=ARM_COLOURS[k], label=rf"$\tau_{k + 1}$"
+            )
+        axes[0, col].grid(alpha=0.3)
+    axes[0, 0].set_ylabel(r"$\tau$ [N m]")
+    axes[0, 0].legend(loc="upper right", ncol=3, fontsize=8)
     fig.tight_layout()
     return fig
 
 
-def paths_3d(logs: Mapping[str, RunLog], title: str = "End-effector paths") -> plt.Figure:
-    """Figure 9 style: the desired path and the actual path of each run, in 3-D."""
-    fig = plt.figure(figsize=(6.5, 5.5))
-    ax = fig.add_subplot(projection="3d")
+def paths_3d(
+    logs: Mapping[str, RunLog],
+    title: str = "End-effector paths",
+    failures: Mapping[str, tuple[float, str]] | None = None,
+) -> plt.Figure:
+    """Figure 9 style: the desired path and each run's actual path in 3-D, equal aspect.
+
+    Start and end of each path are marked. With ``failures``, a second panel shows the Cartesian
+    error of every run over time (log scale) with each failure marked.
+
+    Args:
+        logs: label -> run log (the first one's desired path is drawn).
+        title: Figure title.
+        failures: label -> (time [s], reason) of runs that diverged.
+    """
+    failures = dict(failures or {})
+    fig = plt.figure(figsize=(11, 5.5) if failures else (6.5, 6))
+    ax = fig.add_subplot(1, 2 if failures else 1, 1, projection="3d")
     first = next(iter(logs.values()))
     pd = first["platform_pos_d"]
     ax.plot(pd[:, 0], pd[:, 1], pd[:, 2], color="k", lw=2, label="desired")
+    points = [pd]
     for k, (label, log) in enumerate(logs.items()):
         p = log["platform_pos"]
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], ls=LINESTYLES[k % len(LINESTYLES)], label=label)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    ax.set_title(title)
-    ax.legend(fontsize=8)
+        p = p[np.all(np.isfinite(p), axis=1)]
+        if len(p) == 0:
+            continue
+        (line,) = ax.plot(
+            p[:, 0], p[:, 1], p[:, 2], ls=LINESTYLES[k % len(LINESTYLES)], label=label
+        )
+        colour = line.get_color()
+        ax.scatter(*p[0], marker="o", s=30, color=colour, depthshade=False)
+        ax.scatter(*p[-1], marker="s", s=30, color=colour, depthshade=False)
+        if label in failures:
+            t_fail, _ = failures[label]
+            ax.scatter(*p[-1], marker="X", s=120, color="tab:red", depthshade=False, zorder=5)
+            ax.text(*p[-1], f"  {label} diverges\n  at {t_fail:.2f} s", color="tab:red", fontsize=8)
+        points.append(p)
+    ax.scatter([], [], marker="o", color="0.3", label="start")
+    ax.scatter([], [], marker="s", color="0.3", label="end")
+    everything = np.concatenate(points)
+    low, high = everything.min(axis=0), everything.max(axis=0)
+    span = np.maximum(high - low, 1e-3)
+    ax.set_box_aspect(tuple(span))  # equal scale on x, y and z: no exaggerated height
+    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), "xyz", strict=True):
+        axis.set_major_locator(MaxNLocator(4))
+        axis.set_label_text(f"{name} [m]", fontsize=9)
+    ax.tick_params(labelsize=7, pad=1)
+    ax.set_title(title if not failures else "paths (equal scale)", fontsize=10)
+    ax.legend(fontsize=8, loc="upper left")
+    if failures:
+        err_ax = fig.add_subplot(1, 2, 2)
+        for k, (label, log) in enumerate(logs.items()):
+            err = np.linalg.norm(log["platform_pos"] - log["platform_pos_d"], axis=1)
+            err_ax.semilogy(log["t"], err, ls=LINESTYLES[k % len(LINESTYLES)], label=label)
+        for label, (t_fail, reason) in failures.items():
+            err_ax.axvline(t_fail, color="tab:red", ls=":")
+            err_ax.annotate(
+                f"{label} diverges\nat {t_fail:.2f} s:\n{reason.split(':')[0]}",
+                (t_fail, 0.5),
+                xycoords=("data", "axes fraction"),
+                xytext=(6, 0),
+                textcoords="offset points",
+                color="tab:red",
+                fontsize=8,
+                wrap=True,
+            )
+        err_ax.set_xlabel("t [s]")
+        err_ax.set_ylabel(r"$|p - p_d|$ [m]")
+        err_ax.set_title("Cartesian error", fontsize=10)
+        err_ax.grid(alpha=0.3, which="both")
+        err_ax.legend(fontsize=8, loc="lower right")
+        fig.suptitle(title)
     fig.tight_layout()
     return fig
 
 
-def _compare_per_arm(logs: Mapping[str, RunLog], values, ylabel, title: str) -> plt.Figure:
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+def _compare_per_arm(
+    logs: Mapping[str, RunLog], values, ylabel, title: str, windows, peaks: bool = False
+) -> plt.Figure:
+    fig, axes = _time_columns(3, windows, title)
     for k, (label, log) in enumerate(logs.items()):
-        for arm in range(3):
-            axes[arm].plot(
-                log["t"], values(log)[:, arm], ls=LINESTYLES[k % len(LINESTYLES)], label=label
-            )
-    for arm, ax in enumerate(axes):
-        ax.set_ylabel(ylabel(arm + 1))
+        t, v = log["t"], values(log)
+        text = label
+        if peaks and np.isfinite(v).any():
+            text = f"{label}: peak {np.nanmax(np.abs(v)):.1f}"
+        for col, (lo, hi, _) in enumerate(windows):
+            w = _window(t, lo, hi)
+            for arm in range(3):
+                (line,) = axes[arm, col].plot(
+                    t[w],
+                    v[w, arm],
+                    ls=LINESTYLES[k % len(LINESTYLES)],
+                    label=text if arm == 0 else None,
+                )
+                if peaks and col == 0 and np.isfinite(v[w, arm]).any():
+                    i = int(np.nanargmax(np.abs(v[w, arm])))
+                    axes[arm, col].plot(t[w][i], v[w, arm][i], "o", ms=4, color=line.get_color())
+    for arm in range(3):
+        axes[arm, 0].set_ylabel(ylabel(arm + 1))
+    for ax in axes.flat:
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=2)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title)
+    axes[0, 0].legend(fontsize=7, ncol=1 if peaks else 2)
     fig.tight_layout()
     return fig
 
 
 def compare_errors(logs: Mapping[str, RunLog], rate: bool = False, title: str = "") -> plt.Figure:
-    """Figures 10-11: r (or r_dot) of several runs over time, one panel per arm."""
+    """Figures 10-11: r (or r_dot) of several runs, one row per arm; right: after 1 s, zoomed."""
     if rate:
         return _compare_per_arm(
-            logs, lambda log: log.r_dot, lambda i: rf"$\dot r_{i}$ [rad/s]", title
+            logs, lambda log: log.r_dot, lambda i: rf"$\dot r_{i}$ [rad/s]", title, ERROR_WINDOWS
         )
-    return _compare_per_arm(logs, lambda log: log.r, lambda i: f"$r_{i}$ [rad]", title)
+    return _compare_per_arm(
+        logs, lambda log: log.r, lambda i: f"$r_{i}$ [rad]", title, ERROR_WINDOWS
+    )
 
 
 def compare_torques(logs: Mapping[str, RunLog], title: str = "") -> plt.Figure:
-    """Figure 12: torques of several runs, one panel per motor."""
-    return _compare_per_arm(logs, lambda log: log["tau"], lambda i: rf"$\tau_{i}$ [N m]", title)
+    """Figure 12: torques of several runs, one row per motor; left: the first 50 ms, zoomed.
+
+    Each run's peak |tau| over all motors [N m] is in the legend and marked per motor.
+    """
+    return _compare_per_arm(
+        logs,
+        lambda log: log["tau"],
+        lambda i: rf"$\tau_{i}$ [N m]",
+        title,
+        TORQUE_WINDOWS,
+        peaks=True,
+    )
 
 
 def heatmap(
     x: np.ndarray, y: np.ndarray, values: np.ndarray, xlabel: str, ylabel: str, title: str
 ) -> plt.Figure:
-    """Figures 6-8: a metric over a grid of two uncertainty bounds (values[i, j] at y[i], x[j])."""
+    """Figures 6-8: a metric over a grid of two uncertainty bounds (values[i, j] at y[i], x[j]).
+
+    Ticks sit at the cell centres (the grid values); each number is drawn black or white by the
+    luminance of its cell's colour.
+    """
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     mesh = ax.pcolormesh(x, y, values, shading="nearest", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label=r"$\hat\rho_{max}$")
@@ -142,9 +284,11 @@ def heatmap(
                     f"{values[i, j]:.3f}",
                     ha="center",
                     va="center",
-                    fontsize=7,
-                    color="w",
+                    fontsize=8,
+                    color=text_colour(mesh.cmap(mesh.norm(values[i, j]))),
                 )
+    ax.set_xticks(x, [f"{v:.2f}" for v in x])
+    ax.set_yticks(y, [f"{v:.2f}" for v in y])
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -152,20 +296,22 @@ def heatmap(
     return fig
 
 
+def text_colour(rgba) -> str:
+    """``"k"`` or ``"w"``: whichever reads better on a background of colour ``rgba`` (0-1)."""
+    r, g, b = (float(c) for c in rgba[:3])
+    luminance = 0.2126 * r + 0.7152 * g + 0.0722 * b  # Rec. 709 weights
+    return "k" if luminance > 0.45 else "w"
+
+
 def write_run_figures(log: RunLog, directory: str | Path) -> list[Path]:
-    """Saves the paper-style figures of one run as PNGs; returns their paths."""
+    """Saves the paper-style figures of one run as PNGs and PDFs; returns the PNG paths."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    controller = str(log.meta.get("controller", "run"))
     figures = {
         "errors.png": tracking_errors(log),
         "rho_hat.png": rho_hat(log),
         "torques.png": torques(log),
-        "path_3d.png": paths_3d({log.meta.get("controller", "actual"): log}),
+        "path_3d.png": paths_3d({f"{controller.upper()} (actual)": log}),
     }
-    paths = []
-    for name, fig in figures.items():
-        path = directory / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    return [save_figure(fig, directory / name) for name, fig in figures.items()]

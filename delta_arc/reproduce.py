@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc import analysis, design, plots
+from delta_arc import analysis, design, plots, provenance
 from delta_arc import scenario as sc
 from delta_arc.experiment import Outputs, jsonable, simulate_to_directory
 from delta_arc.runlog import RunLog
@@ -35,6 +35,11 @@ from delta_arc.runlog import RunLog
 PAPER_RHO_HAT_MAX = 1.17
 PAPER_RHO_HAT_DECAY_START_S = 4.0
 PAPER_GAMMA_MAIN = 6.78
+#: Monte Carlo draws: enough for the running mean to settle (the full run), and a token quick one.
+MONTE_CARLO_DRAWS = 64
+MONTE_CARLO_DRAWS_QUICK = 16
+#: The project's reading of the paper, cited by every report (a page of the repository).
+PAPER_NOTES = "docs/paper.md"
 
 FIGURE_GRIDS = {
     # figure: (x key, y key, fixed key)
@@ -61,26 +66,29 @@ class ReproduceSettings:
         monte_carlo_duration: Simulated time of each realisation [s].
         video: Render the main run's video.
         seed: Seed of the Monte Carlo draws.
+        indicative: A coarse run: its verdicts are labelled indicative in the report.
     """
 
     duration: float = 10.0
     grid: tuple[float, ...] = (0.0, 0.8 / 3, 1.6 / 3, 0.8)
     grid_duration: float = 10.0
-    monte_carlo: int = 8
+    monte_carlo: int = MONTE_CARLO_DRAWS
     monte_carlo_duration: float = 10.0
     video: bool = True
     seed: int = 0
+    indicative: bool = False
 
     @classmethod
     def quick(cls) -> ReproduceSettings:
-        """A coarse run that finishes in about a minute (used by the tests)."""
+        """A coarse run that finishes in well under a minute (used by the tests)."""
         return cls(
             duration=1.5,
             grid=(0.0, 0.8),
             grid_duration=1.0,
-            monte_carlo=2,
+            monte_carlo=MONTE_CARLO_DRAWS_QUICK,
             monte_carlo_duration=1.5,
             video=False,
+            indicative=True,
         )
 
 
@@ -95,6 +103,8 @@ class Claim:
         measured: Our number(s), as text.
         criterion: How the verdict is decided.
         holds: The verdict.
+        quick_caveat: Why a quick (short, coarse) run can reach another verdict than the full
+            one; empty when it cannot.
     """
 
     source: str
@@ -103,6 +113,7 @@ class Claim:
     measured: str
     criterion: str
     holds: bool
+    quick_caveat: str = ""
 
 
 @dataclass
@@ -115,6 +126,7 @@ class Reproduction:
         figures: figure number or name -> PNG path.
         wall_time_s: Wall time of the whole reproduction [s].
         extra: Numbers the report quotes (table rows, Monte Carlo statistics, ...).
+        indicative: The verdicts come from a quick run (short runs, coarse grids).
     """
 
     out_dir: Path
@@ -122,6 +134,14 @@ class Reproduction:
     figures: dict[str, Path]
     wall_time_s: float
     extra: dict[str, Any] = field(default_factory=dict)
+    indicative: bool = False
+
+    def headline(self) -> str:
+        """The verdict count: "14 of 17 claims hold" (quick: "indicative: ... in the quick run")."""
+        held = sum(c.holds for c in self.claims)
+        if self.indicative:
+            return f"indicative: {held} of {len(self.claims)} claims hold in the quick run"
+        return f"{held} of {len(self.claims)} claims hold"
 
 
 # --- runs ----------------------------------------------------------------------------------------
@@ -149,6 +169,15 @@ def _batch(
             out[label] = ({"status": "not run", "diverged": False}, None)
             continue
         out[label] = (row, result.log(row) if save_logs and row.get("status") != "failed" else None)
+    return out
+
+
+def _failures(summaries: dict[str, dict[str, Any]]) -> dict[str, tuple[float, str]]:
+    """Label -> (divergence time [s], reason) of the runs whose summary says they diverged."""
+    out = {}
+    for label, summary in summaries.items():
+        if summary.get("diverged") and summary.get("diverged_at_s") is not None:
+            out[label] = (float(summary["diverged_at_s"]), str(summary.get("divergence_reason")))
     return out
 
 
@@ -252,6 +281,7 @@ def reproduce(
             "fig09_paths": plots.paths_3d(
                 {"C1 + C2 + C3 (ARC)": main_log, "C1 + C2": nominal_log},
                 "Fig. 9: end-effector paths under the two controls",
+                failures=_failures({"C1 + C2": nominal_summary}),
             )
         },
     )
@@ -337,7 +367,8 @@ def reproduce(
         settings,
     )
     wall = time.perf_counter() - wall0
-    result = Reproduction(out, claims, figures, wall, extra)
+    result = Reproduction(out, claims, figures, wall, extra, indicative=settings.indicative)
+    extra["provenance"] = provenance.provenance(main_scenario)
     _write_report(result, main_files, settings, executor, table2, extra)
     (out / "claims.json").write_text(json.dumps(jsonable([c.__dict__ for c in claims]), indent=1))
     return result
@@ -515,22 +546,50 @@ def evaluate_claims(
         )
     )
     del settings
+    for c in claims:
+        c.quick_caveat = QUICK_CAVEATS.get(c.claim, "")
     return claims
+
+
+#: claim -> why a quick run (1.5 s runs, 1 s grid runs on a 2 x 2 grid) can disagree with the
+#: full reproduction (10 s runs). Claims without an entry do not depend on the run length.
+QUICK_CAVEATS = {
+    "r enters a small zone round 0 after 1 s and stays there": (
+        "a 1.5 s run leaves 0.5 s after 1 s: 'stays there' and its 'ultimate level' are "
+        "judged on that short window, not on the last 4.5 s of a 10 s run"
+    ),
+    "r_dot increases at first, then is close to 0 after 1 s": (
+        "'after 1 s' is 0.5 s long in a 1.5 s run"
+    ),
+    "rho_hat rises quickly from 0.02 to its maximum 1.17": (
+        "rho_hat keeps rising for seconds (its maximum is at ~8 s in the full run): a 1.5 s run "
+        "stops before its maximum"
+    ),
+    "rho_hat decreases after 4 s (leakage)": (
+        "a 1.5 s run cannot show behaviour after 4 s: its maximum is simply its last value"
+    ),
+    "larger gamma_opt gives better performance": (
+        "the rms error after 1 s is taken over 0.5 s of a 1.5 s run, still partly transient"
+    ),
+    "larger gamma_opt requires a higher control cost": (
+        "the peaks are in the first 50 ms either way; the torque integral covers 1.5 s only"
+    ),
+    "rho_hat_max increases slightly as the bounds go 0 -> 0.8": (
+        "a 2 x 2 grid of 1 s runs: rho_hat_max is the maximum of the first second, long before "
+        "rho_hat settles"
+    ),
+    "|varrho| is uniformly ultimately bounded by d_under": (
+        "the bound is checked on the 0.5 s after 1 s of a 1.5 s run"
+    ),
+}
 
 
 # --- pieces of the report ------------------------------------------------------------------------
 
 
 def _save(out: Path, figs: dict[str, Any]) -> dict[str, Path]:
-    import matplotlib.pyplot as plt
-
-    paths = {}
-    for name, fig in figs.items():
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths[name] = path
-    return paths
+    """Each figure as NAME.png and NAME.pdf (vector) in ``out``; name -> PNG path."""
+    return {name: plots.save_figure(fig, out / f"{name}.png") for name, fig in figs.items()}
 
 
 def _write_table2(out: Path, rows) -> None:
@@ -608,24 +667,51 @@ def _finite(values) -> np.ndarray:
 
 
 def _monte_carlo_figure(mc: dict):
+    """Histograms of two metrics over the draws, and their running means against the draws."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     rows = [summary for summary, _ in mc.values() if not summary.get("diverged")]
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
     err = _finite(r.get("max_joint_error_rad_after_1s") for r in rows)
     rho = _finite(r.get("max_rho_hat") for r in rows)
-    axes[0].hist(err, bins=max(3, len(err) // 2), color="tab:blue")
-    axes[0].axvline(np.mean(err), color="k", ls="--", label=f"fuzzy mean {np.mean(err):.4f}")
-    axes[0].set_xlabel("max |r| after 1 s [rad]")
-    axes[1].hist(rho, bins=max(3, len(rho) // 2), color="tab:purple")
-    axes[1].axvline(np.mean(rho), color="k", ls="--", label=f"fuzzy mean {np.mean(rho):.3f}")
-    axes[1].axvline(
-        float(design.PAPER_RHO.mean()), color="tab:red", ls=":", label="design: rho 'close to 0.6'"
-    )
-    axes[1].set_xlabel(r"$\hat\rho_{max}$")
-    for ax in axes:
-        ax.legend(fontsize=8)
-        ax.set_ylabel("realisations")
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    design_rho = float(design.PAPER_RHO.mean())
+    for col, (values, label, colour, fmt) in enumerate(
+        (
+            (err, "max |r| after 1 s [rad]", "tab:blue", ".4f"),
+            (rho, r"$\hat\rho_{max}$", "tab:purple", ".3f"),
+        )
+    ):
+        top, bottom = axes[0, col], axes[1, col]
+        if values.size == 0:
+            top.text(0.5, 0.5, "no finished draw", ha="center", transform=top.transAxes)
+            continue
+        mean = float(np.mean(values))
+        top.hist(values, bins=max(3, min(20, values.size // 3)), color=colour, alpha=0.8)
+        top.axvline(mean, color="k", ls="--", label=f"fuzzy mean {mean:{fmt}}")
+        top.set_xlabel(label)
+        top.set_ylabel("draws")
+        n = np.arange(1, values.size + 1)
+        running = np.cumsum(values) / n
+        sq = np.cumsum(values**2) / n
+        sem = np.sqrt(np.maximum(sq - running**2, 0.0) / np.maximum(n - 1, 1))
+        bottom.plot(n, running, color=colour, label="running mean")
+        bottom.fill_between(
+            n, running - sem, running + sem, color=colour, alpha=0.2, label="± 1 standard error"
+        )
+        bottom.axhline(mean, color="k", ls="--", lw=0.8)
+        bottom.set_xlabel("number of draws")
+        bottom.set_ylabel(f"fuzzy mean of {label}")
+        if col == 1:
+            top.axvline(design_rho, color="tab:red", ls=":", label="design: rho 'close to 0.6'")
+        bottom.xaxis.set_major_locator(MaxNLocator(5, integer=True))
+        top.yaxis.set_major_locator(MaxNLocator(5, integer=True))
+        top.xaxis.set_major_locator(MaxNLocator(5))
+        bottom.yaxis.set_major_locator(MaxNLocator(5))
+        for ax in (top, bottom):
+            ax.tick_params(labelsize=8)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
     fig.suptitle(f"Monte Carlo over the fuzzy uncertainty ({len(rows)} realisations)")
     fig.tight_layout()
     return fig
@@ -638,14 +724,24 @@ def _cell(text: object) -> str:
 
 def _write_report(result: Reproduction, main_files, settings, executor, table2, extra) -> None:
     out = result.out_dir
-    held = sum(c.holds for c in result.claims)
     summary = extra["main_summary"]
+    quick = result.indicative
     lines = [
         "# Reproduction of Wu et al. 2020 (Appl. Sci. 10, 3472)",
         "",
-        f"Generated by `delta-arc reproduce` in {result.wall_time_s:.0f} s "
-        f"(executor `{executor}`). {held} of {len(result.claims)} claims hold.",
+        f"Generated by `delta-arc reproduce{' --quick' if quick else ''}` in "
+        f"{result.wall_time_s:.0f} s (executor `{executor}`). **{result.headline()}.**",
         "",
+    ]
+    if quick:
+        lines += [
+            "> This is a quick run (short runs, a coarse grid, few Monte Carlo draws): every "
+            "verdict below is **indicative**, and claims about late behaviour can come out "
+            "differently in the full run (`delta-arc reproduce` without `--quick`); the section "
+            "*Why quick and full can disagree* says which and why.",
+            "",
+        ]
+    lines += [
         f"Run parameters: the shipped `paper` scenario (plant `{summary['plant']}`, nominal "
         f"model `{summary['nominal_model']}`, {summary['control_rate_hz']:g} Hz control over "
         f"{summary['physics_dt_s'] * 1e3:g} ms physics, `{summary['loop']}` loop), "
@@ -659,8 +755,21 @@ def _write_report(result: Reproduction, main_files, settings, executor, table2, 
     ]
     for c in result.claims:
         verdict = "holds" if c.holds else "**does not hold**"
+        if quick:
+            verdict += " (indicative)"
         cells = (c.source, c.claim, c.paper, c.measured, c.criterion, verdict)
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+    if quick:
+        lines += ["", "## Why quick and full can disagree", ""]
+        seen = set()
+        for c in result.claims:
+            if c.quick_caveat and c.claim not in seen:
+                seen.add(c.claim)
+                lines.append(f"- *{c.source}*, {c.claim}: {c.quick_caveat}.")
+        lines.append(
+            "- Claims not listed (Table 2, the Lyapunov constants) do not depend on the runs "
+            "and are exact in the quick run too."
+        )
     lines += [
         "",
         "## Table 2",
@@ -682,7 +791,9 @@ def _write_report(result: Reproduction, main_files, settings, executor, table2, 
             f"{mc['n']} realisations, amplitudes drawn from the membership functions "
             "('close to 0.8'; Dm truncated to [0, 0.95]) and phases uniform; the sample "
             "mean estimates the D-operation (fuzzy mean). Diverged or failed: "
-            f"{mc['diverged_or_failed']}.",
+            f"{mc['diverged_or_failed']}. The lower panels show the running mean (the "
+            "fuzzy-mean estimate) against the number of draws with its standard error: where it "
+            "has flattened, more draws would not change the estimate.",
             "",
             "| metric | fuzzy mean | std | min | max | design |",
             "|---|---:|---:|---:|---:|---|",
@@ -719,7 +830,12 @@ def _write_report(result: Reproduction, main_files, settings, executor, table2, 
             lines.append(f"![{name}]({path.name})")
     lines += [
         "",
-        "## Interpretation choices (see shared/paper-notes.md)",
+        "Each figure is also written as a vector PDF beside its PNG (e.g. `fig12_torques.pdf`).",
+        "",
+        f"## Interpretation choices (see `{PAPER_NOTES}` in the delta_arc repository)",
+        "",
+        f"The paper's equations as this project reads them, and every choice below with its "
+        f"option name, are in `{PAPER_NOTES}`.",
         "",
         "- leakage exponent exp(-|s|) (`controller.leakage_exponent = negative`);",
         "- dead zone: adapt while |s| Gamma_rho > eps, leak otherwise (`dead_zone = paper`);",
@@ -739,4 +855,5 @@ def _write_report(result: Reproduction, main_files, settings, executor, table2, 
         if name in main_files:
             rel = main_files[name].relative_to(out)
             lines.append(f"- {name}: [{rel}]({rel})")
+    lines += ["", "## Provenance", "", provenance.markdown(extra["provenance"])]
     (out / "report.md").write_text("\n".join(lines) + "\n")
