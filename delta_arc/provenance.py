@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import platform
 import subprocess
 import sys
+from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -33,6 +35,11 @@ def package_version() -> str:
 
 def library_versions() -> dict[str, str | None]:
     """Versions of the libraries a result depends on; None for one that is not installed."""
+    return dict(_library_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _library_versions() -> dict[str, str | None]:
     out: dict[str, str | None] = {}
     for dist, key in LIBRARIES.items():
         try:
@@ -42,6 +49,7 @@ def library_versions() -> dict[str, str | None]:
     return out
 
 
+@functools.lru_cache(maxsize=8)  # one lookup per process: git takes ~10 ms
 def git_commit(path: str | Path | None = None) -> str | None:
     """The commit checked out where the package lives, with ``+dirty`` for uncommitted changes.
 
@@ -82,9 +90,11 @@ def scenario_hash(scenario: Any) -> str:
     """The sha256 (64 hex digits) of the scenario's canonical JSON (sorted keys, no spaces).
 
     Args:
-        scenario: A `delta_arc.scenario.Scenario` (anything with ``to_dict()``).
+        scenario: A `delta_arc.scenario.Scenario`, or its ``to_dict()`` (as a log's
+            ``meta["scenario"]`` holds it).
     """
-    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"), default=str)
+    data = scenario if isinstance(scenario, Mapping) else scenario.to_dict()
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
 

@@ -9,14 +9,19 @@ entity                          content                                         
 ``robot/<body>``                `rr.Transform3D` world pose of a MuJoCo body          pose rate
 ``robot/<body>/<shape>``        the body's geoms (capsules, cylinders, boxes, ...)   static
 ``robot/path/desired``          desired platform path, `rr.LineStrips3D`             static
-``robot/path/actual``           actual platform path                                 static
+``robot/path/actual``           actual path so far, a growing trail (one strip per   pose rate
+                                pose frame, older part thinned to 400 points)
 ``robot/target``                desired platform position now, `rr.Points3D`         pose rate
 ``plots/...``                   `rr.Scalars`, see `TIME_SERIES`                      every tick
 ``run/parameters``              `rr.TextDocument` (markdown) + `rr.AnyValues`        static
 ``run/summary``                 summary metrics, the same two ways                   static
+``run/provenance``              versions, commit, scenario hash, command line (also  static
+                                the recording property ``provenance``)
 ==============================  ===================================================  =========
 
-Poses are sampled at about ``pose_rate_hz`` of simulated time (the tick at or before each frame
+`RecordingWriter` writes a run block by block as the runner produces it (`write_recording` is
+a thin wrapper that hands it the whole log as one block). Poses are sampled at about
+``pose_rate_hz`` of simulated time (the tick at or before each frame
 time, and always the first and the last tick); time series keep every control tick. Everything
 is sent in columns (`rr.RecordingStream.send_columns`), one call per entity and batch of rows.
 
@@ -59,8 +64,13 @@ ACTUAL_PATH = f"{ROBOT}/path/actual"
 TARGET = f"{ROBOT}/target"
 PARAMETERS = f"{RUN}/parameters"
 SUMMARY = f"{RUN}/summary"
+PROVENANCE = f"{RUN}/provenance"
+PROVENANCE_PROPERTY = "provenance"  # recording property (shown in the viewer's recording info)
 DEFAULT_POSE_RATE_HZ = 60.0
 MAX_PATH_POINTS = 4000  # per static path strip; plenty for a smooth curve in a 3-D view
+MAX_TRAIL_POINTS = 400  # per row of the actual path's growing trail
+ACTUAL_PATH_COLOR = (230, 90, 50)
+ACTUAL_PATH_RADIUS = 0.002
 APPLICATION_ID = "delta_arc"
 VIEWER_TIMEOUT_S = 5.0  # how long closing waits for a viewer to take the data [s]
 
@@ -348,6 +358,7 @@ def default_blueprint():
         rrb.Tabs(
             rrb.TextDocumentView(origin=SUMMARY, name="summary"),
             rrb.TextDocumentView(origin=PARAMETERS, name="parameters"),
+            rrb.TextDocumentView(origin=PROVENANCE, name="provenance"),
         ),
         row_shares=[3, 1],
     )
@@ -378,23 +389,29 @@ def viewer_url(address: str) -> str:
     )
 
 
-class RunRecorder:
-    """Streams a `RunLog` into a Rerun recording as it fills, then finishes it.
+class RecordingWriter:
+    """Writes a run's Rerun recording block by block, as the runner produces it.
 
-    Usable during a run (call `append` with the growing log whenever convenient: it sends the
-    rows added since the last call and flushes) and after one (`write_recording`). Use it as a
-    context manager so the recording is finished, and the file renamed into place, even when the
-    run raises.
+    Each `append` takes a block of consecutive ticks (a `RunLog` holding only the new rows),
+    sends its time series, its body poses and the actual path's trail up to each pose frame,
+    and flushes; `close` logs the desired path and the summary and finishes the file. This is
+    the sink interface the live viewer (`delta_arc.viewer.LiveViewer`) shares. Use it as a
+    context manager so the recording is finished, and the file renamed into place, even when
+    the run raises.
 
     Args:
         path: The ``.rrd`` file to write, or None to only stream to a viewer.
-        model_path: MJCF file for the robot's shapes; the committed scene of the log's
+        meta: The run's parameters (`RunLog.meta`); the first block's when omitted.
+        model_path: MJCF file for the robot's shapes; the committed scene of
             ``meta["variant"]`` (default ``"distributed"``) when omitted.
         spawn: Start a Rerun viewer and stream to it as well.
         connect: Stream to a running viewer at ``HOST:PORT`` or a ``rerun+http://.../proxy`` URL.
-        pose_rate_hz: Rate of the 3-D poses [Hz] of simulated time.
+        pose_rate_hz: Rate of the 3-D poses and trail points [Hz] of simulated time.
         recording_name: Name shown in the viewer (default: controller and plant from meta).
         spawn_port: Port of a spawned viewer.
+        provenance: What produced the run (`delta_arc.provenance.provenance`); computed here
+            (with the hash of ``meta["scenario"]``) when omitted. Logged as recording
+            properties and as the ``run/provenance`` text document.
 
     Raises:
         ConfigError: If there is nowhere to send the recording or a setting is invalid.
@@ -403,6 +420,7 @@ class RunRecorder:
     def __init__(
         self,
         path: str | Path | None = None,
+        meta: Mapping[str, Any] | None = None,
         *,
         model_path: str | Path | None = None,
         spawn: bool = False,
@@ -410,6 +428,7 @@ class RunRecorder:
         pose_rate_hz: float = DEFAULT_POSE_RATE_HZ,
         recording_name: str | None = None,
         spawn_port: int = 9876,
+        provenance: Mapping[str, Any] | None = None,
     ) -> None:
         if path is None and not spawn and connect is None:
             raise ConfigError("path", None, "a .rrd path, spawn=True or connect=ADDRESS")
@@ -417,21 +436,26 @@ class RunRecorder:
             raise ConfigError("pose_rate_hz", pose_rate_hz, "a finite rate > 0 Hz")
         self.path = Path(path) if path is not None else None
         self._tmp = self.path.with_name(self.path.name + ".tmp") if self.path else None
+        self._meta = dict(meta) if meta is not None else None
         self._model_path = Path(model_path) if model_path is not None else None
         self._spawn = spawn
         self._spawn_port = spawn_port
         self._connect = viewer_url(connect) if connect is not None else None
         self.pose_rate_hz = float(pose_rate_hz)
         self._recording_name = recording_name
+        self._provenance = dict(provenance) if provenance is not None else None
         self._rr, _ = _import_rerun()
         self._rec: _Streams | None = None
-        self._sent = 0  # rows of the log already sent
+        self._sent = 0  # ticks sent so far
         self._last_time: float | None = None
+        self._trail_buffer = np.empty((1024, 3), np.float32)  # actual platform positions,
+        self._trail_size = 0  # one per pose frame
+        self._desired: list[np.ndarray] = []  # desired platform positions, every tick
         self._closed = False
 
     # --- lifecycle -------------------------------------------------------------------------------
 
-    def __enter__(self) -> RunRecorder:
+    def __enter__(self) -> RecordingWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -443,14 +467,16 @@ class RunRecorder:
 
     @property
     def rows_sent(self) -> int:
-        """Ticks of the log sent so far."""
+        """Ticks sent so far."""
         return self._sent
 
-    def _start(self, log: RunLog) -> None:
+    def _start(self, block: RunLog) -> None:
         import mujoco
 
         rr = self._rr
-        meta = log.meta
+        if self._meta is None:
+            self._meta = dict(block.meta)
+        meta = self._meta
         model_path = self._model_path or mjcf.model_path(meta.get("variant", "distributed"))
         try:
             self._model = mujoco.MjModel.from_xml_path(str(model_path))
@@ -459,7 +485,7 @@ class RunRecorder:
 
             raise ModelError(model_path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
         self._data = mujoco.MjData(self._model)
-        nq = log.arrays["qpos"].shape[1]
+        nq = block.arrays["qpos"].shape[1]
         if nq != self._model.nq:
             raise ConfigError(
                 "log qpos width", nq, f"nq = {self._model.nq} of {model_path}", "pass model_path="
@@ -475,6 +501,7 @@ class RunRecorder:
         )
         if name:
             rec.send_recording_name(name)
+        self._log_provenance(rec, meta)
         self._bodies = _body_shapes(self._model, rr)
         rec.log(ROBOT, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for body in self._bodies:
@@ -486,8 +513,13 @@ class RunRecorder:
                 rr.SeriesLines(names=list(series.names), colors=list(series.colors)),
                 static=True,
             )
-        # Style only: static positions would shadow the moving ones.
+        # Style only: static positions (strips) would shadow the moving ones.
         rec.log(TARGET, rr.Points3D.from_fields(radii=0.008, colors=[(40, 200, 80)]), static=True)
+        rec.log(
+            ACTUAL_PATH,
+            rr.LineStrips3D.from_fields(radii=ACTUAL_PATH_RADIUS, colors=[ACTUAL_PATH_COLOR]),
+            static=True,
+        )
         mujoco.mj_kinematics(self._model, self._data)
         for body in self._bodies:
             if self._model.body_weldid[body.body_id] == 0:  # welded to the world: never moves
@@ -502,10 +534,25 @@ class RunRecorder:
         self._moving = [b for b in self._bodies if self._model.body_weldid[b.body_id] != 0]
         self._log_meta(rec, meta)
 
-    def _log_meta(self, rec, meta: Mapping[str, Any]) -> None:
+    def _log_provenance(self, rec, meta: Mapping[str, Any]) -> None:
+        from delta_arc import provenance as prov
+
+        info = self._provenance
+        if info is None:
+            info = prov.provenance()
+            scenario = meta.get("scenario")
+            if isinstance(scenario, Mapping):
+                info["scenario_sha256"] = prov.scenario_hash(scenario)
+        values = {str(k): _json_text(v) for k, v in info.items()}
+        rec.send_property(PROVENANCE_PROPERTY, self._rr.AnyValues(**values))
+        text = "## Provenance\n\n" + prov.markdown(info) + "\n"
+        rec.log(PROVENANCE, self._rr.TextDocument(text, media_type="text/markdown"), static=True)
+        rec.log(PROVENANCE, self._rr.AnyValues(**values), static=True)
+
+    def _log_meta(self, rec, meta: Mapping[str, Any], summary: Mapping | None = None) -> None:
         rr = self._rr
         parameters = {k: v for k, v in meta.items() if k != "summary"}
-        summary = meta.get("summary") or {}
+        summary = summary if summary is not None else (meta.get("summary") or {})
         for entity, title, items in (
             (PARAMETERS, "Run parameters", parameters),
             (SUMMARY, "Summary", summary),
@@ -516,47 +563,57 @@ class RunRecorder:
                 values = {str(k): _json_text(v) for k, v in items.items()}
                 rec.log(entity, rr.AnyValues(**values), static=True)
 
-    def append(self, log: RunLog) -> int:
-        """Sends the rows of ``log`` added since the last call and flushes; returns their number.
+    def append(self, block: RunLog) -> int:
+        """Sends a block of consecutive ticks (the rows after those already sent) and flushes.
+
+        Args:
+            block: A log holding only the new ticks (`log_block`); may be empty.
+
+        Returns:
+            The number of ticks sent.
 
         Raises:
-            RecordingError: If the recorder is closed or the log shrank.
+            RecordingError: If the writer is closed or the block starts before the last tick.
         """
         if self._closed:
             raise RecordingError(self.path or "viewer", "the recorder is closed")
-        if len(log) < self._sent:
-            raise RecordingError(
-                self.path or "viewer", f"the log shrank from {self._sent} to {len(log)} rows"
-            )
-        if len(log) == self._sent:
+        if len(block) == 0:
             return 0
+        t = block["t"]
+        if self._last_time is not None and t[0] <= self._last_time:
+            raise RecordingError(
+                self.path or "viewer",
+                f"a block starting at t = {t[0]:.6g} s after one ending at {self._last_time:.6g} s",
+            )
         if self._rec is None:
-            self._start(log)
-        start, stop = self._sent, len(log)
-        self._send_rows(log, start, stop)
-        self._sent = stop
-        self._last_time = float(log["t"][stop - 1])
+            self._start(block)
+        self._send_rows(block)
+        self._sent += len(block)
+        self._last_time = float(t[-1])
         self._streams().flush(wait_for_viewers=False)
-        return stop - start
+        return len(block)
 
-    def _send_rows(self, log: RunLog, start: int, stop: int) -> None:
+    def _send_rows(self, block: RunLog) -> None:
         import mujoco
 
         rr, rec = self._rr, self._streams()
-        t = log["t"][start:stop]
+        t = block["t"]
         index = [rr.TimeColumn(TIMELINE, duration=t)]
         for series in TIME_SERIES:
-            values = np.asarray(series.values(log), dtype=float)[start:stop]
+            values = np.asarray(series.values(block), dtype=float)
             rec.send_columns(
                 series.entity,
                 indexes=index,
                 columns=rr.Scalars.columns(scalars=values.reshape(len(t), -1)),
             )
+        desired = block["platform_pos_d"]
+        self._desired.append(desired[np.all(np.isfinite(desired), axis=1)].copy())
         frames = pose_ticks(t, self.pose_rate_hz, self._last_time)
-        is_last = stop - start - 1
+        is_last = len(block) - 1
         if frames[-1:].tolist() != [is_last]:  # show the latest pose a partial log reached
             frames = np.append(frames, is_last)
-        qpos = log["qpos"][start:stop][frames]
+        self._send_trail(t, block["platform_pos"], frames)
+        qpos = block["qpos"][frames]
         finite = np.all(np.isfinite(qpos), axis=1)  # no qpos logged (record_qpos=False), or NaN
         frames, qpos = frames[finite], qpos[finite]
         if len(frames) == 0:
@@ -581,31 +638,65 @@ class RunRecorder:
         rec.send_columns(
             TARGET,
             indexes=frame_index,
-            columns=rr.Points3D.columns(positions=log["platform_pos_d"][start:stop][frames]),
+            columns=rr.Points3D.columns(positions=block["platform_pos_d"][frames]),
         )
 
-    def close(self, log: RunLog | None = None) -> Path | None:
-        """Sends what is left of ``log``, its paths and meta (summary), and finishes the recording.
+    def _send_trail(self, t: np.ndarray, platform_pos: np.ndarray, frames: np.ndarray) -> None:
+        """The actual path up to each pose frame, one strip per frame (at most `MAX_TRAIL_POINTS`).
+
+        Older parts of a long trail are thinned evenly, so each row stays small and the whole
+        recording grows linearly with the run, not with its square.
+        """
+        rr = self._rr
+        points = np.asarray(platform_pos[frames], dtype=np.float32)
+        finite = np.all(np.isfinite(points), axis=1)
+        points, times = points[finite], t[frames][finite]
+        if len(points) == 0:
+            return
+        start = self._trail_size
+        self._trail_size += len(points)
+        if self._trail_size > len(self._trail_buffer):
+            grown = np.empty((max(2 * len(self._trail_buffer), self._trail_size), 3), np.float32)
+            grown[:start] = self._trail_buffer[:start]
+            self._trail_buffer = grown
+        trail = self._trail_buffer
+        trail[start : self._trail_size] = points
+        strips = []
+        for n in range(start + 1, self._trail_size + 1):
+            if n <= MAX_TRAIL_POINTS:
+                strips.append(trail[:n])
+            else:
+                index = np.linspace(0, n - 1, MAX_TRAIL_POINTS).round().astype(np.intp)
+                strips.append(trail[index])
+        self._streams().send_columns(
+            ACTUAL_PATH,
+            indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+            columns=rr.LineStrips3D.columns(strips=strips),
+        )
+
+    def close(
+        self, summary: Mapping[str, Any] | None = None, *, meta: Mapping[str, Any] | None = None
+    ) -> Path | None:
+        """Logs the desired path and the summary, and finishes the recording.
 
         Args:
-            log: The finished (or stopped) log; None to finish with what was appended.
+            summary: The run's summary metrics (default: ``meta["summary"]``, if any).
+            meta: The run's final parameters, if they changed since the start (re-logged).
 
         Returns:
             The ``.rrd`` path, or None when only streaming to a viewer (or nothing was sent).
 
         Raises:
-            ConfigError: If no row was ever given (an empty recording is not written).
             RecordingError: If a viewer could not be reached (the file is complete anyway).
         """
         if self._closed:
             return self.path if self.path is not None and self.path.is_file() else None
         try:
-            if log is not None:
-                if len(log) == 0 and self._sent == 0:
-                    raise ConfigError("log", "0 rows", "at least one tick to record")
-                self.append(log)
-                self._log_paths(log)
-                self._log_meta(self._streams(), log.meta)
+            if self._rec is not None:
+                if meta is not None:
+                    self._meta = dict(meta)
+                self._log_desired_path()
+                self._log_meta(self._rec, self._meta or {}, summary)
         finally:
             self._closed = True
             viewer_error = self._rec.close() if self._rec is not None else None
@@ -620,20 +711,89 @@ class RunRecorder:
 
     def _streams(self) -> _Streams:
         if self._rec is None:
-            raise RuntimeError("RunRecorder used before its first append")
+            raise RuntimeError("RecordingWriter used before its first append")
         return self._rec
 
-    def _log_paths(self, log: RunLog) -> None:
+    def _log_desired_path(self) -> None:
         rr = self._rr
-        for entity, channel, color, radius in (
-            (DESIRED_PATH, "platform_pos_d", (40, 200, 80), 0.0015),
-            (ACTUAL_PATH, "platform_pos", (230, 90, 50), 0.002),
-        ):
-            strip = _decimated(log[channel], MAX_PATH_POINTS)
-            if len(strip) >= 2:
-                self._streams().log(
-                    entity, rr.LineStrips3D([strip], radii=radius, colors=[color]), static=True
-                )
+        desired = np.concatenate(self._desired) if self._desired else np.empty((0, 3))
+        strip = _decimated(desired, MAX_PATH_POINTS)
+        if len(strip) >= 2:
+            self._streams().log(
+                DESIRED_PATH,
+                rr.LineStrips3D([strip], radii=0.0015, colors=[(40, 200, 80)]),
+                static=True,
+            )
+
+
+def log_block(log: RunLog, start: int, stop: int | None = None) -> RunLog:
+    """Ticks ``start:stop`` of ``log`` as a log of their own (views, no copy), same meta."""
+    stop = len(log) if stop is None else min(stop, len(log))
+    start = min(max(0, start), stop)
+    arrays = {name: values[start:stop] for name, values in log.arrays.items()}
+    return RunLog(arrays=arrays, size=stop - start, meta=log.meta)
+
+
+class RunRecorder:
+    """Feeds a growing `RunLog` to a `RecordingWriter`: each `append` sends the new rows.
+
+    For callers that fill one log in place during a run; `RecordingWriter` takes blocks.
+    Arguments are those of `RecordingWriter` (less ``meta``, taken from the log).
+    """
+
+    def __init__(self, path: str | Path | None = None, **kwargs: Any) -> None:
+        self._writer = RecordingWriter(path, **kwargs)
+        self.path = self._writer.path
+
+    def __enter__(self) -> RunRecorder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._writer.__exit__(exc_type, exc, tb)
+
+    @property
+    def rows_sent(self) -> int:
+        """Ticks of the log sent so far."""
+        return self._writer.rows_sent
+
+    def append(self, log: RunLog) -> int:
+        """Sends the rows of ``log`` added since the last call and flushes; returns their number.
+
+        Raises:
+            RecordingError: If the recorder is closed or the log shrank.
+        """
+        sent = self._writer.rows_sent
+        if self._writer._closed:
+            raise RecordingError(self.path or "viewer", "the recorder is closed")
+        if len(log) < sent:
+            raise RecordingError(
+                self.path or "viewer", f"the log shrank from {sent} to {len(log)} rows"
+            )
+        return self._writer.append(log_block(log, sent))
+
+    def close(self, log: RunLog | None = None) -> Path | None:
+        """Sends what is left of ``log``, its desired path and summary, and finishes the file.
+
+        Args:
+            log: The finished (or stopped) log; None to finish with what was appended.
+
+        Returns:
+            The ``.rrd`` path, or None when only streaming to a viewer (or nothing was sent).
+
+        Raises:
+            ConfigError: If no row was ever given (an empty recording is not written).
+            RecordingError: If a viewer could not be reached (the file is complete anyway).
+        """
+        if log is None or self._writer._closed:
+            return self._writer.close()
+        try:
+            if len(log) == 0 and self._writer.rows_sent == 0:
+                raise ConfigError("log", "0 rows", "at least one tick to record")
+            self.append(log)
+        except BaseException:
+            self._writer.close()
+            raise
+        return self._writer.close(log.meta.get("summary"), meta=log.meta)
 
 
 class _Streams:
@@ -674,6 +834,10 @@ class _Streams:
     def send_recording_name(self, name: str) -> None:
         for stream in self.streams:
             stream.send_recording_name(name)
+
+    def send_property(self, name: str, values) -> None:
+        for stream in self.streams:
+            stream.send_property(name, values)
 
     def flush(self, wait_for_viewers: bool) -> None:
         if self.file is not None:
@@ -748,16 +912,17 @@ def write_recording(
     """
     if len(log) == 0:
         raise ConfigError("log", "0 rows", "at least one tick to record")
-    recorder = RunRecorder(
+    with RecordingWriter(
         path,
+        log.meta,
         model_path=model_path,
         spawn=spawn,
         connect=connect,
         pose_rate_hz=pose_rate_hz,
         recording_name=recording_name,
-    )
-    with recorder:
-        return recorder.close(log)
+    ) as writer:
+        writer.append(log)
+        return writer.close(log.meta.get("summary"))
 
 
 # --- reading back --------------------------------------------------------------------------------

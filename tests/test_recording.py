@@ -104,10 +104,12 @@ def test_recording_holds_robot_bodies_with_shapes_paths_target_and_run_text(info
     assert "/robot/platform/cylinders" in paths
     assert "/robot/base/boxes" in paths
     assert not any("carriage" in p for p in paths)  # no geoms, nothing to draw
-    for entity in (recording.DESIRED_PATH, recording.ACTUAL_PATH):
-        e = info.entity(entity)
-        assert (e.rows, e.static_rows) == (0, 1)
-        assert "LineStrips3D:strips" in e.components
+    desired = info.entity(recording.DESIRED_PATH)
+    assert (desired.rows, desired.static_rows) == (0, 1)
+    assert "LineStrips3D:strips" in desired.components
+    actual = info.entity(recording.ACTUAL_PATH)  # a trail on the time line, style static
+    assert actual.rows > 1 and actual.static_rows == 1
+    assert "LineStrips3D:strips" in actual.components
     assert "TextDocument:text" in info.entity(recording.SUMMARY).components
     assert info.blueprint
 
@@ -365,3 +367,51 @@ def test_writing_leaves_the_global_rerun_recording_alone(log, tmp_path) -> None:
     assert rr.get_global_data_recording() is before
     ids = {recording.read_recording(tmp_path / n).recording_id for n in ("a.rrd", "b.rrd")}
     assert len(ids) == 2
+
+
+def test_writer_fed_in_blocks_gives_the_rows_of_a_one_shot_recording(log, rrd, tmp_path) -> None:
+    path = tmp_path / "blocks.rrd"
+    with recording.RecordingWriter(path, log.meta) as writer:
+        for start in range(0, len(log), 120):
+            writer.append(recording.log_block(log, start, start + 120))
+        writer.close(log.meta["summary"])
+    blocks, whole = recording.read_recording(path), recording.read_recording(rrd)
+    assert [e.path for e in blocks.entities] == [e.path for e in whole.entities]
+    for series in recording.TIME_SERIES:
+        assert blocks.entity(series.entity).rows == len(log)
+    # Each block also shows the pose at its last tick: a few more pose rows, never fewer.
+    assert blocks.entity("robot/platform").rows >= whole.entity("robot/platform").rows
+    assert blocks.summary == whole.summary
+    np.testing.assert_array_equal(
+        _columns(path, "/plots/torque/tau", "Scalars:scalars"),
+        _columns(rrd, "/plots/torque/tau", "Scalars:scalars"),
+    )
+
+
+def test_a_block_that_starts_before_the_last_tick_is_refused(log, tmp_path) -> None:
+    with recording.RecordingWriter(tmp_path / "r.rrd", log.meta) as writer:
+        writer.append(recording.log_block(log, 0, 100))
+        with pytest.raises(RecordingError, match="block starting"):
+            writer.append(recording.log_block(log, 50, 150))
+
+
+def test_actual_path_is_a_trail_that_grows_with_time_and_ends_at_the_last_position(
+    log, rrd
+) -> None:
+    lengths, last = [], None
+    for chunk in RrdReader(rrd).stream().to_chunks():
+        if chunk.entity_path == "/" + recording.ACTUAL_PATH and not chunk.is_static:
+            for row in chunk.to_record_batch().column("LineStrips3D:strips").to_pylist():
+                lengths.append(len(row[0]))
+                last = np.array(row[0][-1])
+    assert lengths == list(range(1, len(lengths) + 1))  # one more point per pose frame
+    np.testing.assert_allclose(last, log["platform_pos"][-1], atol=1e-6)
+
+
+def test_recording_carries_provenance_as_a_document_and_values(info) -> None:
+    from delta_arc import provenance
+
+    entity = info.entity(recording.PROVENANCE)
+    assert "TextDocument:text" in entity.components
+    assert {"delta_arc", "git_commit", "libraries", "command_line"} <= set(entity.components)
+    assert provenance.package_version()
