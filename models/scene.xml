@@ -15,8 +15,13 @@
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1" directional="true" />
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.65" material="groundplane" contype="0" conaffinity="0" />
-    <camera name="overview" pos="0.95 -0.95 0.15" xyaxes="1 1 0 -0.25 0.25 0.93" />
-    <camera name="side" pos="0 -1.35 -0.25" xyaxes="1 0 0 0 0 1" />
+    <geom name="gantry_post_1" size="0.015 0.015 0.355" pos="0.42 0 -0.295" type="box" rgba="0.45 0.47 0.5 1" contype="0" conaffinity="0" />
+    <geom name="gantry_foot_1" size="0.03 0.2 0.015" pos="0.42 0 -0.635" type="box" rgba="0.45 0.47 0.5 1" contype="0" conaffinity="0" />
+    <geom name="gantry_post_2" size="0.015 0.015 0.355" pos="-0.42 0 -0.295" type="box" rgba="0.45 0.47 0.5 1" contype="0" conaffinity="0" />
+    <geom name="gantry_foot_2" size="0.03 0.2 0.015" pos="-0.42 0 -0.635" type="box" rgba="0.45 0.47 0.5 1" contype="0" conaffinity="0" />
+    <geom name="gantry_beam" size="0.435 0.015 0.015" pos="0 0 0.045" type="box" rgba="0.45 0.47 0.5 1" contype="0" conaffinity="0" />
+    <camera name="overview" pos="0.47 -0.814 0.122" xyaxes="0.866008 0.500029 0 -0.170971 0.296107 0.939729" fovy="40" />
+    <camera name="side" pos="0 -1 -0.22" xyaxes="1 0 0 0 0 1" fovy="40" />
     <camera name="bottom" pos="0 -0.42 -0.62" xyaxes="-1 0 0 0 0.568 -0.823" />
   </worldbody>
 </mujoco>
