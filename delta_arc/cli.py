@@ -104,8 +104,16 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--video-height", type=int, default=480)
     p.add_argument("--fps", type=float, default=30.0, help="video frames per second")
     p.add_argument("--speed", type=float, default=1.0, help="video speed-up over real time")
-    p.add_argument("--camera", default="overview", help="camera of scene.xml")
+    p.add_argument("--camera", default="overview", help=_camera_help())
     p.set_defaults(func=_cmd_simulate)
+
+
+def _camera_help() -> str:
+    """The --camera help, naming the cameras the committed scene has."""
+    from delta_arc.render import FREE_CAMERA, scene_cameras
+
+    names = ", ".join([*scene_cameras(), FREE_CAMERA])
+    return f"video camera: {names} (default: overview)"
 
 
 def scenario_from_args(args: argparse.Namespace):
@@ -533,11 +541,7 @@ def _add_render_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, default=30.0, help="frame rate [Hz] (default: 30)")
     p.add_argument("--width", type=int, default=640, help="frame width [px], even (default: 640)")
     p.add_argument("--height", type=int, default=480, help="frame height [px], even (default: 480)")
-    p.add_argument(
-        "--camera",
-        default="overview",
-        help="scene camera: overview, side, top, or free (default: overview)",
-    )
+    p.add_argument("--camera", default="overview", help=_camera_help())
     p.add_argument(
         "--speed",
         type=float,

@@ -18,7 +18,9 @@ is the same file either way; the subprocess costs about a second of start-up plu
 Frames are taken at the video frame times ``t0 + k * speed / fps`` from the last tick at or before
 each (real-time playback at ``speed = 1``), so a run of duration D gives ``ceil(D fps / speed)``
 frames. The desired platform path is drawn into the scene as line segments, with a marker at the
-current desired position and the actual path travelled so far.
+current desired position and the actual path travelled so far. Each frame carries an overlay of
+the simulated time, the tracking error |r| and rho_hat (drawn with Pillow, which matplotlib
+already needs, in matplotlib's DejaVu Sans Mono: MuJoCo's Renderer draws no text).
 """
 
 from __future__ import annotations
@@ -70,13 +72,15 @@ class VideoSettings:
         fps: Video frame rate [Hz].
         width: Frame width [px], even (H.264 yuv420p).
         height: Frame height [px], even.
-        camera: A camera of the scene (``overview``, ``side``, ``top``) or ``"free"``.
+        camera: A camera of the scene (`scene_cameras`: ``overview``, ``side``, ``bottom``) or
+            ``"free"``.
         speed: Playback speed-up: simulated seconds per video second (1 = real time).
         show_paths: Draw the desired path, the target and the actual path so far (the platform
             is then drawn see-through, else it hides the path under it).
         quality: ``"fast"``: a 1024 px shadow map, no multisampling and no floor reflection,
             about 3x faster on CPU Mesa and hard to tell apart at video sizes; ``"scene"``: the
             scene's own ``<visual><quality>`` (4096 px shadows, 4x multisampling), reflections.
+        overlay: Write time, |r| and rho_hat into the top-left corner of each frame.
     """
 
     fps: float = 30.0
@@ -86,6 +90,7 @@ class VideoSettings:
     speed: float = 1.0
     show_paths: bool = True
     quality: str = "fast"
+    overlay: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.fps, int | float) and math.isfinite(self.fps) and self.fps > 0):
@@ -100,6 +105,21 @@ class VideoSettings:
                 raise ConfigError(
                     name, value, "an even number of pixels >= 2", "H.264 yuv420p needs even sizes"
                 )
+
+
+def scene_cameras(model_path: str | Path | None = None) -> list[str]:
+    """Names of the cameras in a scene file (default: the committed ``scene.xml``), in order.
+
+    Read from the XML (no MuJoCo model is compiled), so the command line can list them cheaply.
+    """
+    import xml.etree.ElementTree as ET
+
+    path = Path(model_path) if model_path is not None else mjcf.models_dir() / "scene.xml"
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return []
+    return [c.get("name") for c in root.iter("camera") if c.get("name")]
 
 
 def frame_ticks(t: np.ndarray, settings: VideoSettings, tick_dt: float | None = None) -> np.ndarray:
@@ -311,6 +331,10 @@ def _render(renderer, model, log: RunLog, path: Path, settings: VideoSettings) -
     )
     writer.send(None)
     line_px = max(1.0, settings.height / 240)
+    overlay = _Overlay(settings.height) if settings.overlay else None
+    r_norm = np.linalg.norm(log.r, axis=1)
+    rho_hat = log["rho_hat"]
+    t = log["t"]
     try:
         for tick in ticks:
             data.qpos[:] = qpos[tick]
@@ -325,7 +349,17 @@ def _render(renderer, model, log: RunLog, path: Path, settings: VideoSettings) -
                 trail = np.append(grid[grid < tick], tick)
                 _add_polyline(scene, actual[trail], _ACTUAL_RGBA, line_px)
                 _add_sphere(scene, desired[tick], 0.008, _DESIRED_RGBA)
-            writer.send(np.ascontiguousarray(renderer.render()))
+            frame = renderer.render()
+            if overlay is not None:
+                frame = overlay.draw(
+                    frame,
+                    (
+                        f"t       {t[tick]:7.3f} s",
+                        f"|r|     {r_norm[tick]:7.4f} rad",
+                        f"rho_hat {rho_hat[tick]:7.4f}",
+                    ),
+                )
+            writer.send(np.ascontiguousarray(frame))
     except BaseException:
         writer.close()
         tmp.unlink(missing_ok=True)
@@ -333,6 +367,39 @@ def _render(renderer, model, log: RunLog, path: Path, settings: VideoSettings) -
     writer.close()
     tmp.replace(path)
     return path
+
+
+class _Overlay:
+    """Lines of text on a darkened box in a frame's top-left corner (Pillow, DejaVu Sans Mono)."""
+
+    def __init__(self, height_px: int) -> None:
+        from PIL import ImageFont
+
+        size = max(10, round(height_px / 30))
+        try:
+            import matplotlib
+
+            font_file = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSansMono.ttf"
+            self.font = ImageFont.truetype(str(font_file), size)
+        except (ImportError, OSError):  # no FreeType or no font file: Pillow's bitmap font
+            self.font = ImageFont.load_default()
+        self.size = size
+
+    def draw(self, frame: np.ndarray, lines) -> np.ndarray:
+        """``frame`` (H, W, 3) uint8 with ``lines`` written on it (a new array)."""
+        from PIL import Image, ImageDraw
+
+        pad = max(2, self.size // 3)
+        image = Image.fromarray(frame)
+        draw = ImageDraw.Draw(image)
+        text = "\n".join(lines)
+        left, top, right, bottom = draw.multiline_textbbox((pad, pad), text, font=self.font)
+        box = (0, 0, min(frame.shape[1], right + pad), min(frame.shape[0], bottom + pad))
+        out = np.array(image)
+        out[box[1] : box[3], box[0] : box[2]] //= 3  # darken behind the text
+        image = Image.fromarray(out)
+        ImageDraw.Draw(image).multiline_text((pad, pad), text, font=self.font, fill=(255, 255, 255))
+        return np.asarray(image)
 
 
 def _add_polyline(scene, points: np.ndarray, rgba: np.ndarray, width_px: float) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 # Before mujoco is imported, if this module is the first to import it (see delta_arc/render.py);
@@ -85,10 +86,37 @@ def test_frames_are_not_blank_and_change_while_the_robot_moves(moving_video) -> 
 
 def test_frames_stay_the_same_while_the_robot_stands_still(tmp_path) -> None:
     still = synthetic_log(0.5, 2000.0, amplitude_rad=0.0)
-    path = render.render_video(still, tmp_path / "still.mp4", SMALL)
+    no_text = dataclasses.replace(SMALL, overlay=False)  # the overlay's clock moves on
+    path = render.render_video(still, tmp_path / "still.mp4", no_text)
     frames = _frames(path).astype(float)
     assert len(frames) == 15
     assert np.abs(np.diff(frames, axis=0)).mean(axis=(1, 2, 3)).max() < 0.05
+
+
+def test_overlay_writes_time_error_and_rho_hat_in_the_top_left_corner_only(tmp_path) -> None:
+    log = synthetic_log(0.2, 2000.0)
+    settings = dataclasses.replace(SMALL, width=320, height=240)
+    with_text = _frames(render.render_video(log, tmp_path / "a.mp4", settings)).astype(float)
+    plain = dataclasses.replace(settings, overlay=False)
+    without = _frames(render.render_video(log, tmp_path / "b.mp4", plain)).astype(float)
+    diff = np.abs(with_text - without).mean(axis=(0, 3))  # (H, W)
+    assert diff[:24, :80].mean() > 20.0  # the darkened box with white text
+    # Elsewhere only the encoder's rounding differs.
+    assert diff[120:, 160:].mean() < diff[:24, :80].mean() / 10
+    box = with_text[:, 4:60, 4:150]
+    assert (box > 200).mean() > 0.02  # white glyphs on the dark box
+    # The clock moves on while the robot moves: the text differs between first and last frame.
+    assert np.abs(with_text[0, :60, :150] - with_text[-1, :60, :150]).mean() > 1.0
+
+
+def test_every_camera_the_help_lists_renders(tmp_path) -> None:
+    names = render.scene_cameras()
+    assert {"overview", "side", "bottom"} <= set(names) and "top" not in names
+    log = synthetic_log(0.01, 100.0)  # one frame
+    for name in names:
+        settings = dataclasses.replace(SMALL, camera=name)
+        frames = _frames(render.render_video(log, tmp_path / f"{name}.mp4", settings))
+        assert frames.astype(float).std() > 15.0, name
 
 
 def test_rendering_in_a_subprocess_gives_the_same_video(moving_video, tmp_path) -> None:
