@@ -31,6 +31,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     _add_design_parser(sub)
     _add_inspect_parser(sub)
     _add_render_parser(sub)
+    _add_view_parser(sub)
     return parser
 
 
@@ -105,6 +106,18 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, default=30.0, help="video frames per second")
     p.add_argument("--speed", type=float, default=1.0, help="video speed-up over real time")
     p.add_argument("--camera", default="overview", help=_camera_help())
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="show the run in MuJoCo's interactive viewer, paced to real time (needs a display)",
+    )
+    p.add_argument(
+        "--viewer-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="viewer playback: simulated seconds per wall second (default: 1 = real time)",
+    )
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -159,6 +172,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(_format_summary(result.summary))
         for name, path in written.items():
             print(f"  {name:>8}: {path}")
+    if args.viewer and len(result.log):
+        from delta_arc.viewer import replay
+
+        replay(result.log, speed=args.viewer_speed)  # until the runner streams: the finished log
     if result.interrupted:
         print("delta-arc simulate: interrupted; what was logged is written", file=sys.stderr)
         return 130
@@ -582,6 +599,52 @@ def _cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else log_path.parent / "video.mp4"
     path = render.render_video(log, out, settings)
     print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+# --- view ----------------------------------------------------------------------------------------
+
+
+def _add_view_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "view",
+        help="replay a finished run in MuJoCo's interactive viewer",
+        description=(
+            "Replays RUN_DIR/log.npz (its qpos) in MuJoCo's interactive viewer, paced to real "
+            "time (or --speed), with the desired path and the actual trail drawn; the window "
+            "stays open at the end until you close it. Needs a display (headless: xvfb-run)."
+        ),
+    )
+    p.add_argument(
+        "run_dir", metavar="RUN_DIR", help="a run directory holding log.npz (or the file)"
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="simulated seconds per wall second (default: 1 = real time)",
+    )
+    p.add_argument("--camera", default="overview", help="scene camera to start from, or free")
+    p.add_argument(
+        "--exit-at-end", action="store_true", help="close the window when the replay ends"
+    )
+    p.set_defaults(func=_cmd_view)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from delta_arc.runlog import RunLog
+    from delta_arc.viewer import replay
+
+    source = Path(args.run_dir)
+    log = RunLog.load(source if source.is_file() else source / "log.npz")
+    camera = None if args.camera == "free" else args.camera
+    if not args.exit_at_end:
+        print("delta-arc view: close the viewer window to exit", file=sys.stderr)
+    viewer = replay(log, speed=args.speed, wait=not args.exit_at_end, camera=camera)
+    print(f"showed {viewer.frames_shown} frames of {log['t'][-1]:.3f} s", file=sys.stderr)
     return 0
 
 

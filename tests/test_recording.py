@@ -415,3 +415,57 @@ def test_recording_carries_provenance_as_a_document_and_values(info) -> None:
     assert "TextDocument:text" in entity.components
     assert {"delta_arc", "git_commit", "libraries", "command_line"} <= set(entity.components)
     assert provenance.package_version()
+
+
+# --- the recording as a user sees it: the native viewer's screenshot -----------------------------
+
+
+def _orange(img: np.ndarray) -> np.ndarray:
+    """Pixels of the robot's orange upper arms (rgba 0.85 0.45 0.1), lit or shaded."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)
+
+
+@pytest.mark.skipif(
+    shutil.which("xvfb-run") is None, reason="needs xvfb-run (apt-get install xvfb)"
+)
+def test_native_viewer_draws_the_robot_and_the_plots_of_a_short_run(tmp_path) -> None:
+    from PIL import Image
+
+    from delta_arc import scenario as sc
+    from delta_arc.experiment import Outputs, simulate_to_directory
+
+    scenario = sc.load("paper").with_overrides({"run.duration": 0.5})
+    _, written = simulate_to_directory(scenario, tmp_path, Outputs(figures=False, video=False))
+    shot = tmp_path / "shot.png"
+    done = subprocess.run(
+        [
+            "xvfb-run",
+            "-a",
+            "-s",
+            "-screen 0 1600x1000x24",
+            _rerun_cli(),
+            str(written["rrd"]),
+            "--window-size",
+            "1600x1000",
+            "--screenshot-to",
+            str(shot),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        check=False,
+    )
+    assert done.returncode == 0 and shot.is_file(), done.stderr[-2000:]
+    img = np.asarray(Image.open(shot).convert("RGB"))
+    h, w, _ = img.shape
+    # The default blueprint: the 3-D view top left (2/5 of the width), the plots on the right.
+    view_3d = img[int(0.08 * h) : int(0.55 * h), int(0.01 * w) : int(0.38 * w)]
+    plots = img[int(0.08 * h) : int(0.72 * h), int(0.42 * w) : int(0.99 * w)]
+    assert _orange(view_3d).mean() > 0.005  # the upper arms are drawn
+    assert view_3d.std(axis=(0, 1)).mean() > 15.0  # more than an empty background
+    # Each arm's series colour appears in the plots (the lines, not just their legends).
+    for colour in recording._ARM_COLORS:
+        close = np.abs(plots.astype(int) - colour).max(axis=2) < 40
+        assert close.mean() > 2e-4, colour
+    assert plots.std(axis=(0, 1)).mean() > 10.0

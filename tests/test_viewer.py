@@ -1,0 +1,240 @@
+"""The live viewer: pacing to real time, the sink interface, and a real window under Xvfb."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from delta_arc import viewer
+from delta_arc.errors import ConfigError
+from delta_arc.recording import log_block, synthetic_log
+
+# --- a fake window and clock: pacing without a display ---------------------------------------
+
+
+class _FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+        self.slept: list[float] = []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.slept.append(seconds)
+        self.now += seconds
+
+
+class _FakeHandle:
+    def __init__(self, model, data, close_after: int | None = None) -> None:
+        import mujoco
+
+        self.data = data
+        self.cam = mujoco.MjvCamera()
+        self.user_scn = mujoco.MjvScene(model, maxgeom=1000)
+        self.synced: list[np.ndarray] = []
+        self.close_after = close_after
+        self.closed = False
+
+    def lock(self):
+        return contextlib.nullcontext()
+
+    def sync(self) -> None:
+        self.synced.append(self.data.qpos.copy())
+
+    def is_running(self) -> bool:
+        return not self.closed and (self.close_after is None or len(self.synced) < self.close_after)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def _fake_viewer(speed: float = 1.0, close_after: int | None = None):
+    clock = _FakeClock()
+    handles: list[_FakeHandle] = []
+
+    def launch(model, data):
+        handles.append(_FakeHandle(model, data, close_after))
+        return handles[-1]
+
+    live = viewer.LiveViewer(speed=speed, launch=launch, clock=clock, sleep=clock.sleep)
+    return live, clock, handles
+
+
+@pytest.mark.parametrize("speed", [1.0, 0.5, 4.0])
+def test_blocks_are_shown_at_speed_times_real_time(speed) -> None:
+    log = synthetic_log(1.0, 2000.0)
+    live, clock, handles = _fake_viewer(speed)
+    start = clock.now
+    for first in range(0, len(log), 250):  # four blocks, as a streaming runner would send them
+        live.append(log_block(log, first, first + 250))
+    live.close()
+    elapsed = clock.now - start
+    assert elapsed == pytest.approx((log["t"][-1] - log["t"][0]) / speed, abs=1e-9)
+    frames = len(handles[0].synced)
+    expected = viewer.FRAME_RATE_HZ * log["t"][-1] / speed
+    assert expected <= frames <= expected + 12  # + the last pose of each block
+    assert handles[0].closed
+
+
+def test_each_frame_shows_the_logged_pose_of_its_tick() -> None:
+    log = synthetic_log(0.2, 2000.0)
+    live, _, handles = _fake_viewer()
+    live.append(log)
+    shown = np.array(handles[0].synced)
+    rows = [np.flatnonzero((log["qpos"] == q).all(axis=1)) for q in shown]
+    assert all(len(r) for r in rows)  # every frame is a logged tick's qpos
+    ticks = [r[0] for r in rows]
+    assert ticks == sorted(ticks) and ticks[-1] == len(log) - 1
+    assert handles[0].user_scn.ngeom > 10  # the desired path and the trail are drawn
+
+
+def test_closing_the_window_skips_the_rest_at_once() -> None:
+    log = synthetic_log(2.0, 1000.0)
+    live, clock, handles = _fake_viewer(close_after=5)
+    start = clock.now
+    live.append(log)
+    assert len(handles[0].synced) == 5
+    assert clock.now - start < 0.1  # no waiting for frames nobody sees
+    assert not live.is_running()
+
+
+def test_a_log_without_qpos_is_shown_from_its_arm_angles() -> None:
+    log = synthetic_log(0.1, 2000.0)
+    expected = log["qpos"].copy()
+    log.arrays["qpos"][:] = np.nan  # as a run with record_qpos=False leaves it
+    live, _, handles = _fake_viewer()
+    live.append(log)
+    np.testing.assert_allclose(handles[0].synced[-1], expected[-1], atol=1e-9)
+
+
+def test_invalid_speed_and_append_after_close_are_refused() -> None:
+    with pytest.raises(ConfigError, match="speed"):
+        viewer.LiveViewer(speed=0.0)
+    live, _, _ = _fake_viewer()
+    live.close()
+    with pytest.raises(ConfigError, match="closed"):
+        live.append(synthetic_log(0.01, 1000.0))
+
+
+# --- a real window under Xvfb ------------------------------------------------------------------
+
+
+def _read_xwd(path: Path) -> np.ndarray:
+    """(H, W, 3) RGB of an XWD file (Xvfb's ``-fbdir`` framebuffer)."""
+    raw = path.read_bytes()
+    header = struct.unpack(">25I", raw[:100])
+    header_size, width, height = header[0], header[4], header[5]
+    byte_order, bits_per_pixel, bytes_per_line, ncolors = (
+        header[7],
+        header[11],
+        header[12],
+        header[19],
+    )
+    offset = header_size + 12 * ncolors
+    pixels = np.frombuffer(raw, np.uint8, count=bytes_per_line * height, offset=offset)
+    pixels = pixels.reshape(height, bytes_per_line)[:, : width * bits_per_pixel // 8]
+    pixels = pixels.reshape(height, width, bits_per_pixel // 8)
+    return pixels[..., [2, 1, 0]] if byte_order == 0 else pixels[..., [1, 2, 3]]
+
+
+def _robot_orange(img: np.ndarray) -> np.ndarray:
+    """Pixels of the upper arms' orange (rgba 0.85 0.45 0.1), lit or shaded."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)
+
+
+@pytest.fixture(scope="module")
+def xvfb(tmp_path_factory):
+    """An Xvfb server whose screen is readable as a file: (DISPLAY, framebuffer path)."""
+    if shutil.which("xvfb-run") is None or shutil.which("Xvfb") is None:
+        pytest.skip("needs Xvfb (apt-get install xvfb)")
+    fbdir = tmp_path_factory.mktemp("xvfb")
+    read, write = os.pipe()
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-fbdir", str(fbdir)],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        display = pipe.readline().strip()
+    if not display:
+        server.kill()
+        pytest.skip("Xvfb did not start")
+    yield f":{display}", fbdir / "Xvfb_screen0"
+    server.terminate()
+    server.wait(timeout=10)
+
+
+def _watch_screen(command: list[str], display: str, screen: Path, timeout_s: float = 120.0):
+    """Runs ``command`` on the display; returns (process result, most orange screen seen)."""
+    env = dict(os.environ, DISPLAY=display)
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    best, best_count = None, -1
+    deadline = time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < deadline:
+        img = _read_xwd(screen)
+        count = int(_robot_orange(img).sum())
+        if count > best_count:
+            best, best_count = img.copy(), count
+        time.sleep(0.2)
+    if proc.poll() is None:
+        proc.kill()
+    out, err = proc.communicate()
+    return proc.returncode, err.decode(errors="replace"), best
+
+
+def _assert_robot_on_screen(img: np.ndarray) -> None:
+    assert img is not None
+    orange = _robot_orange(img)
+    assert orange.sum() > 2000  # the upper arms
+    ys, xs = np.nonzero(orange)
+    assert xs.max() - xs.min() > 100  # more than one arm, across the picture
+    assert img.std(axis=(0, 1)).mean() > 20.0
+
+
+def test_view_replays_a_run_in_a_real_window_that_shows_the_robot(xvfb, tmp_path) -> None:
+    display, screen = xvfb
+    run_dir = tmp_path / "run"
+    synthetic_log(0.5, 2000.0).save(run_dir / "log.npz")
+    command = [sys.executable, "-m", "delta_arc", "view", str(run_dir), "--speed", "0.1"]
+    code, err, img = _watch_screen([*command, "--exit-at-end"], display, screen)
+    assert code == 0, err[-2000:]
+    assert "showed" in err
+    _assert_robot_on_screen(img)
+
+
+def test_simulate_viewer_shows_the_run_in_a_real_window(xvfb, tmp_path) -> None:
+    display, screen = xvfb
+    command = [
+        sys.executable,
+        "-m",
+        "delta_arc",
+        "simulate",
+        "--out",
+        str(tmp_path / "sim"),
+        "--duration",
+        "0.3",
+        "--no-video",
+        "--no-rrd",
+        "--no-figures",
+        "--quiet",
+        "--viewer",
+        "--viewer-speed",
+        "0.1",
+    ]
+    code, err, img = _watch_screen(command, display, screen, timeout_s=180.0)
+    assert code == 0, err[-2000:]
+    _assert_robot_on_screen(img)
+    assert (tmp_path / "sim" / "summary.json").is_file()
