@@ -37,6 +37,7 @@ def test_quick_reproduction_writes_table2_all_ten_figures_and_the_report(quick):
     assert len(rows) == 6 and rows[0].startswith("beta1,beta2,beta3,gamma_opt")
     for name in FIGURES:
         assert (out / f"{name}.png").stat().st_size > 10_000, name
+        assert (out / f"{name}.pdf").read_bytes().startswith(b"%PDF"), name  # vector beside
     assert (out / "monte_carlo.png").exists() and (out / "theorem1_bound.png").exists()
 
 
@@ -55,6 +56,33 @@ def test_report_names_every_claim_with_a_verdict(quick):
     assert "main/run.rrd" in report  # link to the main run's recording
     # Table 2 is exact even in quick mode.
     assert all(c["holds"] for c in claims if c["source"] == "Table 2")
+
+
+def test_quick_report_says_its_verdicts_are_indicative_and_why_they_can_differ(quick) -> None:
+    _, out = quick
+    report = (out / "report.md").read_text()
+    claims = json.loads((out / "claims.json").read_text())
+    held = sum(c["holds"] for c in claims)
+    assert f"indicative: {held} of {len(claims)} claims hold in the quick run" in report
+    rows = [line for line in report.splitlines() if line.startswith("| ") and "Sec." in line]
+    assert rows and all(line.rstrip(" |").endswith("(indicative)") for line in rows)
+    assert "## Why quick and full can disagree" in report
+    assert "cannot show behaviour after 4 s" in report
+    for c in claims:  # every run-length-dependent claim says why
+        if c["source"] not in ("Table 2", "Sec. 5.1"):
+            assert c["quick_caveat"], c["claim"]
+
+
+def test_report_cites_only_the_repository_and_carries_provenance(quick) -> None:
+    from delta_arc import provenance
+
+    _, out = quick
+    report = (out / "report.md").read_text()
+    assert "shared/" not in report and "paper-notes" not in report
+    assert "docs/paper.md" in report
+    section = report.split("## Provenance", 1)[1]
+    assert f"delta_arc {provenance.package_version()}" in section
+    assert "scenario sha256" in section and "mujoco" in section and "command line" in section
 
 
 def test_monte_carlo_draws_are_seeded_and_inside_the_fuzzy_supports():
