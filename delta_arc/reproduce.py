@@ -568,6 +568,10 @@ QUICK_CAVEATS = {
     "rho_hat decreases after 4 s (leakage)": (
         "a 1.5 s run cannot show behaviour after 4 s: its maximum is simply its last value"
     ),
+    "C1 + C2 cannot follow the path and goes far away; C1 + C2 + C3 tracks it approximately": (
+        "C1 + C2 fails at 0.40 s inside a 1.5 s run too, but the ARC's error after 1 s is taken "
+        "over 0.5 s only"
+    ),
     "larger gamma_opt gives better performance": (
         "the rms error after 1 s is taken over 0.5 s of a 1.5 s run, still partly transient"
     ),
