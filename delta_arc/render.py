@@ -384,22 +384,23 @@ class _Overlay:
         except (ImportError, OSError):  # no FreeType or no font file: Pillow's bitmap font
             self.font = ImageFont.load_default()
         self.size = size
+        from PIL import Image, ImageDraw
+
+        self._measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
 
     def draw(self, frame: np.ndarray, lines) -> np.ndarray:
         """``frame`` (H, W, 3) uint8 with ``lines`` written on it (a new array)."""
         from PIL import Image, ImageDraw
 
         pad = max(2, self.size // 3)
-        image = Image.fromarray(frame)
-        draw = ImageDraw.Draw(image)
         text = "\n".join(lines)
-        left, top, right, bottom = draw.multiline_textbbox((pad, pad), text, font=self.font)
-        box = (0, 0, min(frame.shape[1], right + pad), min(frame.shape[0], bottom + pad))
-        out = np.array(image)
-        out[box[1] : box[3], box[0] : box[2]] //= 3  # darken behind the text
-        image = Image.fromarray(out)
-        ImageDraw.Draw(image).multiline_text((pad, pad), text, font=self.font, fill=(255, 255, 255))
-        return np.asarray(image)
+        _, _, right, bottom = self._measure.multiline_textbbox((pad, pad), text, font=self.font)
+        height, width = min(frame.shape[0], bottom + pad), min(frame.shape[1], right + pad)
+        out = np.array(frame)
+        corner = Image.fromarray(out[:height, :width] // 3)  # darken behind the text
+        ImageDraw.Draw(corner).multiline_text((pad, pad), text, font=self.font, fill="white")
+        out[:height, :width] = np.asarray(corner)
+        return out
 
 
 def _add_polyline(scene, points: np.ndarray, rgba: np.ndarray, width_px: float) -> None:
