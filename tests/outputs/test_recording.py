@@ -105,10 +105,12 @@ def test_recording_holds_robot_bodies_with_shapes_paths_target_and_run_text(info
     assert "/robot/platform/cylinders" in paths
     assert "/robot/base/boxes" in paths
     assert not any("carriage" in p for p in paths)  # no geoms, nothing to draw
-    for entity in (recording.DESIRED_PATH, recording.ACTUAL_PATH):
-        e = info.entity(entity)
-        assert (e.rows, e.static_rows) == (0, 1)
-        assert "LineStrips3D:strips" in e.components
+    desired = info.entity(recording.DESIRED_PATH)
+    assert (desired.rows, desired.static_rows) == (0, 1)
+    assert "LineStrips3D:strips" in desired.components
+    actual = info.entity(recording.ACTUAL_PATH)  # a trail on the time line, style static
+    assert actual.rows > 1 and actual.static_rows == 1
+    assert "LineStrips3D:strips" in actual.components
     assert "TextDocument:text" in info.entity(recording.SUMMARY).components
     assert info.blueprint
 
@@ -366,3 +368,105 @@ def test_writing_leaves_the_global_rerun_recording_alone(log, tmp_path) -> None:
     assert rr.get_global_data_recording() is before
     ids = {recording.read_recording(tmp_path / n).recording_id for n in ("a.rrd", "b.rrd")}
     assert len(ids) == 2
+
+
+def test_writer_fed_in_blocks_gives_the_rows_of_a_one_shot_recording(log, rrd, tmp_path) -> None:
+    path = tmp_path / "blocks.rrd"
+    with recording.RecordingWriter(path, log.meta) as writer:
+        for start in range(0, len(log), 120):
+            writer.append(recording.log_block(log, start, start + 120))
+        writer.close(log.meta["summary"])
+    blocks, whole = recording.read_recording(path), recording.read_recording(rrd)
+    assert [e.path for e in blocks.entities] == [e.path for e in whole.entities]
+    for series in recording.TIME_SERIES:
+        assert blocks.entity(series.entity).rows == len(log)
+    # Each block also shows the pose at its last tick: a few more pose rows, never fewer.
+    assert blocks.entity("robot/platform").rows >= whole.entity("robot/platform").rows
+    assert blocks.summary == whole.summary
+    np.testing.assert_array_equal(
+        _columns(path, "/plots/torque/tau", "Scalars:scalars"),
+        _columns(rrd, "/plots/torque/tau", "Scalars:scalars"),
+    )
+
+
+def test_a_block_that_starts_before_the_last_tick_is_refused(log, tmp_path) -> None:
+    with recording.RecordingWriter(tmp_path / "r.rrd", log.meta) as writer:
+        writer.append(recording.log_block(log, 0, 100))
+        with pytest.raises(RecordingError, match="block starting"):
+            writer.append(recording.log_block(log, 50, 150))
+
+
+def test_actual_path_is_a_trail_that_grows_with_time_and_ends_at_the_last_position(
+    log, rrd
+) -> None:
+    lengths, last = [], None
+    for chunk in RrdReader(rrd).stream().to_chunks():
+        if chunk.entity_path == "/" + recording.ACTUAL_PATH and not chunk.is_static:
+            for row in chunk.to_record_batch().column("LineStrips3D:strips").to_pylist():
+                lengths.append(len(row[0]))
+                last = np.array(row[0][-1])
+    assert lengths == list(range(1, len(lengths) + 1))  # one more point per pose frame
+    np.testing.assert_allclose(last, log["platform_pos"][-1], atol=1e-6)
+
+
+def test_recording_carries_provenance_as_a_document_and_values(info) -> None:
+    from delta_arc.outputs import provenance
+
+    entity = info.entity(recording.PROVENANCE)
+    assert "TextDocument:text" in entity.components
+    assert {"delta_arc", "git_commit", "libraries", "command_line"} <= set(entity.components)
+    assert provenance.package_version()
+
+
+# --- the recording as a user sees it: the native viewer's screenshot -----------------------------
+
+
+def _orange(img: np.ndarray) -> np.ndarray:
+    """Pixels of the robot's orange upper arms (rgba 0.85 0.45 0.1), lit or shaded."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)
+
+
+@pytest.mark.skipif(
+    shutil.which("xvfb-run") is None, reason="needs xvfb-run (apt-get install xvfb)"
+)
+def test_native_viewer_draws_the_robot_and_the_plots_of_a_short_run(tmp_path) -> None:
+    from PIL import Image
+
+    from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
+    from delta_arc.sim import scenario as sc
+
+    scenario = sc.load("paper").with_overrides({"run.duration": 0.5})
+    _, written = simulate_to_directory(scenario, tmp_path, Outputs(figures=False, video=False))
+    shot = tmp_path / "shot.png"
+    done = subprocess.run(
+        [
+            "xvfb-run",
+            "-a",
+            "-s",
+            "-screen 0 1600x1000x24",
+            _rerun_cli(),
+            str(written["rrd"]),
+            "--window-size",
+            "1600x1000",
+            "--screenshot-to",
+            str(shot),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        check=False,
+    )
+    assert done.returncode == 0 and shot.is_file(), done.stderr[-2000:]
+    img = np.asarray(Image.open(shot).convert("RGB"))
+    h, w, _ = img.shape
+    # The default blueprint: the 3-D view top left (2/5 of the width), the plots on the right.
+    view_3d = img[int(0.08 * h) : int(0.55 * h), int(0.01 * w) : int(0.38 * w)]
+    plots = img[int(0.08 * h) : int(0.72 * h), int(0.42 * w) : int(0.99 * w)]
+    assert _orange(view_3d).mean() > 0.005  # the upper arms are drawn
+    assert view_3d.std(axis=(0, 1)).mean() > 15.0  # more than an empty background
+    # Each arm's series colour appears in the plots (the lines, not just their legends).
+    for colour in recording._ARM_COLORS:
+        close = np.abs(plots.astype(int) - colour).max(axis=2) < 40
+        assert close.mean() > 2e-4, colour
+    assert plots.std(axis=(0, 1)).mean() > 10.0
