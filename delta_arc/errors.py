@@ -149,3 +149,104 @@ class RecordingError(DeltaArcError):
 
 class DependencyError(DeltaArcError, ImportError):
     """An optional dependency or system library is missing; names what to install."""
+
+
+class OutputError(DeltaArcError):
+    """An output path cannot be written (exists, is a file, not writable, taken by another run).
+
+    Attributes:
+        path: The output path.
+        problem: What is wrong with it.
+        hint: How to fix it.
+    """
+
+    def __init__(self, path: Any, problem: str, hint: str = "") -> None:
+        self.path = str(path)
+        self.problem = problem
+        self.hint = hint
+        message = f"{self.path}: {problem}"
+        if hint:
+            message += f"; {hint}"
+        super().__init__(message)
+
+
+class InputFileError(DeltaArcError):
+    """An input file (scenario, sweep spec, log) cannot be read or is not what it should be.
+
+    Attributes:
+        path: The input file.
+        problem: What is wrong with it.
+        hint: How to fix it.
+    """
+
+    def __init__(self, path: Any, problem: str, hint: str = "") -> None:
+        self.path = str(path)
+        self.problem = problem
+        self.hint = hint
+        message = f"{self.path}: {problem}"
+        if hint:
+            message += f"; {hint}"
+        super().__init__(message)
+
+
+class ResourceError(DeltaArcError):
+    """A run needs more memory or disk than there is (estimated before any work starts).
+
+    Attributes:
+        resource: ``"memory"`` or ``"disk"``.
+        needed: Bytes the run would need.
+        available: Bytes available.
+        hint: How to make the run fit.
+    """
+
+    def __init__(self, resource: str, needed: float, available: float, hint: str = "") -> None:
+        self.resource = resource
+        self.needed = float(needed)
+        self.available = float(available)
+        self.hint = hint
+        message = (
+            f"not enough {resource}: the run needs about {_bytes(self.needed)}, "
+            f"{_bytes(self.available)} available"
+        )
+        if hint:
+            message += f"; {hint}"
+        super().__init__(message)
+
+
+class SweepMismatch(DeltaArcError):
+    """A sweep directory holds another sweep than the one asked for.
+
+    Attributes:
+        path: The sweep directory.
+        found: ``"name (hash)"`` of the sweep recorded there.
+        given: ``"name (hash)"`` of the sweep asked for.
+    """
+
+    def __init__(self, path: Any, found: str, given: str) -> None:
+        self.path = str(path)
+        self.found = found
+        self.given = given
+        super().__init__(
+            f"{self.path} holds sweep {found}, not {given}; use another --out, or --overwrite "
+            "to start it over"
+        )
+
+
+class NotConfirmed(DeltaArcError):
+    """A large piece of work was not confirmed (no terminal to ask, no ``--yes``).
+
+    Attributes:
+        what: The work, in words (``"10000 points, about 2.1 h"``).
+    """
+
+    def __init__(self, what: str, hint: str = "pass --yes to run it without asking") -> None:
+        self.what = what
+        super().__init__(f"not confirmed: {what}; {hint}")
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if abs(n) < 1000 or unit == "TB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} TB"  # pragma: no cover

@@ -24,18 +24,31 @@ qpos                   (T, nq)   MuJoCo qpos of the robot (closed-form for ``ode
 =====================  ========  ====================================================
 
 ``meta`` holds the run's parameters (JSON-serialisable) and is saved alongside.
+
+A run streams its log to disk as it goes with `LogWriter`: one raw little-endian float64 file
+per channel in ``log.stream/`` beside the final ``log.npz``, appended block by block, packed into
+``log.npz`` (zip streaming, one channel at a time) when the writer is closed. Memory stays flat in
+the duration, and a run killed at any time (even ``kill -9``) keeps every appended block:
+`RunLog.load` reads a partial stream (give it the run directory, the ``log.stream`` directory or
+the missing ``log.npz`` beside it) and reports the rows found in ``meta["stream"]``.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import secrets
+import shutil
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from delta_arc.errors import DeltaArcError
+from delta_arc.errors import DeltaArcError, InputFileError, OutputError
 
 #: channel -> trailing shape (``"nq"`` for the MuJoCo qpos width).
 CHANNELS: dict[str, tuple] = {
@@ -101,36 +114,304 @@ class RunLog:
     def save(self, path: str | Path) -> Path:
         """Writes the valid rows and ``meta`` to an ``.npz`` file; returns the path."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         data: dict[str, Any] = {name: self[name] for name in self.arrays}
         data["meta_json"] = np.array(json.dumps(self.meta, default=_jsonable))
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, **data)
-        tmp.replace(path)  # never leave a half-written log behind
+        tmp = _unique_tmp(path)  # per process: concurrent writers never share a temp file
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(tmp, **data)
+            tmp.replace(path)  # never leave a half-written log behind
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(path, f"cannot write the log ({_os_reason(exc)})") from None
         return path
+
+    def rows(self, start: int, stop: int) -> RunLog:
+        """A log of the valid rows ``start:stop`` (views, no copy), e.g. a block for `LogWriter`."""
+        start, stop = max(0, start), min(stop, self.size)
+        arrays = {name: a[start:stop] for name, a in self.arrays.items()}
+        return RunLog(arrays=arrays, size=max(0, stop - start), meta=self.meta)
 
     @classmethod
     def load(cls, path: str | Path) -> RunLog:
-        """Reads a log written by `save`.
+        """Reads a log written by `save` or `LogWriter`, finished or partial.
+
+        Args:
+            path: A ``log.npz``; a run directory (its ``log.npz``, else its partial
+                ``log.stream/``); a ``log.stream`` directory; or a missing ``log.npz`` whose
+                ``log.stream/`` is beside it (a run that was killed).
+
+        Returns:
+            The log. One read from a partial stream has ``meta["stream"]`` =
+            ``{"partial": True, "rows": rows found, "path": the stream directory}``.
 
         Raises:
-            DeltaArcError: If the file is missing or is not a delta_arc log.
+            InputFileError: If there is no log there, or it is not a readable delta_arc log.
         """
         path = Path(path)
+        if path.is_dir():
+            if (path / "log.npz").is_file():
+                path = path / "log.npz"
+            elif (path / "log.stream").is_dir():
+                return _load_stream(path / "log.stream")
+            elif (path / _STREAM_META).is_file():
+                return _load_stream(path)
+            else:
+                raise InputFileError(
+                    path,
+                    "holds no log.npz (nor the log.stream/ of an unfinished run)",
+                    "give a run directory written by delta-arc simulate",
+                )
         if not path.is_file():
-            raise DeltaArcError(f"{path}: no such log file (expected a run's log.npz)")
+            stream = stream_path(path)
+            if stream.is_dir():
+                return _load_stream(stream)
+            raise InputFileError(path, "no such log file", "expected a run's log.npz")
         try:
             with np.load(path, allow_pickle=False) as npz:
                 missing = [c for c in CHANNELS if c not in npz.files]
                 if missing or "meta_json" not in npz.files:
-                    raise DeltaArcError(
-                        f"{path}: not a delta_arc run log (missing {', '.join(missing) or 'meta'})"
+                    raise InputFileError(
+                        path,
+                        f"not a delta_arc run log (missing {', '.join(missing) or 'meta'})",
+                        "give a log.npz written by delta-arc simulate",
                     )
                 arrays = {name: npz[name] for name in CHANNELS}
                 meta = json.loads(str(npz["meta_json"]))
-        except (OSError, ValueError) as exc:
-            raise DeltaArcError(f"{path}: cannot read it as a .npz run log ({exc})") from None
+        except DeltaArcError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            raise InputFileError(
+                path,
+                f"cannot read it as a .npz run log ({type(exc).__name__}: {exc})",
+                "the file is truncated or not a log; rerun delta-arc simulate to write it again",
+            ) from None
+        _check_lengths(path, arrays)
         return cls(arrays=arrays, size=len(arrays["t"]), meta=meta)
+
+
+def _check_lengths(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    lengths = {name: (a.shape[0] if a.ndim else -1) for name, a in arrays.items()}
+    if len(set(lengths.values())) != 1 or arrays["t"].ndim != 1:
+        raise InputFileError(path, f"channels of different lengths {lengths}", "not a run log")
+
+
+# --- streaming to disk ---------------------------------------------------------------------------
+
+_STREAM_META = "meta.json"  # written when the writer opens
+_STREAM_HEADER = "channels.json"  # written at the first block: dtype and trailing shapes
+_DTYPE = np.dtype("<f8")
+_COPY_CHUNK = 1 << 20  # bytes per read while packing the npz
+
+
+def stream_path(log_path: str | Path) -> Path:
+    """The stream directory of a log file: ``DIR/log.npz`` -> ``DIR/log.stream``."""
+    log_path = Path(log_path)
+    return log_path.with_name(log_path.name.removesuffix(".npz") + ".stream")
+
+
+def bytes_per_tick(nq: int) -> int:
+    """Bytes one logged tick takes in the stream (and uncompressed in the npz)."""
+    width = sum(math.prod(nq if s == "nq" else s for s in shape) for shape in CHANNELS.values())
+    return width * _DTYPE.itemsize
+
+
+class LogWriter:
+    """Streams a run's log to disk block by block; `close` packs it into ``log.npz``.
+
+    Each block's channels are appended to raw files in ``log.stream/`` (unbuffered, so a block
+    is on disk, for the operating system, once `append` returns): a process killed at any time
+    keeps every appended block, readable by `RunLog.load`. `close` packs the channels into the
+    ``.npz`` one at a time through zip streaming (memory flat in the length of the run), then
+    removes the stream. The result reads exactly like a log written by `RunLog.save`.
+
+    Args:
+        path: The final ``log.npz``; its stream goes to ``stream_path(path)``.
+        meta: Run parameters (JSON-serialisable); ``close`` adds ``meta["summary"]``.
+
+    Raises:
+        OutputError: If the stream cannot be created (or already exists).
+    """
+
+    def __init__(self, path: str | Path, meta: dict[str, Any] | None = None) -> None:
+        self.path = Path(path)
+        self.stream = stream_path(self.path)
+        self.meta = dict(meta or {})
+        self.rows = 0
+        self._files: dict[str, Any] = {}
+        self._trailing: dict[str, tuple[int, ...]] = {}
+        self._closed = False
+        try:
+            self.stream.mkdir(parents=True)
+            _write_json(self.stream / _STREAM_META, self.meta)
+        except FileExistsError:
+            raise OutputError(
+                self.stream,
+                "a log stream is already there",
+                "write each run into a fresh directory",
+            ) from None
+        except OSError as exc:
+            raise OutputError(self.stream, f"cannot write the log ({_os_reason(exc)})") from None
+
+    def append(self, block: RunLog) -> None:
+        """Appends the ``block.size`` valid rows of every channel.
+
+        Raises:
+            DeltaArcError: After `close`, or for a block whose channels differ from the first's.
+            OutputError: If the disk refuses the write (full, removed).
+        """
+        if self._closed:
+            raise DeltaArcError(f"{self.path}: LogWriter.append after close")
+        n = int(block.size)
+        if n <= 0:
+            return
+        if not self._files:
+            self._open(block)
+        try:
+            for name, f in self._files.items():
+                rows = np.ascontiguousarray(block.arrays[name][:n], dtype=_DTYPE)
+                if rows.shape[1:] != self._trailing[name]:
+                    raise DeltaArcError(
+                        f"{self.path}: block channel {name} has rows of shape {rows.shape[1:]}, "
+                        f"the stream's are {self._trailing[name]}"
+                    )
+                view = memoryview(rows).cast("B")
+                while view:  # unbuffered raw writes may be partial
+                    view = view[f.write(view) :]
+        except OSError as exc:
+            raise OutputError(self.stream, f"cannot write the log ({_os_reason(exc)})") from None
+        self.rows += n
+
+    def _open(self, block: RunLog) -> None:
+        missing = [c for c in CHANNELS if c not in block.arrays]
+        if missing:
+            raise DeltaArcError(f"{self.path}: block lacks channels {', '.join(missing)}")
+        self._trailing = {name: tuple(block.arrays[name].shape[1:]) for name in CHANNELS}
+        header = {"dtype": _DTYPE.str, "channels": {k: list(v) for k, v in self._trailing.items()}}
+        try:
+            _write_json(self.stream / _STREAM_HEADER, header)
+            self._files = {
+                name: open(self.stream / f"{name}.f8", "ab", buffering=0)  # noqa: SIM115
+                for name in CHANNELS
+            }
+        except OSError as exc:
+            raise OutputError(self.stream, f"cannot write the log ({_os_reason(exc)})") from None
+
+    def close(self, summary: dict[str, Any] | None = None) -> Path:
+        """Packs the stream into ``log.npz`` (with ``meta["summary"]``) and removes the stream.
+
+        Call it exactly once, also after a divergence or Ctrl-C.
+
+        Returns:
+            The path of ``log.npz``.
+
+        Raises:
+            DeltaArcError: If called twice.
+            OutputError: If the npz cannot be written (the stream is then kept).
+        """
+        if self._closed:
+            raise DeltaArcError(f"{self.path}: LogWriter.close called twice")
+        self._closed = True
+        for f in self._files.values():
+            f.close()
+        if summary is not None:
+            self.meta["summary"] = summary
+        trailing = self._trailing or {
+            name: tuple(0 if s == "nq" else s for s in shape) for name, shape in CHANNELS.items()
+        }
+        tmp = _unique_tmp(self.path)
+        try:
+            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+                for name, shape in trailing.items():
+                    header = {
+                        "descr": _DTYPE.str,
+                        "fortran_order": False,
+                        "shape": (self.rows, *shape),
+                    }
+                    nbytes = self.rows * math.prod(shape) * _DTYPE.itemsize
+                    with zf.open(f"{name}.npy", "w", force_zip64=True) as out:
+                        np.lib.format.write_array_header_1_0(out, header)
+                        if nbytes:
+                            with open(self.stream / f"{name}.f8", "rb") as src:
+                                _copy_exactly(src, out, nbytes)
+                meta_text = np.array(json.dumps(self.meta, default=_jsonable))
+                with zf.open("meta_json.npy", "w", force_zip64=True) as out:
+                    np.lib.format.write_array(out, meta_text, allow_pickle=False)
+            tmp.replace(self.path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(
+                self.path,
+                f"cannot write the log ({_os_reason(exc)})",
+                f"the streamed rows are kept in {self.stream}",
+            ) from None
+        shutil.rmtree(self.stream, ignore_errors=True)
+        return self.path
+
+
+def _copy_exactly(src, dst, nbytes: int) -> None:
+    while nbytes > 0:
+        chunk = src.read(min(_COPY_CHUNK, nbytes))
+        if not chunk:
+            raise OSError(f"stream file {src.name} ended early")
+        dst.write(chunk)
+        nbytes -= len(chunk)
+
+
+def _load_stream(stream: Path) -> RunLog:
+    """The rows a `LogWriter` appended to ``stream`` (complete rows of every channel)."""
+    try:
+        meta = json.loads((stream / _STREAM_META).read_text())
+        header_path = stream / _STREAM_HEADER
+        if header_path.is_file():
+            header = json.loads(header_path.read_text())
+            trailing = {name: tuple(header["channels"][name]) for name in CHANNELS}
+            dtype = np.dtype(header["dtype"])
+        else:  # killed before the first block
+            trailing = {n: tuple(0 if s == "nq" else s for s in sh) for n, sh in CHANNELS.items()}
+            dtype = _DTYPE
+        widths = {name: math.prod(shape) for name, shape in trailing.items()}
+        files = {name: stream / f"{name}.f8" for name in CHANNELS}
+        rows = (
+            min(
+                (files[n].stat().st_size // (w * dtype.itemsize) if files[n].is_file() else 0)
+                for n, w in widths.items()
+                if w
+            )
+            if header_path.is_file()
+            else 0
+        )
+        arrays = {}
+        for name, shape in trailing.items():
+            count = rows * widths[name]
+            data = (
+                np.fromfile(files[name], dtype=dtype, count=count) if count else np.empty(0, dtype)
+            )
+            arrays[name] = data.reshape(rows, *shape).astype(float, copy=False)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputFileError(
+            stream,
+            f"cannot read it as a delta_arc log stream ({type(exc).__name__}: {exc})",
+            "give the log.stream/ directory of a run",
+        ) from None
+    meta = dict(meta)
+    meta["stream"] = {"partial": True, "rows": rows, "path": str(stream)}
+    return RunLog(arrays=arrays, size=rows, meta=meta)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = _unique_tmp(path)
+    tmp.write_text(json.dumps(data, default=_jsonable))
+    tmp.replace(path)
+
+
+def _unique_tmp(path: Path) -> Path:
+    """A temporary name beside ``path``, unique per process and call."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}{path.suffix}")
+
+
+def _os_reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
 
 
 def _jsonable(x: Any) -> Any:
