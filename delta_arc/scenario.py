@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_arc import _validate as v
-from delta_arc.errors import ConfigError, UnknownNameError
+from delta_arc.errors import ConfigError, InputFileError, UnknownNameError
 from delta_arc.geometry import HOME_DELTA
 from delta_arc.uncertainty import StribeckFriction, Uncertainty
 
@@ -52,6 +52,9 @@ class RunSettings:
         max_torque: Divergence limit on a commanded torque |tau_i| [N m] (the paper's stay
             below ~30; a controller sampled too slowly chatters with exploding torques).
         seed: Seed for anything random in the scenario (Monte Carlo draws).
+        log_rate_hz: Rows per second stored in the log; 0 (default) for every control tick,
+            else a rate that divides the control rate into whole ticks (e.g. 100 at 4000 Hz:
+            one row every 40 ticks).
     """
 
     duration: float = 10.0
@@ -64,10 +67,20 @@ class RunSettings:
     max_loop_closure_error: float = 1e-3
     max_torque: float = 1000.0
     seed: int = 0
+    log_rate_hz: float = 0.0
 
     def __post_init__(self) -> None:
         v.positive("run.duration", self.duration)
         v.positive("run.control_rate_hz", self.control_rate_hz)
+        if self.ticks() < 1:
+            raise ConfigError(
+                "run.duration",
+                self.duration,
+                f">= one control period ({self.control_dt:g} s at {self.control_rate_hz:g} Hz)",
+                "a shorter run logs nothing",
+            )
+        v.non_negative("run.log_rate_hz", self.log_rate_hz)
+        self.log_every()
         v.positive("run.physics_dt", self.physics_dt)
         v.one_of("run.plant", self.plant, PLANTS)
         v.one_of("run.loop", self.loop, LOOPS)
@@ -80,6 +93,36 @@ class RunSettings:
     def control_dt(self) -> float:
         """Control period [s]."""
         return 1.0 / self.control_rate_hz
+
+    def ticks(self) -> int:
+        """Control ticks of the run (the runner's count)."""
+        return int(math.floor(self.duration / self.control_dt + 1e-9))
+
+    def log_every(self) -> int:
+        """Control ticks per logged row (1 when ``log_rate_hz`` is 0).
+
+        Raises:
+            ConfigError: If ``log_rate_hz`` does not divide the control rate into whole ticks.
+        """
+        if self.log_rate_hz == 0:
+            return 1
+        ratio = self.control_rate_hz / self.log_rate_hz
+        n = round(ratio)
+        if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+            rate = self.control_rate_hz
+            choices = ", ".join(f"{rate / k:g}" for k in (1, 4, 10, 40, 100) if rate / k >= 1)
+            raise ConfigError(
+                "run.log_rate_hz",
+                self.log_rate_hz,
+                f"0 (every tick) or a rate dividing run.control_rate_hz={rate:g} into whole "
+                f"ticks (the ratio is {ratio:.4g})",
+                f"e.g. {choices} Hz",
+            )
+        return n
+
+    def logged_rows(self) -> int:
+        """Rows the log of a full run holds (every ``log_every()``-th tick, the first included)."""
+        return -(-self.ticks() // self.log_every())
 
     def substeps(self) -> int:
         """Physics steps per control period.
@@ -351,6 +394,10 @@ def from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
         UnknownNameError: For an unknown section or key.
         ConfigError: For an ill-typed value.
     """
+    if not isinstance(data, dict):
+        raise ConfigError(
+            "scenario", data, "a table of sections", 'e.g. {"run": {"duration": 2.0}}'
+        )
     defaults = Scenario(name=name)
     overrides: dict[str, Any] = {}
     for section, values in data.items():
@@ -375,13 +422,25 @@ def load(name_or_path: str | Path) -> Scenario:
 
     Raises:
         UnknownNameError: For a name that is neither shipped nor an existing file.
-        ConfigError: For a file that is not valid TOML.
+        ConfigError: For a file that is not valid TOML, or not a name or path at all.
+        InputFileError: For a file that cannot be read, is not UTF-8 text, or is empty.
     """
+    if not isinstance(name_or_path, str | Path) or not str(name_or_path):
+        raise ConfigError(
+            "scenario", name_or_path, "a shipped scenario name or a path to a .toml file",
+            f"shipped: {', '.join(shipped())}",
+        )  # fmt: skip
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.is_file():
         if not path.is_file():
             raise ConfigError("scenario", str(path), "an existing .toml file")
-        text, name = path.read_text(), path.stem
+        text, name = read_toml_text(path, "scenario"), path.stem
+        if not text.strip():
+            raise InputFileError(
+                path,
+                "the scenario file is empty (it would run the built-in defaults, not the paper's)",
+                "start from delta_arc/scenarios/paper.toml, or use --scenario paper",
+            )
     else:
         if str(name_or_path) not in shipped():
             raise UnknownNameError("scenario", str(name_or_path), shipped())
@@ -392,6 +451,26 @@ def load(name_or_path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("scenario", str(name_or_path), f"valid TOML ({exc})") from None
     return from_dict(data, name=name)
+
+
+def read_toml_text(path: Path, what: str) -> str:
+    """The text of a TOML file, or one project error saying why it cannot be read.
+
+    Raises:
+        InputFileError: If the file cannot be read or is not UTF-8 text.
+    """
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(
+            path,
+            f"the {what} is not UTF-8 text (byte {exc.start}: {exc.reason})",
+            "give a TOML text file",
+        ) from None
+    except OSError as exc:
+        raise InputFileError(
+            path, f"cannot read the {what} ({exc.strerror or exc})", "check the path and its mode"
+        ) from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:

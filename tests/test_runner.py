@@ -237,10 +237,9 @@ def test_a_nan_torque_in_any_slot_is_a_divergence(slot):
         runner._check_torque(tau, 0.5, paper().run)
 
 
-@pytest.mark.parametrize("loop", ["compiled", "python"])
-def test_a_run_shorter_than_one_tick_logs_nothing(loop):
-    result = runner.run(paper(**{"run.duration": 0.0001, "run.loop": loop}))
-    assert result.log.size == 0 and not result.summary["diverged"]
+def test_a_run_shorter_than_one_tick_is_refused_before_it_runs():
+    with pytest.raises(ConfigError, match="run.duration.*one control period"):
+        paper(**{"run.duration": 0.0001})
 
 
 def test_changing_the_arc_parameters_changes_the_torque():
