@@ -637,9 +637,26 @@ def optimal_gain(
     def quartic(g: float) -> float:
         return lead * g**4 - linear * g - constant
 
-    low = theorem4_bound(b, omegas)  # quartic(low) < 0 there (and at 0)
-    high = 1.0 + max(abs(linear), constant) / lead  # Cauchy bound: every root lies below
-    return float(optimize.brentq(quartic, low, high, xtol=1e-14, rtol=4 * np.finfo(float).eps))
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            low = theorem4_bound(b, omegas)  # quartic(low) < 0 there (and at 0)
+            high = 1.0 + max(abs(linear), constant) / lead  # Cauchy bound: every root below
+            finite = np.all(np.isfinite(coeffs)) and np.all(np.isfinite([low, high]))
+            gamma = (
+                float(optimize.brentq(quartic, low, high, xtol=1e-14, rtol=4 * np.finfo(float).eps))
+                if finite
+                else math.nan
+            )
+    except (OverflowError, ValueError, ZeroDivisionError):  # float range exceeded inside
+        gamma = math.nan
+    if not math.isfinite(gamma):
+        raise ConfigError(
+            "beta",
+            b.as_tuple(),
+            "weights for which the design stays finite in double precision",
+            "only their ratios matter much: scale them towards 1 (e.g. 1 1 1)",
+        )
+    return gamma
 
 
 # --- the whole design ----------------------------------------------------------------------------
