@@ -12,10 +12,26 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from delta_arc.errors import DeltaArcError  # noqa: E402
 
+#: Exit status of a command whose output pipe was closed (128 + SIGPIPE, as a shell reports it).
+EXIT_BROKEN_PIPE = 141
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is one ``--help`` away)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Prints one line and exits with status 2."""
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+def _one_line(text: object) -> str:
+    """Collapses a message onto one line."""
+    return " ".join(str(text).split()) or "(no message)"
+
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """Builds the ``delta-arc`` parser with one subparser per subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="delta-arc",
         description="Adaptive robust control of a Delta robot under fuzzy uncertainty.",
     )
@@ -30,17 +46,63 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Runs the command line; returns the process exit status."""
+    """Runs the command line; returns the process exit status.
+
+    Every error a user can cause is one line on stderr and a non-zero status: 2 for the
+    project's errors and refused input, 1 for a foreign error (filesystem, decoding, memory;
+    ``DELTA_ARC_DEBUG=1`` adds its traceback), 130 for Ctrl-C, 141 for a closed output pipe.
+    """
     parser = get_argument_parser()
     args = parser.parse_args(argv)
+    prefix = f"delta-arc {args.command}"
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
     except DeltaArcError as exc:
-        print(f"delta-arc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(prefix, str(exc), 2)
     except KeyboardInterrupt:
-        print(f"delta-arc {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return _fail(prefix, "interrupted", 130, label="")
+    except BrokenPipeError:
+        _silence_stdout()
+        return _fail(prefix, "output closed early (broken pipe)", EXIT_BROKEN_PIPE)
+    except MemoryError:
+        return _fail(
+            prefix,
+            "out of memory; shorten run.duration or set run.log_rate_hz (e.g. 100)",
+            1,
+        )
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        return _fail(prefix, f"{exc.strerror or exc}{where}; check the path and its mode", 1)
+    except UnicodeError as exc:
+        return _fail(prefix, f"a file is not UTF-8 text ({exc}); give a text file", 1)
+    except Exception as exc:  # the last line of defence: one line, traceback on request
+        if os.environ.get("DELTA_ARC_DEBUG"):
+            raise
+        return _fail(
+            prefix,
+            f"unexpected {type(exc).__name__}: {exc} (a bug: please report it; "
+            "DELTA_ARC_DEBUG=1 shows the traceback)",
+            1,
+        )
+
+
+def _fail(prefix: str, message: str, status: int, label: str = "error: ") -> int:
+    try:
+        print(f"{prefix}: {label}{_one_line(message)}", file=sys.stderr, flush=True)
+    except (BrokenPipeError, ValueError):
+        pass
+    return status
+
+
+def _silence_stdout() -> None:
+    """Points stdout at /dev/null so that the interpreter's last flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 # --- simulate ------------------------------------------------------------------------------------
@@ -71,7 +133,12 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
         help="override any scenario value, e.g. --set controller.gamma=12.54 (repeatable)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary table")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a non-empty --out whole (default: refuse it)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
     p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
     p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
@@ -109,9 +176,11 @@ def scenario_from_args(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from delta_arc.experiment import Outputs, simulate_to_directory
+    from delta_arc.experiment import Outputs, simulate_phases, simulate_to_directory
+    from delta_arc.progress import Progress
 
     scenario = scenario_from_args(args)
+    _check_video_options(args)
     outputs = Outputs(
         figures=not args.no_figures,
         rrd=not args.no_rrd,
@@ -126,8 +195,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "camera": args.camera,
         },
     )
+    display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
     result, written = simulate_to_directory(
-        scenario, args.out, outputs, progress=not args.quiet and sys.stderr.isatty()
+        scenario, args.out, outputs, progress=display, overwrite=args.overwrite
     )
     if not args.quiet:
         print(_format_summary(result.summary))
@@ -140,6 +210,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"delta-arc simulate: error: {result.divergence}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
+
+
+def _check_video_options(args: argparse.Namespace) -> None:
+    """Refuses bad video settings before the run instead of after it."""
+    if not args.video:
+        return
+    from delta_arc.render import VideoSettings
+
+    VideoSettings(
+        fps=args.fps,
+        width=args.video_width,
+        height=args.video_height,
+        camera=args.camera,
+        speed=args.speed,
+    )
 
 
 def _format_summary(summary: dict) -> str:
@@ -203,6 +288,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     from delta_arc import design
     from delta_arc.errors import ConfigError
 
+    if args.plot:
+        _check_plot_path(args.plot)
     if args.table2:
         if args.plot:
             raise ConfigError(
@@ -223,6 +310,22 @@ def _cmd_design(args: argparse.Namespace) -> int:
         _plot_design(result, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0
+
+
+def _check_plot_path(path: str) -> None:
+    """--plot names a writable .png file, checked before the design is computed."""
+    from pathlib import Path
+
+    from delta_arc.errors import ConfigError
+
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError("--plot", path, "a .png file path", f"e.g. --plot {target / 'J.png'}")
+    if target.suffix.lower() != ".png":
+        raise ConfigError("--plot", path, "a file name ending in .png", f"e.g. {target}.png")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError("--plot", path, "a path in an existing, writable directory")
 
 
 def _kappa0(text: str) -> float:
@@ -543,11 +646,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (see render.py)
     from delta_arc import render
+    from delta_arc.errors import ConfigError
     from delta_arc.runlog import RunLog
 
-    source = Path(args.run_dir)
-    log_path = source if source.is_file() else source / "log.npz"
-    log = RunLog.load(log_path)
     settings = render.VideoSettings(
         fps=args.fps,
         width=args.width,
@@ -557,7 +658,22 @@ def _cmd_render(args: argparse.Namespace) -> int:
         show_paths=not args.no_paths,
         quality=args.quality,
     )
-    out = Path(args.out) if args.out else log_path.parent / "video.mp4"
+    source = Path(args.run_dir)
+    run_dir = source if source.is_dir() else source.parent
+    out = Path(args.out) if args.out else run_dir / "video.mp4"
+    if out.is_dir():
+        raise ConfigError("--out", args.out, "a video file, not a directory", f"e.g. {out}/x.mp4")
+    if out.suffix.lower() != ".mp4":
+        raise ConfigError("--out", str(out), "a file name ending in .mp4 (H.264)")
+    render.check_video_path(out)
+    log = RunLog.load(source)
+    partial = log.meta.get("stream")
+    if partial:
+        print(
+            f"delta-arc render: reading the unfinished log stream {partial['path']} "
+            f"({partial['rows']} rows)",
+            file=sys.stderr,
+        )
     path = render.render_video(log, out, settings)
     print(f"wrote {path}", file=sys.stderr)
     return 0

@@ -202,12 +202,14 @@ def render_video(
         The written path.
 
     Raises:
-        ConfigError: If the size exceeds the scene's offscreen framebuffer, or the log is empty.
+        ConfigError: If the size exceeds the scene's offscreen framebuffer, the log is empty, or
+            ``path`` is a directory or not in a writable directory (checked first).
         UnknownNameError: If the camera does not exist.
         DependencyError: If no OpenGL backend works (says what to install).
     """
     settings = settings or VideoSettings()
     path = Path(path)
+    check_video_path(path)
     if len(log) == 0:
         raise ConfigError("log", "0 rows", "at least one tick to render")
     model_path = Path(model_path or mjcf.model_path(log.meta.get("variant", "distributed")))
@@ -239,6 +241,22 @@ def render_video(
             )
         failures.append(f"{where}: {problem}")
     return _render_in_subprocess(log, path, settings, model_path, failures)
+
+
+def check_video_path(path: str | Path) -> None:
+    """Refuses a video path that cannot be written, before any frame is rendered.
+
+    Raises:
+        ConfigError: If ``path`` is a directory, or its directory is missing or not writable.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(
+            "video path", str(path), "a file, not a directory", f"e.g. {path / 'video.mp4'}"
+        )
+    parent = path.parent
+    if parent.exists() and not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
+        raise ConfigError("video path", str(path), "a file in a writable directory")
 
 
 #: The first in-process Renderer failure, if any: after a failed GL context MuJoCo aborts the
@@ -298,7 +316,7 @@ def _render(renderer, model, log: RunLog, path: Path, settings: VideoSettings) -
     grid = np.unique(np.linspace(0, len(log) - 1, MAX_PATH_SEGMENTS + 1).round().astype(int))
     camera = -1 if settings.camera == FREE_CAMERA else settings.camera
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp" + (path.suffix or ".mp4"))
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}" + (path.suffix or ".mp4"))
     writer = imageio_ffmpeg.write_frames(
         str(tmp),
         (settings.width, settings.height),
