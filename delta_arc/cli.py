@@ -470,8 +470,19 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
         "--workers", type=int, metavar="N", help="processes or local Dask workers (default: cores)"
     )
     p.add_argument("--resume", action="store_true", help="skip the points already done in --out")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start over in an --out that holds another sweep (default: refuse it)",
+    )
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run a large sweep without asking (for scripts; without a terminal and without "
+        "--yes a large sweep is refused)",
+    )
     p.add_argument("--save-logs", action="store_true", help="keep each point's log.npz")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary")
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -492,14 +503,34 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     executor = args.executor or ("dask" if args.dask else "process")
     address = args.dask or ("local" if executor == "dask" else None)
+
+    def confirm(plan) -> bool:
+        if not args.quiet:
+            print(f"delta-arc {plan.describe()}", file=sys.stderr)
+        if not plan.is_large or args.yes:
+            return True
+        if not sys.stdin.isatty():
+            from delta_arc.errors import NotConfirmed
+
+            raise NotConfirmed(
+                plan.describe(), "no terminal to ask on: pass --yes to run it (or fewer points)"
+            )
+        try:
+            answer = input(f"{plan.describe()}: run it? [y/N] ")
+        except EOFError:
+            answer = ""
+        return answer.strip().lower() in ("y", "yes")
+
     result = sweep.run_sweep(
         spec,
         args.out,
         executor=executor,
         dask=address,
         resume=args.resume,
-        progress=not args.quiet,
+        progress=not args.quiet and sys.stderr.isatty(),
         max_workers=args.workers,
+        overwrite=args.overwrite,
+        confirm=confirm,
     )
     if not args.quiet:
         print(sweep.format_result(result))
@@ -554,12 +585,18 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if args.no_video:
         settings = dataclasses.replace(settings, video=False)
     executor = "dask" if args.dask and args.executor == "process" else args.executor
+    live = not args.quiet and sys.stderr.isatty()
+    if not args.quiet and not live:
+        mode = "quick" if args.quick else "full"
+        print(
+            f"delta-arc reproduce: running the {mode} reproduction into {args.out}", file=sys.stderr
+        )
     result = reproduce(
         args.out,
         settings,
         executor=executor,
         dask=args.dask,
-        progress=not args.quiet and sys.stderr.isatty(),
+        progress=live,
     )
     held = sum(c.holds for c in result.claims)
     print(f"{held} of {len(result.claims)} claims hold; wall time {result.wall_time_s:.1f} s")

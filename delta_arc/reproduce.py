@@ -142,7 +142,9 @@ def _batch(
 
     labels = list(points)
     spec = sweep.SweepSpec(base=base, points=[points[k] for k in labels], save_logs=save_logs)
-    result = sweep.run_sweep(spec, out_dir, executor=executor, dask=dask, progress=progress)
+    result = sweep.run_sweep(  # the reproduction owns its directories: rerun over them
+        spec, out_dir, executor=executor, dask=dask, progress=progress, overwrite=True
+    )
     out: dict[str, tuple[dict[str, Any], RunLog | None]] = {}
     for label, row in zip(labels, result.rows_in_spec_order(), strict=True):
         if row is None:  # interrupted before this point ran
@@ -224,7 +226,11 @@ def reproduce(
     # The main run: figures 3-5, recording and video.
     main_scenario = base.with_overrides({"run.duration": settings.duration})
     main_result, main_files = simulate_to_directory(
-        main_scenario, out / "main", Outputs(video=settings.video), progress=progress
+        main_scenario,
+        out / "main",
+        Outputs(video=settings.video),
+        progress=progress,
+        overwrite=True,
     )
     main_log = main_result.log
     extra["main_summary"] = main_result.summary

@@ -30,15 +30,20 @@ the process or dask executor needs an ``if __name__ == "__main__":`` guard.
 Output directory::
 
     results.csv, results.parquet   one row per point, sorted by point_id
-    spec.json                      the sweep as run
+    spec.json                      the sweep as run, with its ``spec_hash`` (its identity)
     points/<point_id>/summary.json the run's summary (its presence marks the point done)
     points/<point_id>/point.json   index, overrides and the full scenario of the point
     points/<point_id>/failed.json  error and traceback of a point that raised
 
-A point's id is its index in the expansion order and a hash of its full scenario
-(``0007-3f2a9c1d``): ``resume=True`` skips every point whose directory holds a summary, and a
-point whose scenario changed (other base, other ``set``) gets a new id and runs again. Failed
-points are not done: a resumed sweep retries them.
+A point's id is its index in the expansion order and the full SHA-256 of its scenario
+(``0007-3f2a9c1d...``, 64 hex digits: no two distinct scenarios share one): ``resume=True`` skips
+every point whose directory holds a complete summary. Failed points, and points whose summary
+lacks a metric, are not done: a resumed sweep reruns them.
+
+A sweep directory keeps its identity: ``spec.json`` records the spec's hash, and a sweep into a
+directory of another spec (``resume`` or not) is refused unless ``overwrite`` is given (which
+starts it over). Nothing is written before the executor is up, and process-pool workers end
+when the sweep's process dies (even by ``kill -9``).
 """
 
 from __future__ import annotations
@@ -55,7 +60,7 @@ import shutil
 import time
 import tomllib
 import traceback
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -65,7 +70,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from delta_arc import scenario as sc
-from delta_arc.errors import ConfigError, DeltaArcError, DependencyError, UnknownNameError
+from delta_arc.errors import (
+    ConfigError,
+    DeltaArcError,
+    DependencyError,
+    NotConfirmed,
+    OutputError,
+    SweepMismatch,
+    UnknownNameError,
+)
 
 if TYPE_CHECKING:
     from delta_arc.runlog import RunLog
@@ -76,6 +89,26 @@ STATUSES = ("ok", "diverged", "failed")
 #: Columns that depend on the machine and its load, not on the scenario: they are kept in the
 #: table but differ between otherwise identical executions.
 WALL_CLOCK_COLUMNS = ("wall_time_s", "realtime_factor")
+
+#: Keys a stored point summary must hold for the point to count as done on resume.
+REQUIRED_SUMMARY_KEYS = (
+    "diverged",
+    "final_time_s",
+    "rms_joint_error_rad_after_1s",
+    "max_joint_error_rad_after_1s",
+    "max_rho_hat",
+    "max_abs_torque_nm",
+    "wall_time_s",
+)
+
+#: A sweep above either limit asks for confirmation (`SweepPlan.is_large`).
+LARGE_SWEEP_POINTS = 1000
+LARGE_SWEEP_SECONDS = 3600.0
+
+#: Rough cost of one control tick [s] by loop (README speed table, this 2-core machine), and of
+#: one point beyond its ticks (scenario, model, summary, files).
+_TICK_COST_S = {"compiled": 35e-6, "python": 170e-6, "ode": 100e-6}
+_POINT_OVERHEAD_S = 0.3
 
 _SPEC_KEYS = ("base", "set", "grid", "points", "outputs")
 _OUTPUT_FLAGS = ("save_logs", "figures")
@@ -274,9 +307,37 @@ class SweepSpec:
 
 
 def scenario_hash(scenario: sc.Scenario) -> str:
-    """Eight hex digits of a hash of every setting of a scenario (its name included)."""
+    """The SHA-256 (64 hex digits) of every setting of a scenario (its name included)."""
     text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:8]
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def spec_hash(spec: SweepSpec) -> str:
+    """The SHA-256 of what a sweep runs: the identity of its directory.
+
+    Hashes the base scenario's settings and every ``set``, grid and point value as the scenario
+    holds it (``0`` and ``0.0`` are the same), and the output flags; not the spec's name or the
+    way it was written (file, ``--grid``, Python).
+
+    Raises:
+        UnknownNameError, ConfigError: For a bad base scenario or value.
+    """
+    base = spec.base_scenario()
+    flat = base.flat()
+
+    def norm(key: str, value: Any) -> Any:
+        value = sc._coerce(key, value, flat[key])
+        return list(value) if isinstance(value, tuple) else value
+
+    data = {
+        "base": {k: v for k, v in base.to_dict().items() if k != "name"},
+        "set": {k: norm(k, v) for k, v in spec.set.items()},
+        "grid": {k: [norm(k, v) for v in values] for k, values in spec.grid.items()},
+        "points": [{k: norm(k, v) for k, v in point.items()} for point in spec.points],
+        "outputs": {flag: getattr(spec, flag) for flag in _OUTPUT_FLAGS},
+    }
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _flat_keys(mapping: Any, where: str) -> dict[str, Any]:
@@ -320,7 +381,7 @@ def load_spec(name_or_path: str | Path) -> SweepSpec:
     if path.suffix == ".toml" or path.is_file():
         if not path.is_file():
             raise ConfigError("sweep spec", str(path), "an existing .toml file")
-        text, name, root = path.read_text(), path.stem, path.resolve().parent
+        text, name, root = sc.read_toml_text(path, "sweep spec"), path.stem, path.resolve().parent
     else:
         if str(name_or_path) not in shipped_specs():
             raise UnknownNameError("sweep spec", str(name_or_path), shipped_specs())
@@ -342,6 +403,15 @@ def spec_from_dict(
         UnknownNameError: For an unknown table or key.
         ConfigError: For an ill-formed value.
     """
+    if not isinstance(data, Mapping):
+        raise ConfigError("sweep spec", data, "a table of base, set, grid, points, outputs")
+    if not any(data.get(key) for key in ("set", "grid", "points")) and "base" not in data:
+        raise ConfigError(
+            "sweep spec",
+            name,
+            "a [grid] axis or [[points]] (the spec is empty)",
+            'e.g. [grid] "uncertainty.dm" = [0.0, 0.4, 0.8]; see delta_arc/sweeps/figure6.toml',
+        )
     for key in data:
         if key not in _SPEC_KEYS:
             raise UnknownNameError("sweep spec table", key, _SPEC_KEYS)
@@ -458,6 +528,34 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _init_worker(parent_pid: int) -> None:
+    """A process-pool worker: leaves Ctrl-C to the parent and dies with it (even by kill -9)."""
+    _ignore_sigint()
+    die_with_parent(parent_pid)
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Asks Linux to kill this process when its parent dies (``PR_SET_PDEATHSIG``).
+
+    A no-op elsewhere. If the parent is already gone, exits at once.
+    """
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:  # died before the prctl took effect
+        os._exit(1)
+
+
 @contextlib.contextmanager
 def _sigint_ignored() -> Iterator[None]:
     """Ignores Ctrl-C while child processes are started, so that they ignore it too."""
@@ -511,7 +609,8 @@ class _Process:
         self._pool = ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_ignore_sigint,
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
         )
         with _sigint_ignored():  # the workers start while submitting
             self._futures = {
@@ -770,6 +869,8 @@ def run_sweep(
     resume: bool = False,
     progress: bool = False,
     max_workers: int | None = None,
+    overwrite: bool = False,
+    confirm: Callable[[SweepPlan], bool] | None = None,
 ) -> SweepResult:
     """Runs every point of a sweep and writes the results table; never raises for a point.
 
@@ -789,12 +890,19 @@ def run_sweep(
         progress: Show a progress bar on stderr (points done, failed, diverged, time left).
         max_workers: Processes or local Dask workers (default: one per core, at most one per
             point to run).
+        overwrite: Start over in a directory that holds another sweep (or other files): its
+            points and tables are removed once the executor is up.
+        confirm: Called with the `SweepPlan` (points, estimated time) before anything runs;
+            returning False refuses the sweep (`NotConfirmed`). The CLI asks for large sweeps.
 
     Raises:
         UnknownNameError: For an unknown executor, spec or key.
         ConfigError: For a bad value in any point (before anything runs), or ``dask`` with
             another executor.
         DependencyError: For the dask executor without Dask installed.
+        SweepMismatch: If ``out_dir`` holds another sweep and ``overwrite`` is not given.
+        OutputError: If ``out_dir`` is a file, not writable, or a non-sweep directory.
+        NotConfirmed: If ``confirm`` returned False.
     """
     t0 = time.perf_counter()
     if not isinstance(spec, SweepSpec):
@@ -805,12 +913,15 @@ def run_sweep(
         raise ConfigError("dask", dask, "no address unless executor='dask'", "use --executor dask")
     if max_workers is not None and (isinstance(max_workers, bool) or max_workers < 1):
         raise ConfigError("max_workers", max_workers, "an integer >= 1")
-    points = spec.expand()
     out = Path(out_dir)
+    identity = spec_hash(spec)
+    start_over = _check_sweep_dir(out, spec, identity, resume=resume, overwrite=overwrite)
+    resume = resume and not start_over
+    plan = plan_sweep(spec, max_workers)
+    if confirm is not None and not confirm(plan):
+        raise NotConfirmed(plan.describe(), "nothing was run")
+    points = spec.expand()
     points_dir = out / "points"
-    points_dir.mkdir(parents=True, exist_ok=True)
-    _remove_leftovers(points_dir)
-    _write_text(out / "spec.json", json.dumps(spec.to_dict(), indent=2, default=str) + "\n")
 
     rows: dict[str, dict[str, Any]] = {}
     skipped = []
@@ -843,6 +954,8 @@ def run_sweep(
         if todo:
             keep_log = spec.save_logs or spec.figures
             runner_ = _make_executor(executor, todo, keep_log, dask, max_workers)
+        _prepare_sweep_dir(out, spec, identity, start_over)  # once the executor is up
+        if todo:
             try:
                 for point, outcome in runner_.results():
                     if outcome["status"] == "interrupted":  # Ctrl-C reached a serial run
@@ -881,6 +994,142 @@ def run_sweep(
     )
 
 
+@dataclass(frozen=True)
+class SweepPlan:
+    """What a sweep is about to do, for the estimate and the confirmation before it runs.
+
+    Attributes:
+        name: The sweep's name.
+        points: Points in the spec.
+        seconds: Estimated wall time [s] of running all of them (rough: README speeds).
+        workers: Workers the estimate assumes.
+    """
+
+    name: str
+    points: int
+    seconds: float
+    workers: int
+
+    @property
+    def is_large(self) -> bool:
+        """Above `LARGE_SWEEP_POINTS` points or `LARGE_SWEEP_SECONDS` of estimated time."""
+        return self.points > LARGE_SWEEP_POINTS or self.seconds > LARGE_SWEEP_SECONDS
+
+    def describe(self) -> str:
+        """``"sweep figure6: 25 points, about 1.2 min on 2 workers"``."""
+        return (
+            f"sweep {self.name}: {self.points} points, about {_duration(self.seconds)} "
+            f"on {self.workers} worker{'s' if self.workers != 1 else ''}"
+        )
+
+
+def plan_sweep(spec: SweepSpec, max_workers: int | None = None) -> SweepPlan:
+    """Points and estimated time of a sweep, from its first point (cheap: nothing expanded).
+
+    Raises:
+        UnknownNameError, ConfigError: For a bad base scenario or first point.
+    """
+    n = len(spec)
+    first = next(iter(spec.points), {})
+    combo = {key: values[0] for key, values in spec.grid.items()}
+    scenario = spec.base_scenario().with_overrides({**spec.set, **combo, **first})
+    rs = scenario.run
+    if rs.plant == "ode":
+        cost = _TICK_COST_S["ode"]
+    elif rs.loop in ("python", "callback"):
+        cost = _TICK_COST_S["python"]
+    else:
+        cost = _TICK_COST_S["compiled"]
+    workers = max(1, min(max_workers or default_workers(), n))
+    per_point = rs.ticks() * cost + _POINT_OVERHEAD_S
+    return SweepPlan(spec.name, n, n * per_point / workers, workers)
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _check_sweep_dir(
+    out: Path, spec: SweepSpec, identity: str, *, resume: bool, overwrite: bool
+) -> bool:
+    """Checks ``out`` before anything runs; returns whether it must be started over.
+
+    Raises:
+        OutputError: For a file, an unwritable place, or a non-empty non-sweep directory.
+        SweepMismatch: For a directory of another sweep (without ``overwrite``).
+    """
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "is a file, not a directory", "choose a directory path for --out")
+    probe = out.absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputError(
+            out, f"cannot write there ({probe} is not writable)", "choose another --out"
+        )
+    if not out.is_dir():
+        if resume:
+            raise OutputError(out, "no sweep to resume there", "run it without --resume first")
+        return False
+    spec_file = out / "spec.json"
+    if not spec_file.is_file():
+        if not any(out.iterdir()):
+            return False
+        if overwrite:
+            return True
+        raise OutputError(
+            out,
+            "exists, is not empty and holds no sweep (no spec.json)",
+            "choose another --out, or pass --overwrite to replace it",
+        )
+    try:
+        recorded = json.loads(spec_file.read_text())
+        found_name = recorded.get("name", "?")
+        found_hash = recorded.get("spec_hash")
+        if found_hash is None:  # written before sweeps recorded their hash
+            same = {k: v for k, v in recorded.items() if k != "name"} == {
+                k: v
+                for k, v in json.loads(json.dumps(spec.to_dict(), default=str)).items()
+                if k != "name"
+            }
+            found_hash = identity if same else "unrecorded"
+    except (OSError, ValueError, AttributeError, TypeError):
+        if overwrite:
+            return True
+        raise OutputError(
+            out, "its spec.json cannot be read", "choose another --out, or pass --overwrite"
+        ) from None
+    if found_hash == identity:
+        return False
+    if overwrite:
+        return True
+    raise SweepMismatch(
+        out, f"{found_name!r} (spec {found_hash[:12]})", f"{spec.name!r} (spec {identity[:12]})"
+    )
+
+
+def _prepare_sweep_dir(out: Path, spec: SweepSpec, identity: str, start_over: bool) -> None:
+    """Creates (or starts over) the sweep directory and records the spec with its hash."""
+    try:
+        if start_over:
+            for path in out.iterdir():
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+        points_dir = out / "points"
+        points_dir.mkdir(parents=True, exist_ok=True)
+        _remove_leftovers(points_dir)
+        record = {**spec.to_dict(), "spec_hash": identity}
+        _write_text(out / "spec.json", json.dumps(record, indent=2, default=str) + "\n")
+    except OSError as exc:
+        raise OutputError(out, f"cannot write the sweep ({exc.strerror or exc})") from None
+
+
 def _make_executor(name, todo, keep_log, dask, max_workers):
     if name == "serial":
         return _Serial(todo, keep_log)
@@ -905,7 +1154,7 @@ def _progress_bar(total: int, done_before: int, enabled: bool):
 
 
 def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f"{_TMP_PREFIX}{path.name}")
+    tmp = path.with_name(f"{_TMP_PREFIX}{os.getpid()}-{path.name}")
     tmp.write_text(text)
     tmp.replace(path)
 
@@ -930,7 +1179,9 @@ def _read_summary(directory: Path) -> dict[str, Any] | None:
         summary = json.loads((directory / "summary.json").read_text())
     except (OSError, ValueError):
         return None
-    return summary if isinstance(summary, dict) and "diverged" in summary else None
+    if not isinstance(summary, dict) or any(key not in summary for key in REQUIRED_SUMMARY_KEYS):
+        return None  # incomplete: the point runs again
+    return summary
 
 
 def _status_of(summary: Mapping[str, Any]) -> str:
@@ -1015,7 +1266,7 @@ def write_table(
     """
     out = Path(out_dir)
     csv_path = out / "results.csv"
-    tmp = csv_path.with_name(f"{_TMP_PREFIX}{csv_path.name}")
+    tmp = csv_path.with_name(f"{_TMP_PREFIX}{os.getpid()}-{csv_path.name}")
     with tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)
@@ -1030,7 +1281,7 @@ def write_table(
         return written
     arrays = [_arrow_column(pa, [row.get(c) for row in table]) for c in columns]
     parquet_path = out / "results.parquet"
-    tmp = parquet_path.with_name(f"{_TMP_PREFIX}{parquet_path.name}")
+    tmp = parquet_path.with_name(f"{_TMP_PREFIX}{os.getpid()}-{parquet_path.name}")
     pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), tmp)
     tmp.replace(parquet_path)
     written["parquet"] = parquet_path
