@@ -504,22 +504,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     executor = args.executor or ("dask" if args.dask else "process")
     address = args.dask or ("local" if executor == "dask" else None)
 
-    def confirm(plan) -> bool:
-        if not args.quiet:
-            print(f"delta-arc {plan.describe()}", file=sys.stderr)
-        if not plan.is_large or args.yes:
-            return True
-        if not sys.stdin.isatty():
-            from delta_arc.errors import NotConfirmed
+    _confirm_large_sweep(sweep.plan_sweep(spec, args.workers), args.yes)
 
-            raise NotConfirmed(
-                plan.describe(), "no terminal to ask on: pass --yes to run it (or fewer points)"
-            )
-        try:
-            answer = input(f"{plan.describe()}: run it? [y/N] ")
-        except EOFError:
-            answer = ""
-        return answer.strip().lower() in ("y", "yes")
+    def announce(plan) -> bool:
+        if plan.is_worth_announcing and not args.quiet:
+            print(f"delta-arc sweep: {plan.describe()}", file=sys.stderr)
+        return True
 
     result = sweep.run_sweep(
         spec,
@@ -530,7 +520,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         progress=not args.quiet and sys.stderr.isatty(),
         max_workers=args.workers,
         overwrite=args.overwrite,
-        confirm=confirm,
+        confirm=announce,
     )
     if not args.quiet:
         print(sweep.format_result(result))
@@ -546,6 +536,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"delta-arc sweep: {failed} points failed (see results.csv)", file=sys.stderr)
         return 1
     return 0
+
+
+def _confirm_large_sweep(plan, yes: bool) -> None:
+    """Asks before a large sweep (expanding nothing); refuses without a terminal or --yes."""
+    from delta_arc.errors import NotConfirmed
+
+    if not plan.is_large or yes:
+        return
+    if not sys.stdin.isatty():
+        raise NotConfirmed(
+            plan.describe(), "no terminal to ask on: pass --yes to run it (or fewer points)"
+        )
+    try:
+        answer = input(f"delta-arc sweep: {plan.describe()}; run it? [y/N] ")
+    except EOFError:
+        answer = ""
+    if answer.strip().lower() not in ("y", "yes"):
+        raise NotConfirmed(plan.describe(), "nothing was run")
 
 
 # --- reproduce -----------------------------------------------------------------------------------

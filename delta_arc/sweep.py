@@ -105,6 +105,10 @@ REQUIRED_SUMMARY_KEYS = (
 LARGE_SWEEP_POINTS = 1000
 LARGE_SWEEP_SECONDS = 3600.0
 
+#: A sweep above either limit is announced with its estimate (`SweepPlan.is_worth_announcing`).
+ANNOUNCE_SWEEP_POINTS = 100
+ANNOUNCE_SWEEP_SECONDS = 60.0
+
 #: Rough cost of one control tick [s] by loop (README speed table, this 2-core machine), and of
 #: one point beyond its ticks (scenario, model, summary, files).
 _TICK_COST_S = {"compiled": 35e-6, "python": 170e-6, "ode": 100e-6}
@@ -892,8 +896,10 @@ def run_sweep(
             point to run).
         overwrite: Start over in a directory that holds another sweep (or other files): its
             points and tables are removed once the executor is up.
-        confirm: Called with the `SweepPlan` (points, estimated time) before anything runs;
-            returning False refuses the sweep (`NotConfirmed`). The CLI asks for large sweeps.
+        confirm: Called with the `SweepPlan` (points, estimated time) once every point is
+            validated, before anything runs or is written; returning False refuses the sweep
+            (`NotConfirmed`). (The CLI asks before a large sweep with `plan_sweep`, which
+            expands nothing, and announces the plan here.)
 
     Raises:
         UnknownNameError: For an unknown executor, spec or key.
@@ -917,10 +923,10 @@ def run_sweep(
     identity = spec_hash(spec)
     start_over = _check_sweep_dir(out, spec, identity, resume=resume, overwrite=overwrite)
     resume = resume and not start_over
+    points = spec.expand()
     plan = plan_sweep(spec, max_workers)
     if confirm is not None and not confirm(plan):
         raise NotConfirmed(plan.describe(), "nothing was run")
-    points = spec.expand()
     points_dir = out / "points"
 
     rows: dict[str, dict[str, Any]] = {}
@@ -1015,10 +1021,15 @@ class SweepPlan:
         """Above `LARGE_SWEEP_POINTS` points or `LARGE_SWEEP_SECONDS` of estimated time."""
         return self.points > LARGE_SWEEP_POINTS or self.seconds > LARGE_SWEEP_SECONDS
 
+    @property
+    def is_worth_announcing(self) -> bool:
+        """Above `ANNOUNCE_SWEEP_POINTS` points or `ANNOUNCE_SWEEP_SECONDS` of estimated time."""
+        return self.points > ANNOUNCE_SWEEP_POINTS or self.seconds > ANNOUNCE_SWEEP_SECONDS
+
     def describe(self) -> str:
-        """``"sweep figure6: 25 points, about 1.2 min on 2 workers"``."""
+        """``"figure6: 25 points, about 1.2 min on 2 workers"``."""
         return (
-            f"sweep {self.name}: {self.points} points, about {_duration(self.seconds)} "
+            f"{self.name}: {self.points} points, about {_duration(self.seconds)} "
             f"on {self.workers} worker{'s' if self.workers != 1 else ''}"
         )
 
