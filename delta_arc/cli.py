@@ -176,11 +176,11 @@ def scenario_from_args(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    scenario = scenario_from_args(args)  # bad input is refused before the heavy imports
+    _check_video_options(args)
     from delta_arc.experiment import Outputs, simulate_phases, simulate_to_directory
     from delta_arc.progress import Progress
 
-    scenario = scenario_from_args(args)
-    _check_video_options(args)
     outputs = Outputs(
         figures=not args.no_figures,
         rrd=not args.no_rrd,
@@ -594,6 +594,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(settings, video=False)
     executor = "dask" if args.dask and args.executor == "process" else args.executor
     live = not args.quiet and sys.stderr.isatty()
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        from delta_arc.errors import OutputError
+
+        raise OutputError(args.out, "is a file, not a directory", "choose a directory for --out")
     if not args.quiet and not live:
         mode = "quick" if args.quick else "full"
         print(

@@ -22,13 +22,15 @@ import secrets
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from delta_arc import runner
 from delta_arc.errors import OutputError, ResourceError
 from delta_arc.progress import COMPILE_NOTICE, Progress
 from delta_arc.runlog import LogWriter, RunLog, bytes_per_tick
 from delta_arc.scenario import Scenario
+
+if TYPE_CHECKING:  # the runner (MuJoCo, numba, scipy) loads only when a run starts
+    from delta_arc import runner
 
 #: Ticks per block fed to the `LogWriter` (about 1.8 MB of a 4 kHz log with qpos).
 LOG_BLOCK_TICKS = 4096
@@ -303,8 +305,11 @@ def simulate_to_directory(
     Raises:
         OutputError: For an ``out_dir`` that cannot be written (before anything runs).
         ResourceError: For a log that would not fit (before anything runs).
+        ConfigError: For a control rate that is not a whole number of physics steps.
     """
     outputs = outputs or Outputs()
+    if scenario.run.plant != "ode":
+        scenario.run.substeps()  # a bad control rate is refused before anything is created
     if isinstance(progress, Progress):
         display = progress
     else:
@@ -313,6 +318,7 @@ def simulate_to_directory(
     try:
         check_resources(scenario, run_dir.out)
         tmp = run_dir.path
+        writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
         needs_qpos = outputs.rrd or outputs.video or outputs.spawn or outputs.connect is not None
         result = _run_with_progress(scenario, display, needs_qpos)
     except BaseException:
@@ -321,7 +327,7 @@ def simulate_to_directory(
     written: dict[str, Path] = {}
     try:
         with display.phase("log"):
-            written["log"] = _write_log_in_blocks(result, tmp / "log.npz")
+            written["log"] = _write_log_in_blocks(result, writer)
             summary_path = tmp / "summary.json"
             summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
             written["summary"] = summary_path
@@ -371,6 +377,8 @@ def _write_artefacts(
 
 def _run_with_progress(scenario: Scenario, display: Progress, record_qpos: bool):
     """Calls `runner.run` with the display (until the runner streams)."""
+    from delta_arc import runner
+
     if _will_compile(scenario):
         display.notice(COMPILE_NOTICE)
     with display.phase("simulate"):
@@ -378,10 +386,10 @@ def _run_with_progress(scenario: Scenario, display: Progress, record_qpos: bool)
     return result
 
 
-def _write_log_in_blocks(result: runner.RunResult, path: Path) -> Path:
+def _write_log_in_blocks(result: runner.RunResult, writer: LogWriter) -> Path:
     """Feeds the finished log to a `LogWriter` block by block (until the runner streams)."""
     log = result.log
-    writer = LogWriter(path, {k: v for k, v in log.meta.items() if k != "summary"})
+    writer.meta.update({k: v for k, v in log.meta.items() if k != "summary"})
     for start in range(0, log.size, LOG_BLOCK_TICKS):
         writer.append(log.rows(start, start + LOG_BLOCK_TICKS))
     return writer.close(result.summary)

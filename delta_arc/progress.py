@@ -112,13 +112,31 @@ class Progress:
 
     @contextlib.contextmanager
     def phase(self, phase: str) -> Iterator[None]:
-        """Runs a block as ``phase``: started on entry, finished on exit (also on error)."""
+        """Runs a block as ``phase``: started on entry, finished on a normal exit.
+
+        On an error the phase is dropped without its line (the error is the one line to read);
+        on Ctrl-C it is finished as ``interrupted``.
+        """
         self.start(phase)
         try:
             yield
-        finally:
+        except KeyboardInterrupt:
             if self._current == phase:
-                self.finish()
+                self.finish("interrupted")
+            raise
+        except BaseException:
+            if self._current == phase:
+                self.abandon()
+            raise
+        if self._current == phase:
+            self.finish()
+
+    def abandon(self) -> None:
+        """Drops the current phase without a line (clearing the live line)."""
+        self._current = None
+        if self.live and self._drawn:
+            self._write("\r\x1b[2K")
+            self._drawn = False
 
     def notice(self, text: str) -> None:
         """One line, once per text (e.g. before a first-run compile)."""

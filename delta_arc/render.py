@@ -255,8 +255,15 @@ def check_video_path(path: str | Path) -> None:
             "video path", str(path), "a file, not a directory", f"e.g. {path / 'video.mp4'}"
         )
     parent = path.parent
-    if parent.exists() and not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
-        raise ConfigError("video path", str(path), "a file in a writable directory")
+    if parent.exists():
+        try:  # a real write: access() says yes to root on read-only places such as /proc
+            fd, probe = tempfile.mkstemp(prefix=".probe-", dir=parent)
+        except OSError as exc:
+            raise ConfigError(
+                "video path", str(path), "a file in a writable directory", exc.strerror or ""
+            ) from None
+        os.close(fd)
+        os.unlink(probe)
 
 
 #: The first in-process Renderer failure, if any: after a failed GL context MuJoCo aborts the

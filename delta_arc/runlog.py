@@ -227,7 +227,9 @@ class LogWriter:
 
     Args:
         path: The final ``log.npz``; its stream goes to ``stream_path(path)``.
-        meta: Run parameters (JSON-serialisable); ``close`` adds ``meta["summary"]``.
+        meta: Run parameters (JSON-serialisable), written at once and again at the first block
+            (update ``writer.meta`` in between to add what is known only then); ``close`` adds
+            ``meta["summary"]``.
 
     Raises:
         OutputError: If the stream cannot be created (or already exists).
@@ -289,6 +291,7 @@ class LogWriter:
         self._trailing = {name: tuple(block.arrays[name].shape[1:]) for name in CHANNELS}
         header = {"dtype": _DTYPE.str, "channels": {k: list(v) for k, v in self._trailing.items()}}
         try:
+            _write_json(self.stream / _STREAM_META, self.meta)  # as it stands at the first block
             _write_json(self.stream / _STREAM_HEADER, header)
             self._files = {
                 name: open(self.stream / f"{name}.f8", "ab", buffering=0)  # noqa: SIM115

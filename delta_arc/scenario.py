@@ -435,12 +435,6 @@ def load(name_or_path: str | Path) -> Scenario:
         if not path.is_file():
             raise ConfigError("scenario", str(path), "an existing .toml file")
         text, name = read_toml_text(path, "scenario"), path.stem
-        if not text.strip():
-            raise InputFileError(
-                path,
-                "the scenario file is empty (it would run the built-in defaults, not the paper's)",
-                "start from delta_arc/scenarios/paper.toml, or use --scenario paper",
-            )
     else:
         if str(name_or_path) not in shipped():
             raise UnknownNameError("scenario", str(name_or_path), shipped())
@@ -450,6 +444,12 @@ def load(name_or_path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("scenario", str(name_or_path), f"valid TOML ({exc})") from None
+    if not data:
+        raise InputFileError(
+            path,
+            "the scenario file sets nothing (it would run the built-in defaults, not the paper's)",
+            "start from delta_arc/scenarios/paper.toml, or use --scenario paper",
+        )
     return from_dict(data, name=name)
 
 

@@ -1078,7 +1078,7 @@ def _check_sweep_dir(
     probe = out.absolute()
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
-    if not os.access(probe, os.W_OK | os.X_OK):
+    if not _writable(probe):
         raise OutputError(
             out, f"cannot write there ({probe} is not writable)", "choose another --out"
         )
@@ -1121,6 +1121,19 @@ def _check_sweep_dir(
     raise SweepMismatch(
         out, f"{found_name!r} (spec {found_hash[:12]})", f"{spec.name!r} (spec {identity[:12]})"
     )
+
+
+def _writable(directory: Path) -> bool:
+    """Whether a file can be created in ``directory`` (tried: access() says yes to root)."""
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=directory)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(probe)
+    return True
 
 
 def _prepare_sweep_dir(out: Path, spec: SweepSpec, identity: str, start_over: bool) -> None:
