@@ -93,7 +93,8 @@ class Progress:
         if self._current is not None:
             self.finish()
         if phase not in self.phases:
-            self.phases.append(phase)
+            # Compiling comes before everything else; other unlisted phases go last.
+            self.phases.insert(0 if phase == "compile" else len(self.phases), phase)
         self._current = phase
         self._t0 = time.perf_counter()
         self._last_draw = 0.0
