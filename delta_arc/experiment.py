@@ -256,7 +256,12 @@ def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool 
         memory_needed = IN_MEMORY_LOG_FACTOR * row * rs.ticks()
         available = _available_memory()
         if available is not None and memory_needed > available:
-            raise ResourceError("memory", memory_needed, available, hint)
+            raise ResourceError(
+                "memory",
+                memory_needed,
+                available,
+                "shorten run.duration (this runner holds every tick in memory)",
+            )
 
 
 def _available_memory() -> int | None:
