@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from collections.abc import Sequence
@@ -12,10 +13,26 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from delta_arc.errors import DeltaArcError  # noqa: E402
 
+#: Exit status of a command whose output pipe was closed (128 + SIGPIPE, as a shell reports it).
+EXIT_BROKEN_PIPE = 141
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is one ``--help`` away)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Prints one line and exits with status 2."""
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+def _one_line(text: object) -> str:
+    """Collapses a message onto one line."""
+    return " ".join(str(text).split()) or "(no message)"
+
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """Builds the ``delta-arc`` parser with one subparser per subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="delta-arc",
         description="Adaptive robust control of a Delta robot under fuzzy uncertainty.",
     )
@@ -49,17 +66,63 @@ class _VersionAction(argparse.Action):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Runs the command line; returns the process exit status."""
+    """Runs the command line; returns the process exit status.
+
+    Every error a user can cause is one line on stderr and a non-zero status: 2 for the
+    project's errors and refused input, 1 for a foreign error (filesystem, decoding, memory;
+    ``DELTA_ARC_DEBUG=1`` adds its traceback), 130 for Ctrl-C, 141 for a closed output pipe.
+    """
     parser = get_argument_parser()
     args = parser.parse_args(argv)
+    prefix = f"delta-arc {args.command}"
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
     except DeltaArcError as exc:
-        print(f"delta-arc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(prefix, str(exc), 2)
     except KeyboardInterrupt:
-        print(f"delta-arc {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return _fail(prefix, "interrupted", 130, label="")
+    except BrokenPipeError:
+        _silence_stdout()
+        return _fail(prefix, "output closed early (broken pipe)", EXIT_BROKEN_PIPE)
+    except MemoryError:
+        return _fail(
+            prefix,
+            "out of memory; shorten run.duration or set run.log_rate_hz (e.g. 100)",
+            1,
+        )
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        return _fail(prefix, f"{exc.strerror or exc}{where}; check the path and its mode", 1)
+    except UnicodeError as exc:
+        return _fail(prefix, f"a file is not UTF-8 text ({exc}); give a text file", 1)
+    except Exception as exc:  # the last line of defence: one line, traceback on request
+        if os.environ.get("DELTA_ARC_DEBUG"):
+            raise
+        return _fail(
+            prefix,
+            f"unexpected {type(exc).__name__}: {exc} (a bug: please report it; "
+            "DELTA_ARC_DEBUG=1 shows the traceback)",
+            1,
+        )
+
+
+def _fail(prefix: str, message: str, status: int, label: str = "error: ") -> int:
+    try:
+        print(f"{prefix}: {label}{_one_line(message)}", file=sys.stderr, flush=True)
+    except (BrokenPipeError, ValueError):
+        pass
+    return status
+
+
+def _silence_stdout() -> None:
+    """Points stdout at /dev/null so that the interpreter's last flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 # --- simulate ------------------------------------------------------------------------------------
@@ -97,7 +160,12 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
         help="override any scenario value, e.g. --set controller.gamma=12.54 (repeatable)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary table")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a non-empty --out whole (default: refuse it)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
     p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
     p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
     p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
@@ -155,9 +223,11 @@ def scenario_from_args(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
+    scenario = scenario_from_args(args)  # bad input is refused before the heavy imports
+    _check_video_options(args)
+    from delta_arc.outputs.progress import Progress
+    from delta_arc.outputs.run_dir import Outputs, simulate_phases, simulate_to_directory
 
-    scenario = scenario_from_args(args)
     outputs = Outputs(
         figures=not args.no_figures,
         rrd=not args.no_rrd,
@@ -172,17 +242,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "camera": args.camera,
         },
     )
+    if args.viewer:
+        outputs = dataclasses.replace(outputs, viewer=True, viewer_speed=args.viewer_speed)
+    display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
     result, written = simulate_to_directory(
-        scenario, args.out, outputs, progress=not args.quiet and sys.stderr.isatty()
+        scenario, args.out, outputs, progress=display, overwrite=args.overwrite
     )
     if not args.quiet:
         print(_format_summary(result.summary))
         for name, path in written.items():
             print(f"  {name:>8}: {path}")
-    if args.viewer and len(result.log):
-        from delta_arc.outputs.viewer import replay
-
-        replay(result.log, speed=args.viewer_speed)  # until the runner streams: the finished log
     if result.interrupted:
         print("delta-arc simulate: interrupted; what was logged is written", file=sys.stderr)
         return 130
@@ -190,6 +259,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"delta-arc simulate: error: {result.divergence}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
+
+
+def _check_video_options(args: argparse.Namespace) -> None:
+    """Refuses bad video settings before the run instead of after it."""
+    if not args.video:
+        return
+    from delta_arc.outputs.render import VideoSettings
+
+    VideoSettings(
+        fps=args.fps,
+        width=args.video_width,
+        height=args.video_height,
+        camera=args.camera,
+        speed=args.speed,
+    )
 
 
 def _format_summary(summary: dict) -> str:
@@ -253,6 +337,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     from delta_arc import design
     from delta_arc.errors import ConfigError
 
+    if args.plot:
+        _check_plot_path(args.plot)
     if args.table2:
         if args.plot:
             raise ConfigError(
@@ -273,6 +359,22 @@ def _cmd_design(args: argparse.Namespace) -> int:
         _plot_design(result, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0
+
+
+def _check_plot_path(path: str) -> None:
+    """--plot names a writable .png file, checked before the design is computed."""
+    from pathlib import Path
+
+    from delta_arc.errors import ConfigError
+
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError("--plot", path, "a .png file path", f"e.g. --plot {target / 'J.png'}")
+    if target.suffix.lower() != ".png":
+        raise ConfigError("--plot", path, "a file name ending in .png", f"e.g. {target}.png")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError("--plot", path, "a path in an existing, writable directory")
 
 
 def _kappa0(text: str) -> float:
@@ -417,8 +519,19 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
         "--workers", type=int, metavar="N", help="processes or local Dask workers (default: cores)"
     )
     p.add_argument("--resume", action="store_true", help="skip the points already done in --out")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start over in an --out that holds another sweep (default: refuse it)",
+    )
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run a large sweep without asking (for scripts; without a terminal and without "
+        "--yes a large sweep is refused)",
+    )
     p.add_argument("--save-logs", action="store_true", help="keep each point's log.npz")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary")
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -439,14 +552,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     executor = args.executor or ("dask" if args.dask else "process")
     address = args.dask or ("local" if executor == "dask" else None)
+
+    _confirm_large_sweep(sweep.plan_sweep(spec, args.workers), args.yes)
+
+    def announce(plan) -> bool:
+        if plan.is_worth_announcing and not args.quiet:
+            print(f"delta-arc sweep: {plan.describe()}", file=sys.stderr)
+        return True
+
     result = sweep.run_sweep(
         spec,
         args.out,
         executor=executor,
         dask=address,
         resume=args.resume,
-        progress=not args.quiet,
+        progress=not args.quiet and sys.stderr.isatty(),
         max_workers=args.workers,
+        overwrite=args.overwrite,
+        confirm=announce,
     )
     if not args.quiet:
         print(sweep.format_result(result))
@@ -462,6 +585,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"delta-arc sweep: {failed} points failed (see results.csv)", file=sys.stderr)
         return 1
     return 0
+
+
+def _confirm_large_sweep(plan, yes: bool) -> None:
+    """Asks before a large sweep (expanding nothing); refuses without a terminal or --yes."""
+    from delta_arc.errors import NotConfirmed
+
+    if not plan.is_large or yes:
+        return
+    if not sys.stdin.isatty():
+        raise NotConfirmed(
+            plan.describe(), "no terminal to ask on: pass --yes to run it (or fewer points)"
+        )
+    try:
+        answer = input(f"delta-arc sweep: {plan.describe()}; run it? [y/N] ")
+    except EOFError:
+        answer = ""
+    if answer.strip().lower() not in ("y", "yes"):
+        raise NotConfirmed(plan.describe(), "nothing was run")
 
 
 # --- reproduce -----------------------------------------------------------------------------------
@@ -501,12 +642,22 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if args.no_video:
         settings = dataclasses.replace(settings, video=False)
     executor = "dask" if args.dask and args.executor == "process" else args.executor
+    live = not args.quiet and sys.stderr.isatty()
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        from delta_arc.errors import OutputError
+
+        raise OutputError(args.out, "is a file, not a directory", "choose a directory for --out")
+    if not args.quiet and not live:
+        mode = "quick" if args.quick else "full"
+        print(
+            f"delta-arc reproduce: running the {mode} reproduction into {args.out}", file=sys.stderr
+        )
     result = reproduce(
         args.out,
         settings,
         executor=executor,
         dask=args.dask,
-        progress=not args.quiet and sys.stderr.isatty(),
+        progress=live,
     )
     held = sum(c.holds for c in result.claims)
     print(f"{held} of {len(result.claims)} claims hold; wall time {result.wall_time_s:.1f} s")
@@ -588,12 +739,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (see render.py)
+    from delta_arc.errors import ConfigError
     from delta_arc.outputs import render
     from delta_arc.sim.runlog import RunLog
 
-    source = Path(args.run_dir)
-    log_path = source if source.is_file() else source / "log.npz"
-    log = RunLog.load(log_path)
     settings = render.VideoSettings(
         fps=args.fps,
         width=args.width,
@@ -603,7 +752,22 @@ def _cmd_render(args: argparse.Namespace) -> int:
         show_paths=not args.no_paths,
         quality=args.quality,
     )
-    out = Path(args.out) if args.out else log_path.parent / "video.mp4"
+    source = Path(args.run_dir)
+    run_dir = source if source.is_dir() else source.parent
+    out = Path(args.out) if args.out else run_dir / "video.mp4"
+    if out.is_dir():
+        raise ConfigError("--out", args.out, "a video file, not a directory", f"e.g. {out}/x.mp4")
+    if out.suffix.lower() != ".mp4":
+        raise ConfigError("--out", str(out), "a file name ending in .mp4 (H.264)")
+    render.check_video_path(out)
+    log = RunLog.load(source)
+    partial = log.meta.get("stream")
+    if partial:
+        print(
+            f"delta-arc render: reading the unfinished log stream {partial['path']} "
+            f"({partial['rows']} rows)",
+            file=sys.stderr,
+        )
     path = render.render_video(log, out, settings)
     print(f"wrote {path}", file=sys.stderr)
     return 0

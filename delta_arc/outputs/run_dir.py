@@ -2,21 +2,47 @@
 
 What ``delta-arc simulate`` does, as a library function the sweeps and the reproduction reuse.
 Everything that was logged is written even when the run diverged or was interrupted.
+
+A run directory is a transaction (`RunDirectory`): the run writes into a fresh temporary
+directory beside ``out_dir`` (``.NAME.tmp-<pid>-<random>``) and moves it into place at the end,
+also when it diverged or was interrupted. An existing non-empty ``out_dir`` is refused unless
+``overwrite`` is given, and is then replaced whole; a lock beside it (``.NAME.lock``) refuses a
+second concurrent run on the same directory at once. Writability, disk space and memory are
+checked before anything is simulated. A run killed with ``kill -9`` leaves ``out_dir`` as it was;
+its temporary directory keeps the log stream, readable with `RunLog.load`.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import math
-import sys
+import os
+import secrets
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from delta_arc.control import Controller
-from delta_arc.sim import runner
+from delta_arc.errors import OutputError, ResourceError
+from delta_arc.outputs.progress import Progress
+from delta_arc.sim.runlog import LogWriter, RunLog, bytes_per_tick
 from delta_arc.sim.scenario import Scenario
-from delta_arc.trajectory import Trajectory
+
+if TYPE_CHECKING:  # the runner (MuJoCo, numba, scipy) loads only when a run starts
+    from delta_arc.control import Controller
+    from delta_arc.sim import runner
+    from delta_arc.trajectory import Trajectory
+
+#: Resident bytes per kept log byte: the log and the figures' and video's copies of it.
+IN_MEMORY_LOG_FACTOR = 3.0
+
+#: The largest log kept in memory for the figures and the video [bytes]; a longer run streams
+#: only (log.npz and run.rrd) and says that it skips them (``run.log_rate_hz`` decimates).
+KEEP_LOG_BYTES = 2e9
+
+#: Disk bytes per logged byte: the stream plus the npz packed from it at the end.
+DISK_LOG_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -38,6 +64,8 @@ class Outputs:
     connect: str | None = None
     video: bool = False
     video_settings: dict[str, Any] = field(default_factory=dict)
+    viewer: bool = False
+    viewer_speed: float = 1.0
 
 
 def jsonable(x: Any) -> Any:
@@ -51,17 +79,244 @@ def jsonable(x: Any) -> Any:
     return x
 
 
+class RunDirectory:
+    """A run directory written as a transaction (see the module docstring).
+
+    Creating one checks ``out_dir`` (not a file; empty, missing, or ``overwrite``), takes the
+    lock beside it and makes the temporary directory: every problem is an `OutputError` before
+    any work. Write the artefacts into `path`, then `commit` (or `abort`).
+
+    Args:
+        out_dir: Where the run is to end up.
+        overwrite: Replace a non-empty ``out_dir`` whole.
+
+    Raises:
+        OutputError: For an ``out_dir`` that is a file, not empty (without ``overwrite``), not
+            writable, or being written by another run.
+    """
+
+    def __init__(self, out_dir: str | Path, overwrite: bool = False) -> None:
+        self.out = Path(out_dir).absolute()
+        self.overwrite = overwrite
+        _check_target(self.out, overwrite)
+        parent = self.out.parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(
+                self.out, f"cannot create its parent ({_reason(exc)})", "choose a writable --out"
+            ) from None
+        self._lock = _Lock(parent / f".{self.out.name}.lock", self.out)
+        try:
+            self.path = parent / f".{self.out.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
+            self.path.mkdir()
+        except OSError as exc:
+            self._lock.release()
+            raise OutputError(
+                self.out, f"cannot write beside it ({_reason(exc)})", "choose a writable --out"
+            ) from None
+        self.done = False
+
+    def commit(self) -> Path:
+        """Moves the temporary directory into place (replacing ``out_dir`` if allowed).
+
+        Returns:
+            ``out_dir``.
+
+        Raises:
+            OutputError: If another process created ``out_dir`` meanwhile; this run's outputs
+                are then kept beside it in ``NAME.run-<pid>`` (named in the message).
+        """
+        try:
+            old = None
+            if self.out.is_dir() and (self.overwrite or not any(self.out.iterdir())):
+                old = self.out.with_name(f".{self.out.name}.old-{os.getpid()}")
+                self.out.rename(old)
+            try:
+                self.path.rename(self.out)
+            except OSError as exc:
+                if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR):
+                    raise
+                kept = self.out.with_name(f"{self.out.name}.run-{os.getpid()}")
+                self.path.rename(kept)
+                raise OutputError(
+                    self.out,
+                    "another run wrote it while this one ran",
+                    f"this run's outputs are in {kept}",
+                ) from None
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        except OSError as exc:
+            raise OutputError(
+                self.out,
+                f"cannot move the run into place ({_reason(exc)})",
+                f"its outputs are in {self.path}",
+            ) from None
+        finally:
+            self.done = True
+            self._lock.release()
+        return self.out
+
+    def abort(self) -> None:
+        """Removes the temporary directory; ``out_dir`` stays as it was."""
+        if not self.done:
+            self.done = True
+            shutil.rmtree(self.path, ignore_errors=True)
+            self._lock.release()
+
+
+def _check_target(out: Path, overwrite: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "is a file, not a directory", "choose a directory path for --out")
+    if out.is_dir() and not overwrite:
+        try:
+            empty = not any(out.iterdir())
+        except OSError as exc:
+            raise OutputError(out, f"cannot list it ({_reason(exc)})") from None
+        if not empty:
+            raise OutputError(
+                out,
+                "exists and is not empty (a previous run?)",
+                "pass --overwrite to replace it whole, or choose another --out",
+            )
+
+
+class _Lock:
+    """An exclusive, non-blocking flock on a file beside the output, removed on release."""
+
+    def __init__(self, path: Path, out: Path) -> None:
+        import fcntl
+
+        self.path = path
+        while True:
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise OutputError(
+                    out, f"cannot write beside it ({_reason(exc)})", "choose a writable --out"
+                ) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                raise OutputError(
+                    out,
+                    "another delta-arc run is writing it now",
+                    "wait for it to finish, or choose another --out",
+                ) from None
+            try:  # the holder before us may have removed the file while we opened it
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd: int | None = fd
+                return
+            os.close(fd)
+
+    def release(self) -> None:
+        if self.fd is not None:
+            self.path.unlink(missing_ok=True)  # while holding it: see the check above
+            os.close(self.fd)
+            self.fd = None
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def _robot_nq(scenario: Scenario) -> int:
+    import mujoco
+
+    from delta_arc.robot import mjcf
+
+    path = mjcf.model_path("lumped", scene=False, geometry=scenario.robot())
+    return mujoco.MjModel.from_xml_path(str(path)).nq
+
+
+def log_bytes(scenario: Scenario) -> float:
+    """Bytes of the run's whole stored log (rows at ``run.log_rate_hz`` times bytes per row)."""
+    return bytes_per_tick(_robot_nq(scenario)) * scenario.run.logged_rows()
+
+
+def keeps_log(scenario: Scenario, outputs: Outputs) -> bool:
+    """Whether the run keeps its log in memory: for figures or a video, when it fits."""
+    return (outputs.figures or outputs.video) and log_bytes(scenario) <= KEEP_LOG_BYTES
+
+
+def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool = False) -> None:
+    """Refuses a run whose log would not fit on the disk (or, unless streamed, in memory).
+
+    Estimates from the log's bytes per row times its rows (``run.log_rate_hz`` decimates) against
+    the free space of ``out_dir``'s filesystem and, for a log kept in memory (not ``streaming``),
+    ``MemAvailable``.
+
+    Raises:
+        ResourceError: With the estimate, what is available, and how to make the run fit.
+    """
+    rs = scenario.run
+    row = bytes_per_tick(_robot_nq(scenario))
+    hint = "shorten run.duration or set run.log_rate_hz (e.g. --set run.log_rate_hz=100)"
+    disk_needed = DISK_LOG_FACTOR * row * rs.logged_rows()
+    probe = Path(out_dir).absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    try:
+        free = shutil.disk_usage(probe).free
+    except OSError:
+        free = None
+    if free is not None and disk_needed > free:
+        raise ResourceError("disk", disk_needed, free, f"{hint}, or write to another disk")
+    if not streaming:
+        memory_needed = IN_MEMORY_LOG_FACTOR * row * rs.logged_rows()
+        available = _available_memory()
+        if available is not None and memory_needed > available:
+            raise ResourceError(
+                "memory",
+                memory_needed,
+                available,
+                "shorten run.duration, or set run.log_rate_hz (the figures need the log in memory)",
+            )
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def simulate_phases(outputs: Outputs) -> list[str]:
+    """The phases `simulate_to_directory` goes through with these outputs, in order."""
+    phases = ["simulate", "log"]  # the log and the recording stream during "simulate"
+    if outputs.figures:
+        phases.append("figures")
+    if outputs.video:
+        phases.append("video")
+    return phases
+
+
 def simulate_to_directory(
     scenario: Scenario,
     out_dir: str | Path,
     outputs: Outputs | None = None,
-    progress: bool = False,
+    progress: bool | Progress = False,
     *,
     controller: Controller | None = None,
     trajectory: Trajectory | None = None,
     overwrite: bool = False,
 ) -> tuple[runner.RunResult, dict[str, Path]]:
-    """Runs a scenario and writes its artefacts into ``out_dir``.
+    """Runs a scenario and writes its artefacts into ``out_dir``, as a transaction.
+
+    Args:
+        scenario: What to run.
+        out_dir: The run directory; refused if it exists and is not empty, unless ``overwrite``.
+        outputs: Which artefacts besides summary.json and log.npz.
+        progress: A `Progress` display, or True for one on stderr (live on a terminal).
+        overwrite: Replace a non-empty ``out_dir`` whole.
 
     Args:
         scenario: What to run.
@@ -73,67 +328,101 @@ def simulate_to_directory(
         overwrite: Replace an existing run directory.
 
     Returns:
-        The run result and ``{artefact: path}`` of what was written.
+        The run result and ``{artefact: path}`` of what was written (paths in ``out_dir``).
+
+    Raises:
+        OutputError: For an ``out_dir`` that cannot be written (before anything runs).
+        ResourceError: For a log that would not fit (before anything runs).
+        ConfigError: For a control rate that is not a whole number of physics steps.
     """
     outputs = outputs or Outputs()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    needs_qpos = outputs.rrd or outputs.video or outputs.spawn or outputs.connect is not None
-    result = runner.run(
-        scenario,
-        controller=controller,
-        trajectory=trajectory,
-        progress=_bar() if progress else None,
-        record_qpos=needs_qpos,
-    )
-    written: dict[str, Path] = {}
-    summary_path = out / "summary.json"
-    summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
-    written["summary"] = summary_path
-    written["log"] = result.log.save(out / "log.npz")
-    if result.log.size == 0:
-        return result, written
+    if scenario.run.plant != "ode":
+        scenario.run.substeps()  # a bad control rate is refused before anything is created
+    if isinstance(progress, Progress):
+        display = progress
+    else:
+        display = Progress("simulate", simulate_phases(outputs), quiet=not progress)
+    from delta_arc.sim import runner
+
+    keep = keeps_log(scenario, outputs)
+    run_dir = RunDirectory(out_dir, overwrite=overwrite)
+    try:
+        check_resources(scenario, run_dir.out, streaming=not keep)
+        tmp = run_dir.path
+        writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
+        sinks: list = [writer]
+        needs_qpos = (
+            outputs.rrd
+            or outputs.video
+            or outputs.spawn
+            or outputs.viewer
+            or (outputs.connect is not None)
+        )
+        recorder = _recorder(tmp, outputs)
+        if recorder is not None:
+            sinks.append(recorder)
+        if outputs.viewer:
+            from delta_arc.outputs.viewer import LiveViewer
+
+            sinks.append(LiveViewer(speed=outputs.viewer_speed))  # paced as the blocks arrive
+        if (outputs.figures or outputs.video) and not keep:
+            display.notice(
+                f"the log ({log_bytes(scenario) / 1e9:.1f} GB) is too long to keep for the figures "
+                "and the video: skipping them (set run.log_rate_hz to decimate)"
+            )
+        with display.phase("simulate"):
+            result = runner.run(
+                scenario,
+                controller=controller,
+                trajectory=trajectory,
+                sinks=sinks,
+                progress=display,
+                record_qpos=needs_qpos,
+                keep_log=keep,
+            )
+    except BaseException:
+        run_dir.abort()
+        raise
+    written: dict[str, Path] = {"log": writer.path}  # packed by the runner's close
+    try:
+        with display.phase("log"):
+            summary_path = tmp / "summary.json"
+            summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
+            written["summary"] = summary_path
+        if recorder is not None and recorder.path is not None:
+            written["rrd"] = recorder.path
+        if result.log.size:
+            _write_artefacts(result.log, tmp, outputs, display, written)
+    finally:  # diverged, interrupted or failing artefacts: what was written is kept
+        display.close()
+        out = run_dir.commit()
+    return result, {name: out / path.relative_to(tmp) for name, path in written.items()}
+
+
+def _write_artefacts(
+    log: RunLog, tmp: Path, outputs: Outputs, display: Progress, written: dict[str, Path]
+) -> None:
     if outputs.figures:
         from delta_arc.outputs.plots import write_run_figures
 
-        for path in write_run_figures(result.log, out):
-            written[path.stem] = path
-    if outputs.rrd or outputs.spawn or outputs.connect:
-        from delta_arc.outputs.recording import write_recording
-
-        rrd = write_recording(
-            result.log,
-            out / "run.rrd" if outputs.rrd else None,
-            spawn=outputs.spawn,
-            connect=outputs.connect,
-        )
-        if rrd is not None:
-            written["rrd"] = rrd
+        with display.phase("figures"):
+            for path in write_run_figures(log, tmp):
+                written[path.stem] = path
     if outputs.video:
         from delta_arc.outputs.render import VideoSettings, render_video
 
-        written["video"] = render_video(
-            result.log, out / "video.mp4", VideoSettings(**outputs.video_settings)
-        )
-    return result, written
+        with display.phase("video"):
+            written["video"] = render_video(
+                log, tmp / "video.mp4", VideoSettings(**outputs.video_settings)
+            )
 
 
-def _bar():
-    """A tqdm progress callback for `runner.run`."""
-    from tqdm import tqdm
+def _recorder(tmp: Path, outputs: Outputs):
+    """The recording sink the run streams into (None without a recording)."""
+    if not (outputs.rrd or outputs.spawn or outputs.connect):
+        return None
+    from delta_arc.outputs.recording import RecordingWriter
 
-    bars: dict[str, Any] = {}
-
-    def progress(phase: str, done: int, total: int) -> None:
-        if phase == "compile":
-            if not done:
-                print("compiling the control loop (first run on this machine)...", file=sys.stderr)
-            return
-        bar = bars.get(phase)
-        if bar is None:
-            bar = bars[phase] = tqdm(total=total, unit="tick", desc=phase, leave=False)
-        bar.update(done - bar.n)
-        if done >= total:
-            bar.close()
-
-    return progress
+    return RecordingWriter(
+        tmp / "run.rrd" if outputs.rrd else None, spawn=outputs.spawn, connect=outputs.connect
+    )

@@ -41,6 +41,7 @@ from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.errors import (
     ConfigError,
     ConfigurationOutsideWorkspace,
+    DeltaArcError,
     ModelError,
     SimulationDiverged,
 )
@@ -442,8 +443,11 @@ class _Run:
             "interrupted": interrupted,
             "mujoco_warnings": plant.warnings() if not self.ode else {},
         }
-        for sink in self.sinks:
-            sink.close(summary)
+        for sink in self.sinks:  # every sink closes, whatever another one does
+            try:
+                sink.close(summary)
+            except DeltaArcError as exc:
+                summary.setdefault("output_errors", []).append(str(exc))
         log = (
             RunLog.concatenate(kept, self.nq, self.meta)
             if keep_log

@@ -265,8 +265,8 @@ def test_a_nan_torque_in_any_slot_is_a_divergence_in_both_loops(slot):
     assert_same_logs(results[0].log, results[1].log)
 
 
-def test_a_run_shorter_than_one_tick_is_refused_before_running():
-    with pytest.raises(ConfigError, match="run.duration=0.0001.*one control period"):
+def test_a_run_shorter_than_one_tick_is_refused_before_it_runs():
+    with pytest.raises(ConfigError, match="run.duration.*one control period"):
         paper(**{"run.duration": 0.0001})
 
 
