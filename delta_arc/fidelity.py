@@ -1,0 +1,218 @@
+"""Dynamics fidelity of the soft-constraint MuJoCo plant against the rigid closed chain.
+
+Loop-closure error alone does not show how far MuJoCo's soft equality constraints bend the
+dynamics. This module measures it directly: at many consistent states reached by driving the arms
+(a joint PD on phase-shifted sinusoids plus torque steps, uncertainty off) it applies random motor
+torques and compares the active-joint accelerations of ``mj_forward`` with two rigid references:
+
+- ``kkt``: the hard-constraint closed chain from MuJoCo's own quantities at the same state,
+  ``[M J^T; J 0] [qacc; -lambda] = [f; -J_dot qdot]`` with M from ``mj_fullM``,
+  ``f = qfrc_actuator + qfrc_passive + qfrc_applied - qfrc_bias`` and J the rod-end minus anchor
+  site Jacobians (``J_dot qdot`` by a central difference along qdot with ``mj_integratePos``);
+- ``reduced``: the Pinocchio reduction of the same MJCF (`delta_arc.nominal.PinocchioNominal`),
+  ``M(delta) delta_ddot = tau - C delta_dot - G`` at the plant's (delta, delta_dot).
+
+The two references are independent (different engines, different closure of the chain); their
+agreement (``kkt_vs_reduced``) bounds how well either defines "the rigid answer".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from delta_arc import _validate as v
+from delta_arc import mjcf
+from delta_arc.geometry import HOME_DELTA
+from delta_arc.nominal import PinocchioNominal
+from delta_arc.plant import DeltaPlant
+from delta_arc.uncertainty import Uncertainty
+
+#: Drive that reaches the sampled states (as in scripts/tune_plant.py).
+DRIVE_KP, DRIVE_KD = 60.0, 2.0  # [N m/rad], [N m s/rad]
+DRIVE_AMPLITUDE, DRIVE_FREQUENCY = 0.3, 1.0  # [rad], [Hz]
+DRIVE_STEP_TORQUE = 0.5  # [N m], square wave at 2 Hz on top of the PD
+#: Random motor torques applied at each sampled state: uniform in +-TORQUE_RANGE [N m].
+TORQUE_RANGE = 2.0
+#: Settling time before the first sample [s] (the drive starts off its sinusoid).
+SETTLE_TIME = 0.3
+#: Step of the central difference that gives J_dot qdot [s].
+JDOT_STEP = 1e-6
+
+
+def no_uncertainty() -> Uncertainty:
+    """Uncertainty with every load off: no payload change, no friction, no disturbance."""
+    return Uncertainty.off(friction_on=False, disturbance_on=False)
+
+
+def loop_jacobian(plant: DeltaPlant, qpos: np.ndarray | None = None) -> np.ndarray:
+    """(18, nv) rod-end minus anchor site Jacobians at the plant's qpos, or at ``qpos``.
+
+    With ``qpos`` the plant's data is left at that configuration's kinematics; callers restore it.
+    """
+    if qpos is not None:
+        plant.data.qpos[:] = qpos
+    return plant.constraint_jacobian()
+
+
+def hard_constraint_acceleration(plant: DeltaPlant) -> np.ndarray:
+    """(nv,) qacc of the hard-constraint closed chain at the plant's current state and controls.
+
+    Solves ``[M J^T; J 0] [qacc; -lambda] = [f; -J_dot qdot]`` with MuJoCo's own mass matrix,
+    forces and connect Jacobians. The plant's state is unchanged; ``mj_forward`` is rerun at the
+    end, so ``plant.data`` holds MuJoCo's own (soft) solution afterwards.
+
+    Args:
+        plant: The plant in the state to evaluate (torques already set).
+
+    Returns:
+        The rigid generalized accelerations [rad/s^2 or m/s^2].
+    """
+    m, d = plant.model, plant.data
+    mujoco.mj_forward(m, d)
+    nv = m.nv
+    mass = np.zeros((nv, nv))
+    mujoco.mj_fullM(m, d, mass)
+    force = d.qfrc_actuator + d.qfrc_passive + d.qfrc_applied - d.qfrc_bias
+    qpos0, qvel = d.qpos.copy(), d.qvel.copy()
+    jac = loop_jacobian(plant)
+    # J_dot qdot = d/dt (J) qdot: central difference of J along the flow q(t +- h).
+    shifted = []
+    for sign in (1.0, -1.0):
+        q = qpos0.copy()
+        mujoco.mj_integratePos(m, q, qvel, sign * JDOT_STEP)
+        shifted.append(loop_jacobian(plant, q) @ qvel)
+    jdot_qdot = (shifted[0] - shifted[1]) / (2.0 * JDOT_STEP)
+    d.qpos[:] = qpos0
+    nc = jac.shape[0]
+    kkt = np.zeros((nv + nc, nv + nc))
+    kkt[:nv, :nv] = mass
+    kkt[:nv, nv:] = jac.T
+    kkt[nv:, :nv] = jac
+    rhs = np.concatenate([force, -jdot_qdot])
+    qacc = np.linalg.solve(kkt, rhs)[:nv]
+    mujoco.mj_forward(m, d)
+    return qacc
+
+
+@dataclass(frozen=True)
+class FidelityResult:
+    """Relative active-joint acceleration errors over the sampled states (2-norm ratios).
+
+    Attributes:
+        variant: Mass variant measured.
+        samples: Number of states (each with its own random torques).
+        mujoco_vs_kkt: (samples,) |a_mujoco - a_kkt| / |a_kkt|.
+        mujoco_vs_reduced: (samples,) |a_mujoco - a_reduced| / |a_reduced|.
+        kkt_vs_reduced: (samples,) |a_kkt - a_reduced| / |a_reduced|.
+        max_closure: Largest loop-closure error over the drive [m].
+    """
+
+    variant: str
+    samples: int
+    mujoco_vs_kkt: np.ndarray
+    mujoco_vs_reduced: np.ndarray
+    kkt_vs_reduced: np.ndarray
+    max_closure: float
+
+    @property
+    def worst(self) -> float:
+        """Worst relative error of MuJoCo against the hard-constraint (KKT) reference."""
+        return float(np.max(self.mujoco_vs_kkt))
+
+    @property
+    def median(self) -> float:
+        """Median relative error of MuJoCo against the hard-constraint (KKT) reference."""
+        return float(np.median(self.mujoco_vs_kkt))
+
+    def summary(self) -> dict[str, float]:
+        """Worst and median of each comparison, and the loop-closure error."""
+        out: dict[str, float] = {"samples": float(self.samples)}
+        for name in ("mujoco_vs_kkt", "mujoco_vs_reduced", "kkt_vs_reduced"):
+            errors = getattr(self, name)
+            out[f"{name}_worst"] = float(np.max(errors))
+            out[f"{name}_median"] = float(np.median(errors))
+        out["max_closure_m"] = self.max_closure
+        return out
+
+
+def _relative(a: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.linalg.norm(a - ref) / np.linalg.norm(ref))
+
+
+def measure(
+    variant: str = "distributed",
+    samples: int = 100,
+    seed: int = 0,
+    path: str | Path | None = None,
+    interval: float = 0.01,
+) -> FidelityResult:
+    """Samples driven states of a MuJoCo variant and compares its accelerations with the rigid ones.
+
+    Args:
+        variant: ``"distributed"`` (``models/scene.xml``) or ``"lumped"``
+            (``models/scene_lumped.xml``).
+        samples: Number of states; one every ``interval`` seconds of the drive after
+            `SETTLE_TIME`.
+        seed: Seed of the drive's phases and of the random torques.
+        path: A robot MJCF to measure instead of the committed model of ``variant`` (e.g. one
+            written with other physics settings); its masses must be those of ``variant``.
+        interval: Simulated time between samples [s].
+
+    Returns:
+        The per-sample errors.
+    """
+    v.one_of("variant", variant, mjcf.VARIANTS)
+    v.positive("samples", samples)
+    v.positive("interval", interval)
+    plant = DeltaPlant(variant, uncertainty=no_uncertainty(), path=path)
+    robot = Path(path) if path is not None else mjcf.model_path(variant, scene=False)
+    nominal = PinocchioNominal(variant, path=robot)
+    m, d = plant.model, plant.data
+    rng = np.random.default_rng(seed)
+    phases = rng.uniform(0.0, 2 * math.pi, 3)
+    omega = 2 * math.pi * DRIVE_FREQUENCY * rng.uniform(0.7, 1.3, 3)
+    plant.reset()
+    dt = plant.physics_dt
+    settle = int(round(SETTLE_TIME / dt))
+    every = max(1, int(round(interval / dt)))
+    total = settle + every * int(samples)
+    rel_kkt, rel_red, rel_refs = [], [], []
+    closure = 0.0
+    for k in range(1, total + 1):
+        t = d.time
+        target = HOME_DELTA + DRIVE_AMPLITUDE * np.sin(omega * t + phases)
+        target_rate = DRIVE_AMPLITUDE * omega * np.cos(omega * t + phases)
+        steps = DRIVE_STEP_TORQUE * np.sign(np.sin(2 * math.pi * 2.0 * t + phases))
+        tau = DRIVE_KP * (target - plant.delta) + DRIVE_KD * (target_rate - plant.delta_dot)
+        plant.set_torque(tau + steps)
+        mujoco.mj_step(m, d)
+        if k % 10 == 0:
+            closure = max(closure, plant.loop_closure_error())
+        if k <= settle or (k - settle) % every:
+            continue
+        held = plant.torque
+        torque = rng.uniform(-TORQUE_RANGE, TORQUE_RANGE, 3)
+        plant.set_torque(torque)
+        rigid = hard_constraint_acceleration(plant)[plant._dadr]
+        soft = d.qacc[plant._dadr].copy()
+        delta, rate = plant.delta, plant.delta_dot
+        terms = nominal.terms(delta, rate)
+        reduced = np.linalg.solve(terms.mass_matrix, torque - terms.coriolis @ rate - terms.gravity)
+        rel_kkt.append(_relative(soft, rigid))
+        rel_red.append(_relative(soft, reduced))
+        rel_refs.append(_relative(rigid, reduced))
+        plant.set_torque(held)
+        mujoco.mj_forward(m, d)
+    return FidelityResult(
+        variant=variant,
+        samples=len(rel_kkt),
+        mujoco_vs_kkt=np.array(rel_kkt),
+        mujoco_vs_reduced=np.array(rel_red),
+        kkt_vs_reduced=np.array(rel_refs),
+        max_closure=closure,
+    )
