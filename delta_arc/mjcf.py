@@ -25,7 +25,10 @@ Mass variants (explicit ``<inertial>`` on every body; Pinocchio ignores ``<geom 
   Each rod keeps a small mass ``m_r`` whose inertia is that of two point masses m_r / 2 at its ends
   (I_perp = m_r lp^2 / 4 about its centre) and each cross a tiny mass at the elbow, all taken off
   the elbow and platform shares, so the distribution is exactly the paper's apart from tiny
-  inertias (about 1e-7 of M; the carriages' 1e-7 kg each is bookkeeping mass).
+  inertias (about 1e-7 of M; the carriages' 1e-7 kg each is bookkeeping mass). The rods carry
+  all of the passive mass but the crosses (m_r = mp / 2 - 2 m_cross): two point masses at the
+  ends are exactly the paper's split, and a light rod (it was 1 g) inflates MuJoCo's constraint
+  regularisation, which follows the inverse inertia of the connect's bodies (`fidelity`).
 - ``distributed``: uniform solid rods and arms with real inertia, a 5 g cross per universal joint
   with a matching bearing mass at the platform, and a disc platform: the same masses at the same
   centres of mass (so the same gravity load), but a kinetic energy the lumped nominal model does
@@ -52,10 +55,18 @@ SIDES = ("a", "b")
 #: Physics settings chosen by measurement (scripts/tune_plant.py; numbers in README).
 DEFAULT_TIMESTEP = 0.000125
 DEFAULT_SOLREF = (0.001, 1.0)
-DEFAULT_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)
+#: The loops run at |violation| << width, where the impedance is dmin: both at MuJoCo's cap
+#: (mjMAXIMP = 0.9999; larger values are clamped to it).
+DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+#: Factor on ``body_invweight0`` that `delta_arc.plant.DeltaPlant` applies after loading (MJCF
+#: cannot set it). MuJoCo's constraint regularisation is R = (1 - d) / d * (invweight0 of the
+#: connect's two bodies); with d capped at 0.9999 the loops still yield by ~5e-3 of the rigid
+#: accelerations (scripts/tune_plant.py), and R is linear in this factor.
+DEFAULT_INVWEIGHT_SCALE = 0.1
+#: Name of the ``<custom><numeric>`` that carries the factor in the model file.
+INVWEIGHT_SCALE_NUMERIC = "delta_arc_invweight0_scale"
 
 #: Small masses/inertias that keep moving bodies positive definite in MuJoCo [kg], [kg m^2].
-LUMPED_ROD_MASS = 1e-3
 LUMPED_CROSS_MASS = 1e-4
 CARRIAGE_MASS = 1e-7  # the platform's slide carriages: bookkeeping bodies, not hardware
 TINY_INERTIA = 1e-9  # about axes a body never turns about in the ideal model
@@ -232,7 +243,10 @@ def mass_properties(geometry: DeltaGeometry, variant: str) -> dict[str, Inertial
     la, lp = g.la, g.lp
     carriage = Inertial(CARRIAGE_MASS, (0.0, 0.0, 0.0), (TINY_INERTIA,) * 3)
     if variant == "lumped":
-        m_cross, m_rod = LUMPED_CROSS_MASS, LUMPED_ROD_MASS
+        m_cross = LUMPED_CROSS_MASS
+        # All of the passive mass but the crosses in the rods: a heavy rod keeps the connect's
+        # regularisation (proportional to the rod's inverse inertia) small.
+        m_rod = g.mp / 2 - 2 * m_cross
         cross = Inertial(m_cross, (0.0, 0.0, 0.0), (TINY_INERTIA,) * 3)
         # Each rod is two point masses m_rod / 2 at its ends (I_perp = m_rod lp^2 / 4); the
         # crosses sit at the elbow. Both are taken off the elbow and platform shares.
@@ -312,6 +326,8 @@ class PhysicsSettings:
         tolerance: Solver tolerance.
         solref: Equality constraint (timeconst [s], dampratio).
         solimp: Equality constraint impedance (dmin, dmax, width [m], midpoint, power).
+        invweight_scale: Factor on MuJoCo's ``body_invweight0`` (the constraint
+            regularisation's scale), stored as a custom numeric and applied by `DeltaPlant`.
     """
 
     timestep: float = DEFAULT_TIMESTEP
@@ -321,6 +337,7 @@ class PhysicsSettings:
     tolerance: float = 1e-10
     solref: tuple[float, float] = DEFAULT_SOLREF
     solimp: tuple[float, float, float, float, float] = DEFAULT_SOLIMP
+    invweight_scale: float = DEFAULT_INVWEIGHT_SCALE
 
     def __post_init__(self) -> None:
         v.positive("physics.timestep", self.timestep)
@@ -332,6 +349,7 @@ class PhysicsSettings:
         v.positive("physics.tolerance", self.tolerance)
         v.positive("physics.solref[0]", self.solref[0])
         v.positive("physics.solref[1]", self.solref[1])
+        v.in_range("physics.invweight_scale", self.invweight_scale, 1e-6, 1.0)
 
 
 def robot_xml(
@@ -384,6 +402,8 @@ def _robot_tree(
         tolerance=_fmt(physics.tolerance),
         gravity=_vec((0, 0, -GRAVITY)),
     )
+    custom = _sub(root, "custom")
+    _sub(custom, "numeric", name=INVWEIGHT_SCALE_NUMERIC, data=_fmt(physics.invweight_scale))
     default = _sub(root, "default")
     cls = _sub(default, "default", class_="delta")
     _sub(cls, "joint", type="hinge", damping="0", armature="0", limited="false")

@@ -22,6 +22,20 @@ def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, path: Path) -> in
     return idx
 
 
+def _apply_invweight_scale(model: mujoco.MjModel) -> float:
+    """Scales ``body_invweight0`` by the model's custom numeric (see `mjcf.PhysicsSettings`).
+
+    MuJoCo's regularisation of the loop constraints follows these weights and MJCF cannot set
+    them; the factor travels in the model file. Returns the factor (1 when the file has none).
+    """
+    idx = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, mjcf.INVWEIGHT_SCALE_NUMERIC)
+    if idx < 0:
+        return 1.0
+    scale = float(model.numeric_data[model.numeric_adr[idx]])
+    model.body_invweight0[:] *= scale
+    return scale
+
+
 class DeltaPlant:
     """MuJoCo model and data of the Delta robot, read and driven by name.
 
@@ -51,6 +65,7 @@ class DeltaPlant:
             self.model = mujoco.MjModel.from_xml_path(str(self.path))
         except (ValueError, OSError) as exc:
             raise ModelError(self.path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
+        self.invweight_scale = _apply_invweight_scale(self.model)
         self.data = mujoco.MjData(self.model)
         m, p = self.model, self.path
         joint = mujoco.mjtObj.mjOBJ_JOINT

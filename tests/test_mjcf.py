@@ -124,9 +124,14 @@ def test_mass_variants_have_the_same_potential_energy_everywhere():
         assert energies[0] == pytest.approx(energies[1], rel=1e-10)  # XML has 12 digits
 
 
-def test_lumped_rods_carry_only_a_small_residual_mass():
-    rod = mjcf.mass_properties(GEOMETRY, "lumped")["rod"]
-    assert rod.mass <= 0.01 * GEOMETRY.mp
+def test_lumped_rods_carry_the_passive_mass_as_two_point_masses():
+    masses = mjcf.mass_properties(GEOMETRY, "lumped")
+    rod = masses["rod"]
+    # A heavy rod keeps MuJoCo's loop regularisation small (it follows the rod's inverse inertia);
+    # the elbow share mp / 2 is the two rods' upper halves and the two crosses, so the upper arm
+    # keeps only ma.
+    assert rod.mass + 2 * masses["cross"].mass == pytest.approx(GEOMETRY.mp / 2)
+    assert masses["upper_arm"].mass == pytest.approx(GEOMETRY.ma)
     # Inertia of two point masses at the rod ends: the paper's half-and-half split.
     assert rod.diaginertia[0] == pytest.approx(rod.mass * GEOMETRY.lp**2 / 4)
 

@@ -123,10 +123,11 @@ def test_heavier_platform_needs_more_holding_torque():
     assert np.all(hold_nominal < 0)
     assert np.all(hold_heavy < hold_nominal - 0.05)
     # ... by J^T m g of the added mass, to within the constraint softness: at zero violation the
-    # impedance is solimp's dmin = 0.999, so the loops yield by a few (1 - dmin) of the load.
+    # impedance is solimp's dmin = 0.9999 (MuJoCo's cap) and the regularisation is scaled by
+    # mjcf.DEFAULT_INVWEIGHT_SCALE = 0.1 (was 3e-3 with dmin = 0.999 and no scale).
     jac = GEOMETRY.jacobian(np.full(3, HOME_DELTA))
     extra = jac.T @ np.array([0.0, 0.0, 0.24 * 9.8])
-    np.testing.assert_allclose(hold_heavy - hold_nominal, extra, rtol=5e-3)  # measured 3e-3
+    np.testing.assert_allclose(hold_heavy - hold_nominal, extra, rtol=1e-4)  # measured 3.0e-5
 
 
 def test_larger_normal_force_brakes_a_moving_arm_harder():
