@@ -1,12 +1,15 @@
-"""The reference plant: the paper's lumped equations (eq. 3, Appendix A) integrated by scipy.
+"""The reference plant: a rigid reduced model (eq. 3) integrated by scipy.
 
 State ``x = [delta, delta_dot]``; over each control period the torque is held and
 
     M(delta; mo(t)) delta_ddot = tau - C(delta, delta_dot; mo(t)) delta_dot - G(delta; mo(t))
                                  - Fe(t) - Mf(delta_dot, Fn(t))
 
-is integrated with ``scipy.integrate.solve_ivp`` (RK45 with tight tolerances). This is the model
-the paper simulated: the MuJoCo closed chain with the lumped masses must reproduce it.
+is integrated with ``scipy.integrate.solve_ivp`` (RK45 with tight tolerances). M, C, G come from
+one of the nominal models (`ODE_MODELS`): ``lumped`` (the paper's Appendix A in closed form, the
+model the paper simulated, the default), ``pinocchio-lumped`` or ``pinocchio-distributed`` (the
+Pinocchio reduction of that MJCF variant, through its compiled twin): the rigid counterpart of
+the MuJoCo plant of the same variant, whose loops are soft.
 """
 
 from __future__ import annotations
@@ -18,8 +21,24 @@ from scipy.integrate import solve_ivp
 
 from delta_arc import _validate as v
 from delta_arc.geometry import DeltaGeometry
-from delta_arc.nominal import LumpedNominal
+from delta_arc.nominal import DynamicsTerms, LumpedNominal, NominalModel, PinocchioNominal
+from delta_arc.scenario import ODE_MODELS
 from delta_arc.uncertainty import Uncertainty
+
+__all__ = ["ODE_MODELS", "OdePlant", "ode_model"]
+
+
+def ode_model(name: str, geometry: DeltaGeometry, platform_mass: float) -> NominalModel:
+    """The reduced model named ``name`` (one of `ODE_MODELS`) with payload ``platform_mass``.
+
+    Raises:
+        ConfigError: For an unknown name (the message lists the valid ones).
+    """
+    v.one_of("run.ode_model", name, ODE_MODELS)
+    if name == "lumped":
+        return LumpedNominal(geometry, platform_mass=platform_mass)
+    variant = name.removeprefix("pinocchio-")
+    return PinocchioNominal(variant, platform_mass=platform_mass, geometry=geometry)
 
 
 def _solve3(m: np.ndarray, b: list[float]) -> list[float]:
@@ -35,12 +54,17 @@ def _solve3(m: np.ndarray, b: list[float]) -> list[float]:
 
 
 class OdePlant:
-    """The paper's lumped model as a plant, with the same uncertainty as the MuJoCo one.
+    """A rigid reduced model as a plant, with the same uncertainty as the MuJoCo one.
 
     Args:
         uncertainty: The injected uncertainty.
         geometry: The robot.
         rtol: Relative tolerance of the integrator.
+        model: The reduced model integrated, one of `ODE_MODELS` (the paper's closed form by
+            default).
+
+    Raises:
+        ConfigError: For an unknown model name (the message lists the valid ones).
     """
 
     def __init__(
@@ -48,11 +72,18 @@ class OdePlant:
         uncertainty: Uncertainty | None = None,
         geometry: DeltaGeometry | None = None,
         rtol: float = 1e-7,
+        model: str = "lumped",
     ) -> None:
         self.geometry = geometry or DeltaGeometry()
         self.uncertainty = uncertainty if uncertainty is not None else Uncertainty()
         self.rtol = v.positive("run.ode_rtol", rtol)
-        self.model = LumpedNominal(self.geometry, platform_mass=self.uncertainty.platform_mass)
+        mo = self.uncertainty.platform_mass
+        self.model = ode_model(model, self.geometry, mo)
+        self._lumped = isinstance(self.model, LumpedNominal)
+        # M, C, G are affine in the platform body's mass (its inertia scales with it): a second
+        # Pinocchio model 1 kg heavier gives mo(t) by interpolation, without re-exporting the
+        # compiled twin at every evaluation.
+        self._heavier = None if self._lumped else ode_model(model, self.geometry, mo + 1.0)
         self._x = np.zeros(6)
         self._t = 0.0
         self._torque = np.zeros(3)
@@ -107,7 +138,7 @@ class OdePlant:
         """
         unc = self.uncertainty
         delta, rate = x[:3], x[3:]
-        mass, cor, grav = self.model.terms(delta, rate, platform_mass=unc.platform_mass_at(t))
+        mass, cor, grav = self._terms(delta, rate, unc.platform_mass_at(t))
         fe = unc.disturbance_at(t).tolist()
         if friction is None:
             friction = [
@@ -117,6 +148,16 @@ class OdePlant:
         tq = torque.tolist()
         rhs = [tq[k] - bias[k] - fe[k] - friction[k] for k in range(3)]
         return np.array(_solve3(mass, rhs))
+
+    def _terms(self, delta: np.ndarray, rate: np.ndarray, platform_mass: float):
+        if self._lumped:
+            return self.model.terms(delta, rate, platform_mass=platform_mass)
+        base = self.model.terms_compiled(delta, rate)
+        w = platform_mass - self.model.platform_mass
+        if w == 0.0:
+            return base
+        heavier = self._heavier.terms_compiled(delta, rate)
+        return DynamicsTerms(*(a + w * (b - a) for a, b in zip(base, heavier, strict=True)))
 
     def _rhs(self, t: float, x: np.ndarray, torque: np.ndarray, friction) -> np.ndarray:
         self.evaluations += 1
@@ -155,7 +196,7 @@ class OdePlant:
         self._t = t0 + period
 
     def loop_closure_error(self) -> float:
-        """0: the lumped model is closed by construction [m]."""
+        """0: the reduced model is closed by construction [m]."""
         return 0.0
 
     last_loop_closure_error = loop_closure_error

@@ -112,7 +112,7 @@ def build_plant(scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeo
     """The plant named by ``run.plant``, its physics timestep set from the scenario."""
     run = scenario.run
     if run.plant == "ode":
-        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol)
+        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol, model=run.ode_model)
     variant = "lumped" if run.plant == "mujoco-lumped" else "distributed"
     plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
     plant.model.opt.timestep = run.physics_dt

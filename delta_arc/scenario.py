@@ -29,6 +29,7 @@ PLANTS = ("mujoco", "mujoco-lumped", "ode")
 CONTROLLERS = ("arc", "nominal", "pd")
 NOMINAL_MODELS = ("pinocchio-lumped", "pinocchio-distributed", "lumped")
 LOOPS = ("auto", "compiled", "python", "callback")
+ODE_MODELS = ("lumped", "pinocchio-lumped", "pinocchio-distributed")
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,9 @@ class RunSettings:
             ``"callback"`` (``mujoco.set_mjcb_control``), or ``"auto"`` (default: compiled
             where a kernel covers the controller, else python); see scripts/bench_sim.py.
         ode_rtol: Relative tolerance of the ``ode`` plant's integrator.
+        ode_model: The reduced model the ``ode`` plant integrates: ``"lumped"`` (Appendix A in
+            closed form), ``"pinocchio-lumped"`` or ``"pinocchio-distributed"`` (the rigid
+            counterpart of ``mujoco-lumped`` / ``mujoco``).
         max_joint_speed: Divergence limit on |delta_dot| [rad/s].
         max_loop_closure_error: Divergence limit on the loop-closure error [m].
         max_torque: Divergence limit on a commanded torque |tau_i| [N m] (the paper's stay
@@ -60,6 +64,7 @@ class RunSettings:
     plant: str = "mujoco"
     loop: str = "auto"
     ode_rtol: float = 1e-7
+    ode_model: str = "lumped"
     max_joint_speed: float = 100.0
     max_loop_closure_error: float = 1e-3
     max_torque: float = 1000.0
@@ -72,6 +77,7 @@ class RunSettings:
         v.one_of("run.plant", self.plant, PLANTS)
         v.one_of("run.loop", self.loop, LOOPS)
         v.positive("run.ode_rtol", self.ode_rtol)
+        v.one_of("run.ode_model", self.ode_model, ODE_MODELS)
         v.positive("run.max_joint_speed", self.max_joint_speed)
         v.positive("run.max_loop_closure_error", self.max_loop_closure_error)
         v.positive("run.max_torque", self.max_torque)
