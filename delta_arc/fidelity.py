@@ -216,3 +216,86 @@ def measure(
         kkt_vs_reduced=np.array(rel_refs),
         max_closure=closure,
     )
+
+
+#: MuJoCo plant of each variant and the ode plant's model that is its rigid counterpart.
+RIGID_COUNTERPARTS = {
+    "distributed": ("mujoco", "pinocchio-distributed"),
+    "lumped": ("mujoco-lumped", "pinocchio-lumped"),
+}
+
+
+def plant_agreement(
+    variant: str = "distributed",
+    duration: float = 1.2,
+    early: float = 0.05,
+    late: float = 1.0,
+    overrides: dict | None = None,
+) -> dict[str, float]:
+    """The paper scenario on a MuJoCo variant and on its rigid counterpart, compared.
+
+    The rigid counterpart is the ``ode`` plant integrating the Pinocchio reduction of the same
+    MJCF (`RIGID_COUNTERPARTS`); controller, uncertainty and zero-order hold are the same.
+
+    Args:
+        variant: ``"distributed"`` or ``"lumped"``.
+        duration: Simulated time [s].
+        early: End of the start-up window compared [s].
+        late: Start of the late window compared (to ``duration``) [s].
+        overrides: Further scenario overrides (``"section.key": value``).
+
+    Returns:
+        For ``early`` and ``late`` windows: ``{window}_torque`` (max |tau_mujoco - tau_ode|,
+        [N m]), ``{window}_torque_rel`` (that over max |tau_ode|), ``{window}_joint`` (max
+        |delta_mujoco - delta_ode| [rad], the difference of the joint errors, as both track the
+        same reference) and ``{window}_error`` (max |delta_ode - delta_d| for scale [rad]).
+    """
+    from delta_arc import runner
+    from delta_arc import scenario as sc
+
+    v.one_of("variant", variant, mjcf.VARIANTS)
+    plant, model = RIGID_COUNTERPARTS[variant]
+    base = sc.load("paper").with_overrides({**(overrides or {}), "run.duration": duration})
+    soft = runner.run(base.with_overrides({"run.plant": plant}), record_qpos=False).log
+    rigid = runner.run(
+        base.with_overrides({"run.plant": "ode", "run.ode_model": model}), record_qpos=False
+    ).log
+    t = rigid["t"]
+    out: dict[str, float] = {}
+    for window, mask in (("early", t <= early), ("late", t >= late)):
+        tau_gap = np.abs(soft["tau"][mask] - rigid["tau"][mask]).max()
+        out[f"{window}_torque"] = float(tau_gap)
+        out[f"{window}_torque_rel"] = float(tau_gap / np.abs(rigid["tau"][mask]).max())
+        out[f"{window}_joint"] = float(np.abs(soft["delta"][mask] - rigid["delta"][mask]).max())
+        out[f"{window}_error"] = float(np.abs(rigid["delta"][mask] - rigid["delta_d"][mask]).max())
+    return out
+
+
+def main() -> None:
+    """Prints the acceleration fidelity and the plant agreement of both variants."""
+    for variant in mjcf.VARIANTS:
+        s = measure(variant, samples=200).summary()
+        print(
+            f"{variant}: MuJoCo vs hard-constraint KKT worst {s['mujoco_vs_kkt_worst']:.2e}"
+            f" median {s['mujoco_vs_kkt_median']:.2e}; vs Pinocchio reduction worst"
+            f" {s['mujoco_vs_reduced_worst']:.2e} median {s['mujoco_vs_reduced_median']:.2e};"
+            f" KKT vs reduction worst {s['kkt_vs_reduced_worst']:.2e}"
+            f" median {s['kkt_vs_reduced_median']:.2e}; max loop closure"
+            f" {s['max_closure_m']:.2e} m ({int(s['samples'])} states)",
+            flush=True,
+        )
+    for variant in mjcf.VARIANTS:
+        plant, model = RIGID_COUNTERPARTS[variant]
+        a = plant_agreement(variant)
+        print(
+            f"{plant} vs ode({model}), paper scenario: first 50 ms max |dtau|"
+            f" {a['early_torque']:.2e} N m ({a['early_torque_rel']:.1e} rel), max |ddelta|"
+            f" {a['early_joint']:.2e} rad; t >= 1 s max |dtau| {a['late_torque']:.2e} N m"
+            f" ({a['late_torque_rel']:.1e} rel), max |ddelta| {a['late_joint']:.2e} rad"
+            f" (max |r| there {a['late_error']:.3f} rad)",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
