@@ -2,12 +2,14 @@
 
 The ARC design is continuous-time and stiff (gamma Gamma^2 / M reaches ~1e3-1e4 1/s), so a
 sampled controller needs a high rate. For each control rate this runs the paper scenario (10 s)
-on the MuJoCo plant and on the ``ode`` plant (the paper's lumped equations, same controller,
-same zero-order hold), and compares ``max_joint_error_rad_after_1s`` with the ode plant at the
-highest rate (the near-continuous reference). Prints a markdown table for the README.
+on the MuJoCo plants (distributed and lumped masses) and on the ``ode`` plant (the paper's
+lumped equations, same controller, same zero-order hold), and compares
+``max_joint_error_rad_after_1s`` with the ode plant at the highest rate (the near-continuous
+reference). Prints a markdown table for the README.
 
 Usage:
     python scripts/control_rate_study.py [--duration 10] [--rates 2000,2500,...] [--no-ode]
+        [--no-lumped] [--json rows.json]
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--rates", default=",".join(f"{r:.10g}" for r in DEFAULT_RATES))
     parser.add_argument("--no-ode", action="store_true", help="skip the ode plant at each rate")
+    parser.add_argument("--no-lumped", action="store_true", help="skip the mujoco-lumped plant")
     parser.add_argument("--json", help="also write the rows to this file")
     args = parser.parse_args()
     rates = sorted(float(r) for r in args.rates.split(","))
@@ -57,34 +60,40 @@ def main() -> None:
     print(f"reference: ode plant at {rates[-1]:g} Hz, max |r| after 1 s = {ref_err:.5f} rad\n")
     print(
         "| control rate [Hz] | physics dt [ms] | MuJoCo max abs r after 1 s [rad] | vs reference |"
-        " ode at this rate [rad] | MuJoCo realtime factor | note |"
+        " mujoco-lumped max abs r after 1 s [rad] | vs reference | ode at this rate [rad] |"
+        " MuJoCo realtime factor | note |"
     )
-    print("|---:|---:|---:|---:|---:|---:|---|")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     rows = []
+
+    def cell(summary: dict | None) -> tuple[str, str]:
+        if summary is None:
+            return "-", "-"
+        if summary["diverged"]:
+            return f"diverged at {summary['diverged_at_s']:.3f} s", "-"
+        err = summary["max_joint_error_rad_after_1s"]
+        return f"{err:.5f}", f"{err / ref_err - 1.0:+.1%}"
+
     for rate in rates:
         m = one(base, "mujoco", rate)
+        lumped = None if args.no_lumped else one(base, "mujoco-lumped", rate)
         o = None if args.no_ode else (reference if rate == rates[-1] else one(base, "ode", rate))
         err = m["max_joint_error_rad_after_1s"]
         ratio = err / ref_err - 1.0 if math.isfinite(err) else math.nan
-        note = f"diverged at {m['diverged_at_s']:.3f} s" if m["diverged"] else ""
-        if not m["diverged"] and abs(ratio) <= 0.10:
-            note = note or "within 10 %"
-        ode_err = (
-            "-"
-            if o is None
-            else (
-                f"diverged at {o['diverged_at_s']:.3f} s"
-                if o["diverged"]
-                else f"{o['max_joint_error_rad_after_1s']:.5f}"
-            )
-        )
-        err_text, ratio_text = ("-", "-") if m["diverged"] else (f"{err:.5f}", f"{ratio:+.1%}")
+        tracking = [x for x in (m, lumped) if x is not None and not x["diverged"]]
+        note = "diverged" if len(tracking) < 1 + (lumped is not None) else ""
+        if not note and abs(ratio) <= 0.10:
+            note = "within 10 %"
+        err_text, ratio_text = cell(m)
+        lumped_text, lumped_ratio = cell(lumped)
+        ode_err = cell(o)[0]
         print(
             f"| {rate:g} | {physics_dt_for(rate) * 1e3:.4g} | {err_text} | {ratio_text} |"
-            f" {ode_err} | {m['realtime_factor']:.2f} | {note} |",
+            f" {lumped_text} | {lumped_ratio} | {ode_err} | {m['realtime_factor']:.2f} |"
+            f" {note} |",
             flush=True,
         )
-        rows.append({"rate_hz": rate, "mujoco": m, "ode": o})
+        rows.append({"rate_hz": rate, "mujoco": m, "mujoco_lumped": lumped, "ode": o})
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"reference": reference, "rows": rows}, f, indent=1, default=str)

@@ -62,7 +62,7 @@ def test_nominal_controller_with_matched_model_and_no_variation_tracks_closely()
         }
     )
     result = runner.run(s.with_overrides(on_the_path(s)), record_qpos=False)
-    # Measured 1.9e-5 rad: only the loops' softness separates plant and nominal model.
+    # Measured 1.7e-5 rad (1.9e-5 with the softer loops before issue 12).
     assert result.summary["max_joint_error_rad"] < 1e-4
     assert not result.summary["diverged"]
 
@@ -81,8 +81,9 @@ def test_ode_and_mujoco_lumped_plants_agree_over_the_first_second():
     ode = runner.run(s.with_overrides({"run.plant": "ode"}), record_qpos=False).log
     mj = runner.run(s.with_overrides({"run.plant": "mujoco-lumped"}), record_qpos=False).log
     gap = np.abs(ode["delta"] - mj["delta"]).max(axis=1)
-    # Measured: 6.7e-4 rad at t = 6.5 ms, in the violent first transient (the initial error is
-    # 0.44 rad, torques ~25 N m), and 1.8e-5 rad after 0.5 s.
+    # Measured: 2.5e-4 rad at t = 7.5 ms, in the violent first transient (the initial error is
+    # 0.44 rad, torques ~25 N m), and 3.8e-5 rad after 0.5 s (6.7e-4 and 1.8e-5 with the softer
+    # loops before issue 12).
     assert gap.max() < 1.5e-3
     assert gap[ode["t"] > 0.5].max() < 1e-4
     np.testing.assert_allclose(mj["rho_hat"], ode["rho_hat"], rtol=0.02)
@@ -200,11 +201,13 @@ def test_compiled_loop_reports_leaving_the_workspace_like_the_python_loop():
 @pytest.mark.parametrize("nominal", ["pinocchio-lumped", "pinocchio-distributed"])
 def test_compiled_loop_with_a_pinocchio_model_tracks_the_python_loop(nominal):
     # The compiled loop evaluates the compiled twin of the Pinocchio reduction, the Python loop
-    # Pinocchio itself: equal to rounding, so the runs agree to rounding, not bit for bit.
+    # Pinocchio itself: equal to rounding, so the runs agree to rounding, not bit for bit. The
+    # plant's stiff loops (regularisation at MuJoCo's cap, body_invweight0 x 0.1) amplify that
+    # rounding: measured 4e-14 rad, 1.3e-10 rad/s, 7.7e-9 N m (3.6e-11 N m with softer loops).
     s = paper(**{"run.duration": 0.05, **TWO_STEPS, "controller.nominal_model": nominal})
     compiled, python = both_loops(s)
     assert compiled.log.size == python.log.size == 200
-    for name, tol in (("delta", 1e-12), ("delta_dot", 1e-9), ("tau", 1e-9), ("rho_hat", 1e-12)):
+    for name, tol in (("delta", 1e-12), ("delta_dot", 1e-9), ("tau", 5e-8), ("rho_hat", 1e-12)):
         np.testing.assert_allclose(compiled.log[name], python.log[name], rtol=0, atol=tol)
 
 
