@@ -110,7 +110,7 @@ def build_plant(
     geometry = geometry or scenario.robot()
     run = scenario.run
     if run.plant == "ode":
-        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol)
+        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol, model=run.ode_model)
     variant = "lumped" if run.plant == "mujoco-lumped" else "distributed"
     plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
     plant.model.opt.timestep = run.physics_dt

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_arc import _validate as v
+from delta_arc.dynamics.ode import ODE_MODELS
 from delta_arc.dynamics.uncertainty import StribeckFriction, Uncertainty
 from delta_arc.errors import ConfigError, InputFileError, UnknownNameError
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
@@ -47,6 +48,9 @@ class RunSettings:
             controller, Pinocchio itself), or ``"auto"`` (default: compiled where every
             component has a compiled form, else python); see scripts/bench_sim.py.
         ode_rtol: Relative tolerance of the ``ode`` plant's integrator.
+        ode_model: The reduced model the ``ode`` plant integrates: ``"lumped"`` (Appendix A in
+            closed form), ``"pinocchio-lumped"`` or ``"pinocchio-distributed"`` (the rigid
+            counterpart of ``mujoco-lumped`` / ``mujoco``).
         max_joint_speed: Divergence limit on |delta_dot| [rad/s].
         max_loop_closure_error: Divergence limit on the loop-closure error [m].
         max_torque: Divergence limit on a commanded torque |tau_i| [N m] (the paper's stay
@@ -62,6 +66,7 @@ class RunSettings:
     plant: str = "mujoco"
     loop: str = "auto"
     ode_rtol: float = 1e-7
+    ode_model: str = "lumped"
     max_joint_speed: float = 100.0
     max_loop_closure_error: float = 1e-3
     max_torque: float = 1000.0
@@ -84,6 +89,7 @@ class RunSettings:
         v.one_of("run.plant", self.plant, PLANTS)
         v.one_of("run.loop", self.loop, LOOPS)
         v.positive("run.ode_rtol", self.ode_rtol)
+        v.one_of("run.ode_model", self.ode_model, ODE_MODELS)
         v.positive("run.max_joint_speed", self.max_joint_speed)
         v.positive("run.max_loop_closure_error", self.max_loop_closure_error)
         v.positive("run.max_torque", self.max_torque)
