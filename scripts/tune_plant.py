@@ -6,8 +6,8 @@ tracks 0.3 rad, 1 Hz sinusoids about the home pose (phase-shifted per arm), and 
 over the run, the relative error of MuJoCo's active-joint accelerations against the
 hard-constraint closed chain (worst and median over driven states with random torques,
 `delta_arc.dynamics.fidelity.measure`), MuJoCo warnings, physics steps per second counting
-``mj_step`` alone (one core) and that speed relative to the previous default measured back to back (the
-machine is shared: compare the ratio, not the raw figure).
+``mj_step`` alone (one core) and that speed relative to the previous default measured back to
+back (the machine is shared: compare the ratio, not the raw figure).
 
 A setting qualifies when it has no warnings, a loop-closure error <= 2e-6 m and a worst
 acceleration error <= 5e-4 (half the 1e-3 goal). The timestep, integrator and solver stay the

@@ -63,9 +63,10 @@ DEFAULT_SOLREF = (0.001, 1.0)
 #: (mjMAXIMP = 0.9999; larger values are clamped to it).
 DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 #: Factor on ``body_invweight0`` that `delta_arc.dynamics.plant.DeltaPlant` applies after
-#: loading (MJCF cannot set it). MuJoCo's constraint regularisation is R = (1 - d) / d * (invweight0 of the
-#: connect's two bodies); with d capped at 0.9999 the loops still yield by ~5e-3 of the rigid
-#: accelerations (scripts/tune_plant.py), and R is linear in this factor.
+#: loading (MJCF cannot set it). MuJoCo's constraint regularisation is
+#: R = (1 - d) / d * (invweight0 of the connect's two bodies); with d capped at 0.9999 the
+#: loops still yield by ~5e-3 of the rigid accelerations (scripts/tune_plant.py), and R is
+#: linear in this factor.
 DEFAULT_INVWEIGHT_SCALE = 0.1
 #: Name of the ``<custom><numeric>`` that carries the factor in the model file.
 INVWEIGHT_SCALE_NUMERIC = "delta_arc_invweight0_scale"

@@ -593,6 +593,10 @@ class _PythonEngine(_Engine):
                 tau = controller.step(obs, r.dt)
             except ConfigurationOutsideWorkspace as exc:
                 raise _Divergence(obs.t, f"left the workspace: {exc.reason}") from None
+            except Exception as exc:  # the user's code: the run stops as a divergence does
+                what = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                reason = f"controller {controller.name!r} failed ({what})"
+                raise _Divergence(obs.t, reason) from None
             tau = np.clip(tau, -r.limit, r.limit)
             row = rows[i]
             row[0:3], row[3:6], row[6:9] = obs.delta, obs.delta_dot, tau
@@ -676,7 +680,18 @@ class _CompiledEngine(_Engine):
         first = not marker.exists()
         if first and progress is not None:
             progress("compile", 0, 1)
-        self.fn.compile(tuple(numba.typeof(a) for a in args))
+        try:
+            self.fn.compile(tuple(numba.typeof(a) for a in args))
+        except numba.core.errors.NumbaError as exc:
+            detail = next((x.strip() for x in str(exc).splitlines() if x.strip()), "")
+            raise ConfigError(
+                f"controller {self.r.controller.name!r}",
+                type(self.r.controller).__name__,
+                "a compiled step(obs, mass, coriolis, gravity, params, state, dt, tau, signals) "
+                "and nominal terms(delta, delta_dot, fparams, iparams, mass, coriolis, gravity) "
+                "that compile together",
+                f"numba: {detail[:200]}",
+            ) from None
         cl.check_state.compile(tuple(numba.typeof(a) for a in self._check_args()))
         if first:
             marker.touch()

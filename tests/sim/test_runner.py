@@ -128,7 +128,10 @@ def test_interrupted_run_keeps_what_was_logged(loop):
 
 # --- the compiled loop ---------------------------------------------------------------------------
 
-TWO_STEPS = {"run.physics_dt": 0.000125}  # the default: uncertainty applied between the steps
+# The default physics step (uncertainty applied between the two steps) and the closed-form
+# model, whose kernel both loops run: bit for bit. (Pinocchio's own calls in the Python loop
+# equal the compiled twin to rounding only: see the test below.)
+TWO_STEPS = {"run.physics_dt": 0.000125, "controller.nominal_model": "lumped"}
 
 
 def both_loops(s):
@@ -180,7 +183,7 @@ def test_compiled_loop_reports_a_divergence_like_the_python_loop():
 
 def test_compiled_loop_reports_leaving_the_workspace_like_the_python_loop():
     # C1 + C2 alone loses the path (the paper's figure 9) and the arms leave the workspace.
-    s = paper(**{"run.duration": 1.0, "controller.kind": "nominal"})
+    s = paper(**{"run.duration": 1.0, "controller.kind": "nominal", **TWO_STEPS})
     compiled, python = both_loops(s)
     reason = compiled.summary["divergence_reason"]
     assert reason is not None and reason.startswith("left the workspace")
@@ -256,7 +259,7 @@ class NanAfter10ms(KernelController):
 
 @pytest.mark.parametrize("slot", [0, 1, 2])
 def test_a_nan_torque_in_any_slot_is_a_divergence_in_both_loops(slot):
-    s = paper(**{"run.duration": 0.05})
+    s = paper(**{"run.duration": 0.05, **TWO_STEPS})
     model = runner.build_nominal(s)
     results = [
         runner.run(s.with_overrides({"run.loop": loop}), controller=NanAfter10ms(model, slot))
