@@ -89,11 +89,17 @@ def _load_file(kind: str, where: str):
     path = Path(where).expanduser().resolve()
     if not path.is_file():
         raise ConfigError("controller.kind", kind, f"an existing Python file ({path} is not one)")
-    # A stable module name per file: numba's cache and pickling find the same module again.
-    digest = hashlib.sha256(str(path).encode()).hexdigest()[:12]
-    module_name = f"delta_arc_user_{path.stem}_{digest}"
-    if module_name in sys.modules:
-        return sys.modules[module_name]
+    # The file's own stem as the module name, as "import stem" beside it would give: numba's
+    # disk cache of a kernel records its module's name and imports it again on loading.
+    module_name = path.stem
+    loaded = sys.modules.get(module_name)
+    if loaded is not None and Path(getattr(loaded, "__file__", "") or "").resolve() == path:
+        return loaded
+    if loaded is not None or not module_name.isidentifier():  # the name is another module's
+        digest = hashlib.sha256(str(path).encode()).hexdigest()[:12]
+        module_name = f"delta_arc_user_{path.stem}_{digest}"
+        if module_name in sys.modules:
+            return sys.modules[module_name]
     spec = importlib.util.spec_from_file_location(module_name, path)
     if spec is None or spec.loader is None:
         raise ConfigError("controller.kind", kind, "a loadable Python file")

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -95,6 +96,24 @@ def zero_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no co
     return 0
 
 
+def _block_decorator(*captured):
+    """``kernel`` (cached on disk) when every captured kernel is the package's, else ``njit``.
+
+    A user's kernel may live in a module another process cannot import under the same name
+    (a file loaded by path, a script's ``sys.path``); a cached closure over it would poison the
+    shared cache index for those processes. So a loop over a user's kernel compiles per process
+    (about a second), and the built-ins' loops load from the cache.
+    """
+    import numba
+
+    from delta_arc._jit import PACKAGE_DIR
+
+    def in_package(fn) -> bool:
+        return Path(fn.py_func.__code__.co_filename).resolve().is_relative_to(PACKAGE_DIR)
+
+    return kernel if all(in_package(fn) for fn in captured) else numba.njit
+
+
 @functools.cache
 def block_runner(controller_step, nominal_terms):
     """The compiled block kernel for this controller step and nominal model (memoised).
@@ -111,7 +130,7 @@ def block_runner(controller_step, nominal_terms):
         status, rows written, physics time].
     """
 
-    @kernel
+    @_block_decorator(controller_step, nominal_terms)
     def run_block(
         k0, n, model_address, data_address, qpos, qvel, efc_pos, ctrl, qfrc_applied,
         body_mass, body_inertia, pi, pf, loop_rows, u_plant, ref, nom_f, nom_i,

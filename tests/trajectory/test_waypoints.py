@@ -1,0 +1,70 @@
+"""Waypoints from a CSV file through a quintic spline: through every point, C2 everywhere."""
+
+import numpy as np
+import pytest
+
+from delta_arc.errors import ConfigError
+from delta_arc.sim import runner
+from delta_arc.sim import scenario as sc
+from delta_arc.trajectory import Waypoints
+
+CSV = "t,x,y,z\n0.0,0.0,0.0,-0.37\n0.5,0.05,0.0,-0.40\n1.0,0.05,0.05,-0.42\n1.5,0.0,0.0,-0.38\n"
+
+
+def test_the_path_passes_through_every_waypoint_and_starts_and_ends_at_rest(tmp_path):
+    (tmp_path / "w.csv").write_text(CSV)
+    w = Waypoints.from_csv(tmp_path / "w.csv")
+    p, p_dot, p_ddot = w.platform(w.times)
+    np.testing.assert_allclose(p, w.points, atol=1e-12)
+    for end in (0, -1):
+        np.testing.assert_allclose(p_dot[end], 0.0, atol=1e-9)
+        np.testing.assert_allclose(p_ddot[end], 0.0, atol=1e-6)
+
+
+def test_position_velocity_and_acceleration_are_continuous_across_knots_and_holds(tmp_path):
+    (tmp_path / "w.csv").write_text(CSV)
+    w = Waypoints.from_csv(tmp_path / "w.csv")
+    h = 1e-7
+    for knot in [*w.times, -0.2, 2.0]:
+        before, after = w.platform(np.array([knot - h])), w.platform(np.array([knot + h]))
+        for a, b, tol in zip(before, after, (1e-6, 1e-5, 1e-3), strict=True):
+            np.testing.assert_allclose(a, b, atol=tol)
+    # p_dot is the derivative of p, p_ddot of p_dot (the spline's own derivatives).
+    t = np.linspace(0.1, 1.4, 50)
+    p, p_dot, p_ddot = w.platform(t)
+    np.testing.assert_allclose(np.gradient(p, t, axis=0)[1:-1], p_dot[1:-1], atol=2e-3)
+    np.testing.assert_allclose(np.gradient(p_dot, t, axis=0)[1:-1], p_ddot[1:-1], atol=5e-2)
+
+
+def test_a_scenario_runs_a_waypoint_file_named_relative_to_itself(tmp_path):
+    (tmp_path / "w.csv").write_text(CSV)
+    (tmp_path / "s.toml").write_text(
+        '[run]\nduration = 0.5\n[trajectory]\nkind = "waypoints"\nfile = "w.csv"\n'
+        "[initial]\ndelta = [0.3322, 0.3322, 0.3322]\n"
+    )
+    s = sc.load(tmp_path / "s.toml")
+    assert s.trajectory.file == str(tmp_path / "w.csv")
+    result = runner.run(s)
+    assert not result.summary["diverged"]
+    np.testing.assert_allclose(result.log["platform_pos_d"][0], [0.0, 0.0, -0.37], atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("t,x,y,z\n0,0,0,-0.4\n", "at least two waypoint rows"),
+        ("0,0,0,-0.4\n0,0.1,0,-0.4\n", r"t\[1\]=0"),
+        ("0,0,0,-0.4\n1,0.1,-0.4\n", "rows of four numbers"),
+        ("0,0,0,-0.4\n1,a,0,-0.4\n", "rows of four numbers"),
+    ],
+)
+def test_a_bad_waypoint_file_is_refused_in_one_line(tmp_path, text, message):
+    (tmp_path / "w.csv").write_text(text)
+    with pytest.raises(ConfigError, match=message) as info:
+        Waypoints.from_csv(tmp_path / "w.csv")
+    assert "\n" not in str(info.value)
+
+
+def test_waypoints_without_a_file_are_refused():
+    with pytest.raises(ConfigError, match="trajectory.file"):
+        sc.load("paper").with_overrides({"trajectory.kind": "waypoints"})
