@@ -29,7 +29,12 @@ plugins:
         python:
           options:
             docstring_style: google
+            docstring_options:
+              warn_missing_types: false
+              warn_unknown_params: false
             show_source: false
+            show_root_heading: true
+            heading_level: 3
 validation:
   links:
     anchors: warn

@@ -659,10 +659,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         dask=args.dask,
         progress=live,
     )
-    held = sum(c.holds for c in result.claims)
-    print(f"{held} of {len(result.claims)} claims hold; wall time {result.wall_time_s:.1f} s")
+    print(f"{result.headline()}; wall time {result.wall_time_s:.1f} s")
+    mark = " (indicative)" if result.indicative else ""
     for c in result.claims:
-        print(f"  [{'holds' if c.holds else 'FAILS'}] {c.source}: {c.claim}")
+        print(f"  [{'holds' if c.holds else 'FAILS'}{mark}] {c.source}: {c.claim}")
     print(f"report: {result.out_dir / 'report.md'}")
     return 0
 

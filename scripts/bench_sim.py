@@ -50,7 +50,7 @@ class NoOp(da.KernelController):
 
 
 def bare_physics_steps_per_second(physics_dt: float, seconds: float = 2.0) -> float:
-    model = mujoco.MjModel.from_xml_path(str(mjcf.model_path("distributed")))
+    model = da.DeltaPlant("distributed").model  # the plant's model, its invweight0 scale applied
     model.opt.timestep = physics_dt
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key(mjcf.HOME_KEY).id)

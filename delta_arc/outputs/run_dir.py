@@ -20,6 +20,7 @@ import math
 import os
 import secrets
 import shutil
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -387,6 +388,7 @@ def simulate_to_directory(
     try:
         with display.phase("log"):
             summary_path = tmp / "summary.json"
+            result.summary.setdefault("provenance", {})["command_line"] = list(sys.argv)
             summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
             written["summary"] = summary_path
         if recorder is not None and recorder.path is not None:

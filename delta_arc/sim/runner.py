@@ -442,6 +442,7 @@ class _Run:
             "divergence_reason": divergence.reason if divergence else None,
             "interrupted": interrupted,
             "mujoco_warnings": plant.warnings() if not self.ode else {},
+            "provenance": _provenance(scenario),
         }
         for sink in self.sinks:  # every sink closes, whatever another one does
             try:
@@ -750,6 +751,18 @@ class _CompiledEngine(_Engine):
             signals = self.rows[last - 1, 9:11] if last else self.signals
             owner.sync_state(self.state, signals)
         r.plant._torque[:] = r.plant.data.ctrl[r.plant._ctrl]
+
+
+def _provenance(scenario: Scenario) -> dict[str, Any]:
+    """What produced the run: versions, commit, the scenario's hash.
+
+    The command line is the caller's to add (a sweep's workers share the sweep's).
+    """
+    from delta_arc.outputs.provenance import provenance
+
+    info = provenance(scenario)
+    info.pop("command_line", None)
+    return info
 
 
 def _torque_reason(peak: float, rs) -> str:

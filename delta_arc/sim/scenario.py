@@ -286,32 +286,36 @@ class ActuationSettings:
         v.non_negative("actuation.torque_limit", self.torque_limit)
 
 
-@dataclass(frozen=True)
-class GeometrySettings:
+class _GeometryBase:
     """The robot's dimensions and masses (`delta_arc.robot.DeltaGeometry`; the paper's).
 
-    Another robot than the paper's gets its MJCF generated on the fly (cached by content), so the
-    MuJoCo plant, the Pinocchio nominal models and the closed-form model describe the same robot.
-    The platform mass is ``uncertainty.platform_mass`` (the nominal payload).
+    Its fields are `DeltaGeometry`'s (lengths, radii, masses, joint range, singularity margin)
+    but the platform mass, which is ``uncertainty.platform_mass`` (the nominal payload). Another
+    robot than the paper's gets its MJCF generated on the fly (cached by content), so the MuJoCo
+    plant, the Pinocchio nominal models and the closed-form model describe the same robot.
     """
-
-    la: float = 0.2
-    lp: float = 0.4
-    rf: float = 0.15
-    rm: float = 0.08
-    parallelogram_width: float = 0.05
-    ma: float = 0.2
-    mp: float = 0.2
-    delta_min: float = -math.pi / 3
-    delta_max: float = math.pi / 2
-    singularity_margin: float = 0.05
 
     def __post_init__(self) -> None:
         self.build(0.3)  # validates every field through the DeltaGeometry it describes
 
     def build(self, platform_mass: float) -> DeltaGeometry:
         """The `DeltaGeometry` with these values and the given platform mass [kg]."""
-        return DeltaGeometry(**dataclasses.asdict(self), mo=platform_mass)
+        return DeltaGeometry(**dataclasses.asdict(self), mo=platform_mass)  # type: ignore[call-overload]
+
+
+#: The ``[geometry]`` section: `DeltaGeometry`'s fields (one definition) but ``mo``.
+GeometrySettings = dataclasses.make_dataclass(
+    "GeometrySettings",
+    [
+        (f.name, f.type, dataclasses.field(default=f.default))
+        for f in dataclasses.fields(DeltaGeometry)
+        if f.init and f.name != "mo"
+    ],
+    bases=(_GeometryBase,),
+    frozen=True,
+)
+GeometrySettings.__module__ = __name__  # pickled by reference, like the other sections
+GeometrySettings.__doc__ = _GeometryBase.__doc__
 
 
 @dataclass(frozen=True)

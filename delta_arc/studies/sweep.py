@@ -1180,7 +1180,9 @@ def _prepare_sweep_dir(out: Path, spec: SweepSpec, identity: str, start_over: bo
         points_dir = out / "points"
         points_dir.mkdir(parents=True, exist_ok=True)
         _remove_leftovers(points_dir)
-        record = {**spec.to_dict(), "spec_hash": identity}
+        from delta_arc.outputs.provenance import provenance
+
+        record = {**spec.to_dict(), "spec_hash": identity, "provenance": provenance()}
         _write_text(out / "spec.json", json.dumps(record, indent=2, default=str) + "\n")
     except OSError as exc:
         raise OutputError(out, f"cannot write the sweep ({exc.strerror or exc})") from None
