@@ -21,6 +21,7 @@ import functools
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +100,8 @@ class _InTreeLocator(_PackageStampMixin, caching.InTreeCacheLocator):
 
     @classmethod
     def from_function(cls, py_func: Any, py_file: str):  # type: ignore[override]
-        if config.CACHE_DIR or not _in_package(py_file):  # NUMBA_CACHE_DIR: the user's choice
+        user_dir = getattr(config, "CACHE_DIR", None)  # NUMBA_CACHE_DIR: the user's choice
+        if user_dir or not _in_package(py_file):
             return None
         return super().from_function(py_func, py_file)
 
@@ -118,7 +120,8 @@ class _UserWideLocator(_PackageStampMixin, caching.UserProvidedCacheLocator):
 
     @classmethod
     def root(cls) -> Path:
-        return Path(config.CACHE_DIR) if config.CACHE_DIR else _user_cache_root()
+        custom = getattr(config, "CACHE_DIR", None)
+        return Path(custom) if custom else _user_cache_root()
 
     @classmethod
     def from_function(cls, py_func: Any, py_file: str):  # type: ignore[override]
@@ -149,7 +152,8 @@ _install()
 
 #: The decorator of every compiled function of the package: ``@kernel`` or
 #: ``@kernel(inline="always")``.
-kernel = functools.partial(njit, cache=True)
+kernel: Callable[..., Any] = functools.partial(njit, cache=True)  # typed loosely: numba's stubs
+# type a decorated function as a dispatcher that takes no arguments
 
 
 def warm_marker(dispatcher: Any) -> Path:

@@ -201,6 +201,7 @@ class ARC(KernelController):
 
     def parts(self, o) -> tuple[list[float], list[float], list[float], float]:
         """C1, C2, s and the bound factor g = Gamma_rho at a tick (no state change)."""
+        assert self.model is not None  # ARC.__init__ refuses anything but a NominalModel
         mass, cor, grav = self.model.terms(o.delta, o.delta_dot)
         obs = o.as_array()
         c1, c2, s = np.empty(3), np.empty(3), np.empty(3)

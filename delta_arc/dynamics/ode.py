@@ -15,6 +15,7 @@ the MuJoCo plant of the same variant, whose loops are soft.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -80,12 +81,12 @@ class OdePlant:
         self.uncertainty = uncertainty if uncertainty is not None else Uncertainty()
         self.rtol = v.positive("run.ode_rtol", rtol)
         mo = self.uncertainty.platform_mass
-        self.model = ode_model(model, self.geometry, mo)
+        self.model: Any = ode_model(model, self.geometry, mo)
         self._lumped = isinstance(self.model, LumpedNominal)
         # M, C, G are affine in the platform body's mass (its inertia scales with it): a second
         # Pinocchio model 1 kg heavier gives mo(t) by interpolation, without re-exporting the
         # compiled twin at every evaluation.
-        self._heavier = None if self._lumped else ode_model(model, self.geometry, mo + 1.0)
+        self._heavier: Any = None if self._lumped else ode_model(model, self.geometry, mo + 1.0)
         self._x = np.zeros(6)
         self._t = 0.0
         self._torque = np.zeros(3)

@@ -119,7 +119,7 @@ def scene_cameras(model_path: str | Path | None = None) -> list[str]:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError):
         return []
-    return [c.get("name") for c in root.iter("camera") if c.get("name")]
+    return [str(c.get("name")) for c in root.iter("camera") if c.get("name")]
 
 
 def frame_ticks(t: np.ndarray, settings: VideoSettings, tick_dt: float | None = None) -> np.ndarray:
@@ -407,7 +407,7 @@ class _Overlay:
             font_file = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSansMono.ttf"
             self.font = ImageFont.truetype(str(font_file), size)
         except (ImportError, OSError):  # no FreeType or no font file: Pillow's bitmap font
-            self.font = ImageFont.load_default()
+            self.font = ImageFont.load_default()  # type: ignore[assignment]
         self.size = size
         from PIL import Image, ImageDraw
 

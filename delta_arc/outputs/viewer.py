@@ -120,7 +120,7 @@ class LiveViewer:
         self._launch = launch or _launch_passive
         self._clock = clock
         self._sleep = sleep
-        self._handle = None
+        self._handle: Any = None
         self._origin: tuple[float, float] | None = None  # (first tick time, its wall time)
         self._last_time: float | None = None
         self._desired: list[np.ndarray] = []

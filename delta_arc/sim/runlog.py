@@ -108,7 +108,8 @@ class RunLog:
         """Every n-th row from ``offset`` (the stored rate of `delta_arc.sim.runner.run`)."""
         if n == 1 and offset == 0:
             return self
-        arrays = {name: self[name][offset::n] for name in self.arrays}
+        # Copies: a view would keep the whole block's arrays alive in a kept log.
+        arrays = {name: self[name][offset::n].copy() for name in self.arrays}
         return RunLog(arrays=arrays, size=len(arrays["t"]), meta=self.meta)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -294,7 +295,7 @@ class LogWriter:
                         f"{self.path}: block channel {name} has rows of shape {rows.shape[1:]}, "
                         f"the stream's are {self._trailing[name]}"
                     )
-                view = memoryview(rows).cast("B")
+                view = memoryview(rows).cast("B")  # type: ignore[arg-type]
                 while view:  # unbuffered raw writes may be partial
                     view = view[f.write(view) :]
         except OSError as exc:

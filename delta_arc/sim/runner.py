@@ -91,7 +91,7 @@ def build_controller(
 ) -> Controller:
     """The controller ``controller.kind`` names, from its parameters in the scenario."""
     c = scenario.controller
-    cls = c.controller_class()
+    cls: Any = c.controller_class()
     context = BuildContext(
         model=model,
         uncertainty=(uncertainty or build_uncertainty(scenario)).nominal(),
@@ -354,7 +354,7 @@ class _Run:
                 "a nominal model of the scenario's robot",
                 f"it describes {self.model.geometry}, the plant {self.geometry}",
             )
-        self.plant = build_plant(scenario, self.uncertainty, self.geometry)
+        self.plant: Any = build_plant(scenario, self.uncertainty, self.geometry)
         self.nq = self.plant.model.nq if not self.ode else _robot_nq(self.geometry)
         self.limit = scenario.actuation.torque_limit or math.inf
         self.loop = resolve_loop(rs.loop, self.plant, controller)
@@ -647,7 +647,10 @@ class _CompiledEngine(_Engine):
             max_joint_speed=rs.max_joint_speed, max_loop_closure_error=rs.max_loop_closure_error,
             torque_limit=run.limit,
         )  # fmt: skip
-        self.form = controller.compiled()
+        form = controller.compiled()
+        if form is None:  # resolve_loop picks this engine only for a compiled controller
+            raise ConfigError("run.loop", "compiled", "a controller with a compiled form")
+        self.form = form
         model_form = controller.model.compiled() if controller.model is not None else None
         if model_form is None:
             from delta_arc.dynamics.nominal import CompiledNominal

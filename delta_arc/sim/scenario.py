@@ -192,7 +192,7 @@ class ControllerSettings:
             return params[name]
         raise AttributeError(f"controller {self.__dict__.get('kind')!r} has no parameter {name!r}")
 
-    def controller_class(self) -> type:
+    def controller_class(self) -> Any:
         """The class ``kind`` names (see `delta_arc.control.controller_class`)."""
         from delta_arc.control.registry import controller_class
 
@@ -304,7 +304,7 @@ class _GeometryBase:
 
 
 #: The ``[geometry]`` section: `DeltaGeometry`'s fields (one definition) but ``mo``.
-GeometrySettings = dataclasses.make_dataclass(
+GeometrySettings: Any = dataclasses.make_dataclass(
     "GeometrySettings",
     [
         (f.name, f.type, dataclasses.field(default=f.default))
@@ -427,7 +427,7 @@ class Scenario:
     uncertainty: UncertaintySettings = field(default_factory=UncertaintySettings)
     initial: InitialSettings = field(default_factory=InitialSettings)
     actuation: ActuationSettings = field(default_factory=ActuationSettings)
-    geometry: GeometrySettings = field(default_factory=GeometrySettings)
+    geometry: _GeometryBase = field(default_factory=GeometrySettings)
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (TOML/JSON-ready) of every section."""

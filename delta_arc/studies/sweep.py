@@ -986,7 +986,7 @@ def run_sweep(
             bar.set_postfix_str(f"failed={failed} diverged={diverged}", refresh=False)
             bar.update(1)
 
-    runner_ = None
+    runner_: Any = None
     abandon = False
     try:
         if todo:
