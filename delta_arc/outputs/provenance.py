@@ -24,13 +24,10 @@ LIBRARIES = {
 
 
 def package_version() -> str:
-    """The installed delta_arc version (the source's ``__version__`` when not installed)."""
-    try:
-        return metadata.version("delta_arc")
-    except metadata.PackageNotFoundError:
-        from delta_arc import __version__
+    """The running delta_arc's version (its source's ``__version__``, not install metadata)."""
+    from delta_arc import __version__
 
-        return __version__
+    return __version__
 
 
 def library_versions() -> dict[str, str | None]:
