@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from delta_arc.outputs import recording
@@ -150,15 +151,18 @@ def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path):
     long_run = ["--set", "run.duration=30", "--set", "trajectory.descent=0"]
     proc = start([*argv, *long_run], tmp_path)
     deadline = time.monotonic() + 120
-    while not any(".tmp-" in name for name in beside(out)) and time.monotonic() < deadline:
+    def streamed_bytes() -> int:  # the stream's time channel, once the run has appended
+        return sum(p.stat().st_size for p in tmp_path.glob(".prev.tmp-*/log.stream/t.f8"))
+
+    while streamed_bytes() < 8 * 4000 and time.monotonic() < deadline:  # a second streamed
         time.sleep(0.05)
-    time.sleep(1.0)  # well inside the simulation
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == files
     (tmp,) = [out.parent / name for name in beside(out) if ".tmp-" in name]
-    partial = RunLog.load(tmp)  # the run's stream: what it had appended (none before the end,
-    assert partial.meta["stream"]["partial"]  # until the runner streams), with its scenario
+    partial = RunLog.load(tmp)  # the run's stream: every block it had appended
+    assert partial.meta["stream"]["partial"] and partial.size >= 4000
+    np.testing.assert_allclose(partial["t"], np.arange(partial.size) * 0.00025, atol=1e-12)
     assert partial.meta["scenario"]["run"]["duration"] == 30.0
     # The next run takes the directory over: the dead run's lock does not block it.
     done = subprocess.run(
