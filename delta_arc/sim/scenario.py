@@ -328,7 +328,7 @@ class TrajectorySettings:
         radius, omega, depth, descent: Helix parameters [m, rad/s, m, m/s].
         pick, place, lift, leg_time, dwell: Pick-and-place parameters [m, m, m, s, s].
         point: Fixed point [m].
-        file: Waypoint CSV file (``t, x, y, z`` rows; relative to the working directory).
+        file: Waypoint CSV file (``t, x, y, z`` rows; in a scenario file, relative to that file).
     """
 
     kind: str = "helix"
