@@ -9,10 +9,15 @@ component is. One call runs up to a block of ticks, each:
 
 1. checks the state the last period left (non-finite, joint speed, loop-closure error), for
    every tick but the run's first;
-2. observes the active joints, evaluates the nominal model there, calls the controller;
+2. observes the active joints through the sensing stage (`delta_arc.sim.sensing.sense`),
+   evaluates the nominal model at the measured state, calls the controller with it;
 3. saturates the torque (``actuation.torque_limit``), writes the tick's row, refuses a torque
    past ``run.max_torque`` (the divergence test of an exploding controller);
-4. holds the torque over ``n_substeps`` physics steps, applying the uncertainty before each.
+4. passes the command through the actuation stage (`delta_arc.sim.actuation.actuate`) and holds
+   the applied torque over ``n_substeps`` physics steps, applying the uncertainty before each.
+
+The stages' noise is drawn by the runner for the block and handed in as arrays, so the Python
+loop, calling the same stage kernels, gives the same log bit for bit.
 
 It stops early with a status code (``STATUS_*``) the runner turns into the divergence's reason.
 The closure is cached on disk like every kernel; its source stamp includes the captured
@@ -30,6 +35,8 @@ from delta_arc._jit import kernel
 from delta_arc.dynamics.mujoco_c import mj_step
 from delta_arc.dynamics.plant import closure_error
 from delta_arc.dynamics.uncertainty import apply_uncertainty
+from delta_arc.sim.actuation import actuate
+from delta_arc.sim.sensing import sense
 
 #: Layout of the plant's integer array (`delta_arc.dynamics.plant.DeltaPlant.compiled_arrays`).
 PLANT_INT_FIELDS = (
@@ -47,8 +54,9 @@ PLANT_FLOAT_FIELDS = (
 ROW_FIELDS = {
     "delta": (0, 3), "delta_dot": (3, 6), "tau": (6, 9), "rho_hat": (9, 10),
     "gamma_bound": (10, 11), "platform_pos": (11, 14), "loop_closure_error": (14, 15),
+    "delta_meas": (15, 18), "delta_dot_meas": (18, 21), "tau_applied": (21, 24),
 }  # fmt: skip
-ROW_QPOS = 15
+ROW_QPOS = 24
 #: Reference columns: t, delta_d, delta_d_dot, delta_d_ddot.
 REF_WIDTH = 10
 
@@ -106,19 +114,22 @@ def block_runner(controller_step, nominal_terms):
     Returns:
         ``run(k0, n, model_address, data_address, qpos, qvel, efc_pos, ctrl, qfrc_applied,
         body_mass, body_inertia, plant_i, plant_f, loop_rows, u_plant, ref, nom_f, nom_i,
-        c_params, c_state, dt, substeps, rows, out) -> status``: runs ticks k0 .. k0 + n - 1
-        (``ref`` and ``rows`` hold this block's n rows), leaving in ``out`` [value of the
-        status, rows written, physics time].
+        c_params, c_state, s_params, s_state, s_noise, a_params, a_state, a_noise, dt,
+        substeps, rows, out) -> status``: runs ticks k0 .. k0 + n - 1 (``ref``, ``rows`` and
+        the stages' ``s_noise`` / ``a_noise`` hold this block's n rows), leaving in ``out``
+        [value of the status, rows written, physics time].
     """
 
     @kernel
     def run_block(
         k0, n, model_address, data_address, qpos, qvel, efc_pos, ctrl, qfrc_applied,
         body_mass, body_inertia, pi, pf, loop_rows, u_plant, ref, nom_f, nom_i,
-        c_params, c_state, dt, substeps, rows, out,
+        c_params, c_state, s_params, s_state, s_noise, a_params, a_state, a_noise, dt,
+        substeps, rows, out,
     ):  # fmt: skip  # pragma: no cover - compiled
         obs = np.empty(16)
         delta, rate = np.empty(3), np.empty(3)
+        delta_m, rate_m, applied = np.empty(3), np.empty(3), np.empty(3)
         mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
         tau, signals = np.empty(3), np.empty(2)
         inertia0 = pf[1:4]
@@ -137,10 +148,12 @@ def block_runner(controller_step, nominal_terms):
             for j in range(3):
                 delta[j] = qpos[pi[j]]
                 rate[j] = qvel[pi[3 + j]]
-                obs[1 + j], obs[4 + j] = delta[j], rate[j]
+            sense(delta, rate, s_noise[i], s_params, s_state, delta_m, rate_m)
+            for j in range(3):
+                obs[1 + j], obs[4 + j] = delta_m[j], rate_m[j]
             for j in range(9):
                 obs[7 + j] = r[1 + j]
-            status = nominal_terms(delta, rate, nom_f, nom_i, mass, cor, grav)
+            status = nominal_terms(delta_m, rate_m, nom_f, nom_i, mass, cor, grav)
             if status != STATUS_OK:
                 return status
             signals[0], signals[1] = math.nan, math.nan
@@ -154,10 +167,14 @@ def block_runner(controller_step, nominal_terms):
                     tau[j] = -limit
                 row[j], row[3 + j], row[6 + j] = delta[j], rate[j], tau[j]
                 row[11 + j] = qpos[pi[6 + j]] + pf[4 + j]
+                row[15 + j], row[18 + j] = delta_m[j], rate_m[j]
                 if abs(tau[j]) > peak or tau[j] != tau[j]:  # a nan becomes and stays the peak
                     peak = abs(tau[j])
             row[9], row[10] = signals[0], signals[1]
             row[14] = closure_error(efc_pos, loop_rows)
+            actuate(tau, a_noise[i], a_params, a_state, applied)
+            for j in range(3):
+                row[21 + j] = applied[j]
             if pi[13]:
                 for j in range(qpos.shape[0]):
                     row[ROW_QPOS + j] = qpos[j]
@@ -166,7 +183,7 @@ def block_runner(controller_step, nominal_terms):
                 out[0] = peak
                 return STATUS_TORQUE
             for j in range(3):
-                ctrl[pi[9 + j]] = tau[j]
+                ctrl[pi[9 + j]] = applied[j]
             for _ in range(substeps):
                 apply_uncertainty(
                     t_phys, qvel, dadr, u_plant, platform, pf[0], inertia0, body_mass,

@@ -6,12 +6,15 @@ Every channel has one row per control tick. Shapes (T ticks, nq MuJoCo position 
 channel                shape     meaning [unit]
 =====================  ========  ====================================================
 t                      (T,)      tick time [s]
-delta                  (T, 3)    active joint angles [rad]
-delta_dot              (T, 3)    active joint rates [rad/s]
+delta                  (T, 3)    active joint angles [rad] (the true ones)
+delta_dot              (T, 3)    active joint rates [rad/s] (the true ones)
+delta_meas             (T, 3)    angles the controller saw (``[sensing]``) [rad]
+delta_dot_meas         (T, 3)    rates the controller saw [rad/s]
 delta_d                (T, 3)    desired angles [rad]
 delta_d_dot            (T, 3)    desired rates [rad/s]
 delta_d_ddot           (T, 3)    desired accelerations [rad/s^2]
-tau                    (T, 3)    motor torques held over the next period [N m]
+tau                    (T, 3)    commanded torques (after ``actuation.torque_limit``) [N m]
+tau_applied            (T, 3)    torques the motors held over the next period [N m]
 rho_hat                (T,)      adaptive estimate rho_hat [-]
 gamma_bound            (T,)      uncertainty bound Gamma(rho_hat, ...) [N m]
 platform_pos           (T, 3)    platform centre [m]
@@ -23,7 +26,10 @@ disturbance            (T, 3)    disturbance Fe(t) [N m]
 qpos                   (T, nq)   MuJoCo qpos of the robot (closed-form for ``ode``)
 =====================  ========  ====================================================
 
-``meta`` holds the run's parameters (JSON-serialisable) and is saved alongside.
+``meta`` holds the run's parameters (JSON-serialisable) and is saved alongside. A log written
+before the sensing and actuation stages existed (no ``delta_meas``, ``delta_dot_meas``,
+``tau_applied``) loads with them equal to the ideal stages' values: ``delta``, ``delta_dot`` and
+``tau``.
 
 A run streams its log to disk as it goes with `LogWriter`: one raw little-endian float64 file
 per channel in ``log.stream/`` beside the final ``log.npz``, appended block by block, packed into
@@ -68,7 +74,12 @@ CHANNELS: dict[str, tuple] = {
     "normal_force": (),
     "disturbance": (3,),
     "qpos": ("nq",),
+    "delta_meas": (3,),
+    "delta_dot_meas": (3,),
+    "tau_applied": (3,),
 }
+#: Channels a log from before the sensing / actuation stages lacks -> the ideal stage's value.
+IDEAL_STAGE_CHANNELS = {"delta_meas": "delta", "delta_dot_meas": "delta_dot", "tau_applied": "tau"}
 
 
 @dataclass
@@ -186,15 +197,18 @@ class RunLog:
             raise InputFileError(path, "no such log file", "expected a run's log.npz")
         try:
             with np.load(path, allow_pickle=False) as npz:
-                missing = [c for c in CHANNELS if c not in npz.files]
+                missing = [
+                    c for c in CHANNELS if c not in npz.files and c not in IDEAL_STAGE_CHANNELS
+                ]
                 if missing or "meta_json" not in npz.files:
                     raise InputFileError(
                         path,
                         f"not a delta_arc run log (missing {', '.join(missing) or 'meta'})",
                         "give a log.npz written by delta-arc simulate",
                     )
-                arrays = {name: npz[name] for name in CHANNELS}
+                arrays = {name: npz[name] for name in CHANNELS if name in npz.files}
                 meta = json.loads(str(npz["meta_json"]))
+                _fill_ideal_stages(arrays)
         except DeltaArcError:
             raise
         except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
@@ -205,6 +219,12 @@ class RunLog:
             ) from None
         _check_lengths(path, arrays)
         return cls(arrays=arrays, size=len(arrays["t"]), meta=meta)
+
+
+def _fill_ideal_stages(arrays: dict[str, np.ndarray]) -> None:
+    for name, source in IDEAL_STAGE_CHANNELS.items():
+        if name not in arrays:
+            arrays[name] = arrays[source].copy()
 
 
 def _check_lengths(path: Path, arrays: dict[str, np.ndarray]) -> None:

@@ -1,8 +1,12 @@
 """The fixed-rate control loop: the runner owns the clock, the components do the rest.
 
-Every control period the runner observes the plant, asks the controller for a torque, saturates
-it (actuation) and holds it (zero-order hold) over ``n_substeps = control_dt / physics_dt``
-physics steps, a whole number or the scenario is refused. The MuJoCo plant applies the
+Every control period the runner observes the plant through the sensing stage
+(`delta_arc.sim.sensing`: noise, encoder quantisation, rate estimate, delay), asks the controller
+for a torque, saturates it and passes it through the actuation stage (`delta_arc.sim.actuation`:
+motor lag, torque noise), and holds the applied torque (zero-order hold) over
+``n_substeps = control_dt / physics_dt`` physics steps, a whole number or the scenario is
+refused. Both stages are ideal by default (the exact state, the exact torque); their noise is
+drawn per block from ``run.seed``. The MuJoCo plant applies the
 uncertainty at every physics step. A run goes in blocks of ticks: the trajectory is sampled for
 the block, the block runs, its rows go to the sinks (the streamed log, the recording, a viewer)
 and to the running metrics, so memory does not grow with the duration.
@@ -48,8 +52,10 @@ from delta_arc.errors import (
 from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import DeltaGeometry
 from delta_arc.sim import compiled_loop as cl
+from delta_arc.sim.actuation import Actuation
 from delta_arc.sim.runlog import CHANNELS, RunLog
 from delta_arc.sim.scenario import Scenario
+from delta_arc.sim.sensing import Sensing
 from delta_arc.trajectory import TRAJECTORIES, JointReference, Trajectory, Waypoints
 
 #: Ticks per block: ~0.5 s simulated at 4 kHz; tens of milliseconds of wall time compiled.
@@ -356,7 +362,9 @@ class _Run:
             )
         self.plant = build_plant(scenario, self.uncertainty, self.geometry)
         self.nq = self.plant.model.nq if not self.ode else _robot_nq(self.geometry)
-        self.limit = scenario.actuation.torque_limit or math.inf
+        self.sensing = Sensing(scenario.sensing, self.dt, rs.seed)
+        self.actuation = Actuation(scenario.actuation, self.dt, rs.seed)
+        self.limit = self.actuation.limit
         self.loop = resolve_loop(rs.loop, self.plant, controller)
         gamma = controller.info.get("gamma", getattr(controller, "gamma", math.nan))
         self.meta = {
@@ -389,6 +397,8 @@ class _Run:
     def go(self, keep_log: bool) -> RunResult:
         scenario, controller, plant = self.scenario, self.controller, self.plant
         controller.reset()
+        self.sensing.reset()
+        self.actuation.reset()
         plant.reset(
             delta=np.array(scenario.initial.delta), delta_dot=np.array(scenario.initial.delta_dot)
         )
@@ -404,9 +414,10 @@ class _Run:
             for k0 in range(0, self.ticks, BLOCK_TICKS):
                 n = min(BLOCK_TICKS, self.ticks - k0)
                 ref = self.trajectory.reference((k0 + np.arange(n)) * self.dt, self.geometry)
+                noise = (self.sensing.draw(n), self.actuation.draw(n))
                 wall0 = _time.perf_counter()
                 try:
-                    engine.block(k0, ref)
+                    engine.block(k0, ref, *noise)
                 except (_Divergence, KeyboardInterrupt):
                     wall += _time.perf_counter() - wall0
                     done = self._emit(engine, k0, ref, metrics, kept, keep_log)
@@ -545,8 +556,13 @@ class _Engine:
     def prepare(self, progress: Progress | None) -> None:
         """Compiles or warms up what the loop calls, before the clock starts."""
 
-    def block(self, k0: int, ref: JointReference) -> None:
-        """Runs ticks k0 .. k0 + len(ref.t) - 1; raises `_Divergence` (rows kept)."""
+    def block(
+        self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
+    ) -> None:
+        """Runs ticks k0 .. k0 + len(ref.t) - 1; raises `_Divergence` (rows kept).
+
+        ``sense_noise`` and ``torque_noise`` are the stages' (n, 3) draws for the block.
+        """
         raise NotImplementedError
 
     def final_check(self, ticks: int) -> None:
@@ -564,23 +580,30 @@ class _PythonEngine(_Engine):
         if not r.ticks:
             return
         ref = r.trajectory.reference(np.zeros(1), r.geometry)
-        obs = self._observe(0, ref, 0)
+        obs = self._observe(ref, 0, r.plant.delta, r.plant.delta_dot)
         try:  # warms up the kernels the objects call; the run itself reports any failure
             r.controller.step(obs, r.dt)
         except ConfigurationOutsideWorkspace:
             pass
         r.controller.reset()
+        noise = np.zeros(3)
+        r.sensing.measure(obs.delta, obs.delta_dot, noise)
+        r.actuation.apply(noise, noise)
+        r.sensing.reset()
+        r.actuation.reset()
         r.plant.uncertainty.joint_load_floats(0.0, obs.delta_dot)
         r.plant.last_loop_closure_error()
 
-    def _observe(self, k: int, ref: JointReference, i: int) -> Observation:
-        p = self.r.plant
+    def _observe(
+        self, ref: JointReference, i: int, delta: np.ndarray, delta_dot: np.ndarray
+    ) -> Observation:
         return Observation(
-            float(ref.t[i]), p.delta, p.delta_dot, ref.delta[i], ref.delta_dot[i],
-            ref.delta_ddot[i],
-        )  # fmt: skip
+            float(ref.t[i]), delta, delta_dot, ref.delta[i], ref.delta_dot[i], ref.delta_ddot[i]
+        )
 
-    def block(self, k0: int, ref: JointReference) -> None:
+    def block(
+        self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
+    ) -> None:
         r, plant, controller = self.r, self.r.plant, self.r.controller
         rows = self.rows
         self.rows_written = 0
@@ -588,24 +611,29 @@ class _PythonEngine(_Engine):
             k = k0 + i
             if k > 0:
                 self._check(k * r.dt)
-            obs = self._observe(k, ref, i)
+            delta, delta_dot = plant.delta, plant.delta_dot
+            measured = r.sensing.measure(delta, delta_dot, sense_noise[i])
+            obs = self._observe(ref, i, *measured)
             try:
                 tau = controller.step(obs, r.dt)
             except ConfigurationOutsideWorkspace as exc:
                 raise _Divergence(obs.t, f"left the workspace: {exc.reason}") from None
             tau = np.clip(tau, -r.limit, r.limit)
             row = rows[i]
-            row[0:3], row[3:6], row[6:9] = obs.delta, obs.delta_dot, tau
+            row[0:3], row[3:6], row[6:9] = delta, delta_dot, tau
             row[9], row[10] = controller.rho_hat, controller.gamma_bound
             row[11:14] = plant.platform_pos
             row[14] = plant.last_loop_closure_error()
+            row[15:18], row[18:21] = measured
+            applied = r.actuation.apply(tau, torque_noise[i])
+            row[21:24] = applied
             if r.record_qpos and not r.ode:
                 row[cl.ROW_QPOS :] = plant.data.qpos
             self.rows_written = i + 1
             peak = float(np.max(np.abs(tau)))  # nan if any is nan
             if not peak <= r.rs.max_torque:
                 raise _Divergence(obs.t, _torque_reason(peak, r.rs))
-            plant.set_torque(tau)
+            plant.set_torque(applied)
             try:
                 if r.ode:
                     plant.advance(r.dt)
@@ -653,16 +681,23 @@ class _CompiledEngine(_Engine):
         self.signals = np.full(2, math.nan)
         self.ref10 = np.zeros((BLOCK_TICKS, cl.REF_WIDTH))
         self.out = np.zeros(3)
+        self.zero_noise = np.zeros((BLOCK_TICKS, 3))
         self.fn = cl.block_runner(self.form.step, model_form.terms)
 
-    def _args(self, k0: int, n: int) -> tuple:
+    def _args(
+        self, k0: int, n: int, sense_noise: np.ndarray | None = None,
+        torque_noise: np.ndarray | None = None,
+    ) -> tuple:  # fmt: skip
         r = self.r
         m, d = r.plant.model, r.plant.data
+        sn = self.zero_noise[:n] if sense_noise is None else sense_noise
+        tn = self.zero_noise[:n] if torque_noise is None else torque_noise
         return (
             k0, n, m._address, d._address, d.qpos, d.qvel, d.efc_pos, d.ctrl, d.qfrc_applied,
             m.body_mass, m.body_inertia, self.pi, self.pf, self.loop_rows,
             r.plant.uncertainty.params, self.ref10[:n], self.model_form.fparams,
-            self.model_form.iparams, self.form.params, self.state, r.dt, r.substeps,
+            self.model_form.iparams, self.form.params, self.state, r.sensing.params,
+            r.sensing.state, sn, r.actuation.params, r.actuation.state, tn, r.dt, r.substeps,
             self.rows[:n], self.out,
         )  # fmt: skip
 
@@ -687,7 +722,9 @@ class _CompiledEngine(_Engine):
         d = self.r.plant.data
         return (d.qpos, d.qvel, d.efc_pos, self.loop_rows, self.pi, self.pf, self.out)
 
-    def block(self, k0: int, ref: JointReference) -> None:
+    def block(
+        self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
+    ) -> None:
         n = len(ref.t)
         ref10 = self.ref10
         ref10[:n, 0] = ref.t
@@ -695,7 +732,7 @@ class _CompiledEngine(_Engine):
         self.rows_written = 0
         self.out[:] = (0.0, 0.0, self.r.plant.data.time)
         try:
-            status = int(self.fn(*self._args(k0, n)))
+            status = int(self.fn(*self._args(k0, n, sense_noise, torque_noise)))
         finally:  # also when Ctrl-C lands as the call returns
             self.rows_written = int(self.out[1])
         if status:

@@ -272,18 +272,114 @@ def _coerce_field(cls: type, key: str, value: Any, default: Any) -> Any:
     return _coerce(f"controller.{key}", value, default)
 
 
+VELOCITY_ESTIMATES = ("measured", "finite_difference", "filtered")
+#: The largest ``sensing.delay_ticks`` accepted (a second at 10 kHz).
+MAX_DELAY_TICKS = 10000
+
+
+@dataclass(frozen=True)
+class SensingSettings:
+    """What happens between the plant's joints and the controller (`delta_arc.sim.sensing`).
+
+    The defaults are the ideal sensor: the controller sees the exact angles and rates of the
+    tick, bit for bit the loop without this section.
+
+    Attributes:
+        angle_noise_std: White noise on each measured angle [rad], drawn from ``run.seed``.
+        encoder_counts_per_rev: Encoder resolution [counts/rev]: angles are rounded to
+            multiples of 2 pi / counts; 0 (default) for none.
+        velocity: How the rates are obtained: ``"measured"`` (the true rates, default),
+            ``"finite_difference"`` (of the measured angles over one control period) or
+            ``"filtered"`` (the finite difference through a first-order low-pass at
+            ``velocity_cutoff_hz``).
+        velocity_cutoff_hz: Cutoff of the ``"filtered"`` rate estimate [Hz], below the
+            control loop's Nyquist rate ``run.control_rate_hz / 2`` (checked by the runner).
+        delay_ticks: Whole control periods between measuring and the torque computed from
+            the measurement: at tick k the controller sees the measurement of tick k - D.
+    """
+
+    angle_noise_std: float = 0.0
+    encoder_counts_per_rev: int = 0
+    velocity: str = "measured"
+    velocity_cutoff_hz: float = 500.0
+    delay_ticks: int = 0
+
+    def __post_init__(self) -> None:
+        _non_negative_number("sensing.angle_noise_std", self.angle_noise_std, "[rad]")
+        _whole_number("sensing.encoder_counts_per_rev", self.encoder_counts_per_rev, 2**40)
+        v.one_of("sensing.velocity", self.velocity, VELOCITY_ESTIMATES)
+        if not (math.isfinite(self.velocity_cutoff_hz) and self.velocity_cutoff_hz > 0):
+            raise ConfigError(
+                "sensing.velocity_cutoff_hz",
+                self.velocity_cutoff_hz,
+                "> 0 and below the Nyquist rate run.control_rate_hz / 2 [Hz]",
+            )
+        _whole_number("sensing.delay_ticks", self.delay_ticks, MAX_DELAY_TICKS)
+
+    @property
+    def ideal(self) -> bool:
+        """Whether the controller sees the exact state of the tick (every setting off)."""
+        return (
+            self.angle_noise_std == 0
+            and self.encoder_counts_per_rev == 0
+            and self.velocity == "measured"
+            and self.delay_ticks == 0
+        )
+
+    def check_rate(self, control_rate_hz: float) -> None:
+        """Refuses a rate-filter cutoff at or above the loop's Nyquist rate.
+
+        Raises:
+            ConfigError: For ``velocity = "filtered"`` with a cutoff >= control_rate_hz / 2.
+        """
+        nyquist = control_rate_hz / 2
+        if self.velocity == "filtered" and self.velocity_cutoff_hz >= nyquist:
+            raise ConfigError(
+                "sensing.velocity_cutoff_hz",
+                self.velocity_cutoff_hz,
+                f"> 0 and < {nyquist:g} Hz, the Nyquist rate of run.control_rate_hz="
+                f"{control_rate_hz:g}",
+            )
+
+
 @dataclass(frozen=True)
 class ActuationSettings:
     """What happens between the controller's torque and the motor shafts.
 
+    The defaults are the ideal motor: the commanded torque acts at once, exactly.
+
     Attributes:
         torque_limit: Per-motor saturation |tau_i| <= limit [N m]; 0 (default) for none.
+        bandwidth_hz: First-order lag of the motor torque behind the (saturated) command,
+            cutoff [Hz]; 0 (default) for an ideal motor.
+        torque_noise_std: White noise on each applied torque [N m], drawn from ``run.seed``.
     """
 
     torque_limit: float = 0.0
+    bandwidth_hz: float = 0.0
+    torque_noise_std: float = 0.0
 
     def __post_init__(self) -> None:
         v.non_negative("actuation.torque_limit", self.torque_limit)
+        _non_negative_number(
+            "actuation.bandwidth_hz", self.bandwidth_hz, "[Hz] (0 for an ideal motor)"
+        )
+        _non_negative_number("actuation.torque_noise_std", self.torque_noise_std, "[N m]")
+
+    @property
+    def ideal(self) -> bool:
+        """Whether the saturated command acts exactly and at once."""
+        return self.bandwidth_hz == 0 and self.torque_noise_std == 0
+
+
+def _non_negative_number(field: str, value: float, unit: str) -> None:
+    if not (math.isfinite(value) and value >= 0):
+        raise ConfigError(field, value, f"a finite number >= 0 {unit}")
+
+
+def _whole_number(field: str, value: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= high:
+        raise ConfigError(field, value, f"a whole number in [0, {high}]")
 
 
 @dataclass(frozen=True)
@@ -403,6 +499,7 @@ SECTIONS: dict[str, type] = {
     "uncertainty": UncertaintySettings,
     "initial": InitialSettings,
     "actuation": ActuationSettings,
+    "sensing": SensingSettings,
     "geometry": GeometrySettings,
 }
 
@@ -413,7 +510,8 @@ class Scenario:
 
     Attributes:
         name: Scenario name (the shipped file's stem, or the user's file name).
-        run, controller, trajectory, uncertainty, initial, actuation, geometry: The sections.
+        run, controller, trajectory, uncertainty, initial, actuation, sensing, geometry: The
+            sections.
     """
 
     name: str = "custom"
@@ -423,7 +521,11 @@ class Scenario:
     uncertainty: UncertaintySettings = field(default_factory=UncertaintySettings)
     initial: InitialSettings = field(default_factory=InitialSettings)
     actuation: ActuationSettings = field(default_factory=ActuationSettings)
+    sensing: SensingSettings = field(default_factory=SensingSettings)
     geometry: GeometrySettings = field(default_factory=GeometrySettings)
+
+    def __post_init__(self) -> None:
+        self.sensing.check_rate(self.run.control_rate_hz)  # the one check across sections
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (TOML/JSON-ready) of every section."""
@@ -500,6 +602,12 @@ def _check_key(section: str, name: str) -> None:
         )
 
 
+_WHOLE_NUMBER_KEYS = {
+    "sensing.delay_ticks": f"a whole number of control ticks in [0, {MAX_DELAY_TICKS}]",
+    "sensing.encoder_counts_per_rev": "a whole number of counts per revolution >= 0",
+}
+
+
 def _coerce(key: str, value: Any, default: Any) -> Any:
     """Checks ``value`` against the type of the field's default; ints are accepted as floats."""
     if isinstance(default, bool):
@@ -508,6 +616,8 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
         return value
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int):
+            if key in _WHOLE_NUMBER_KEYS:
+                raise ConfigError(key, value, _WHOLE_NUMBER_KEYS[key])
             raise ConfigError(key, value, "an integer")
         return value
     if isinstance(default, float):

@@ -149,7 +149,7 @@ def test_memory_of_writing_is_flat_in_the_number_of_blocks(tmp_path):
     small, large = peak(50, "a"), peak(200, "b")
     assert RunLog.load(tmp_path / "b").size == 200_000
     assert large < 1.2 * small
-    assert bytes_per_tick(NQ) == 8 * (33 + NQ)
+    assert bytes_per_tick(NQ) == 8 * (42 + NQ)  # 33 state channels + 9 of sensing / actuation
 
 
 def test_stream_appends_are_unbuffered_so_readers_see_them_at_once(tmp_path):
