@@ -126,6 +126,30 @@ TIME_SERIES: tuple[TimeSeries, ...] = (
     TimeSeries(
         f"{PLOTS}/torque/tau", tuple("tau" + a for a in _ARMS), _ARM_COLORS, _channel("tau")
     ),
+    TimeSeries(
+        f"{PLOTS}/torque/tau_applied",
+        tuple("tau_applied" + a for a in _ARMS),
+        _DESIRED_COLORS,
+        _channel("tau_applied"),
+    ),
+    TimeSeries(
+        f"{PLOTS}/sensing/delta_meas",
+        tuple("delta_meas" + a for a in _ARMS),
+        _ARM_COLORS,
+        _channel("delta_meas"),
+    ),
+    TimeSeries(
+        f"{PLOTS}/sensing/angle_error",
+        tuple("delta_meas - delta" + a for a in _ARMS),
+        _ARM_COLORS,
+        lambda log: log["delta_meas"] - log["delta"],
+    ),
+    TimeSeries(
+        f"{PLOTS}/sensing/rate_error",
+        tuple("delta_dot_meas - delta_dot" + a for a in _ARMS),
+        _ARM_COLORS,
+        lambda log: log["delta_dot_meas"] - log["delta_dot"],
+    ),
     TimeSeries(f"{PLOTS}/adaptive/rho_hat", ("rho_hat",), ((150, 80, 200),), _channel("rho_hat")),
     TimeSeries(
         f"{PLOTS}/adaptive/gamma_bound", ("Gamma",), ((220, 150, 30),), _channel("gamma_bound")
@@ -341,7 +365,12 @@ def default_blueprint():
             ts(origin=f"{PLOTS}/error/r", name="r = delta - delta_d [rad]"),
             ts(origin=f"{PLOTS}/error/r_dot", name="r_dot [rad/s]"),
         ),
-        ts(origin=f"{PLOTS}/torque", name="tau [N m]"),
+        rrb.Tabs(
+            ts(origin=f"{PLOTS}/torque", name="tau commanded / applied [N m]"),
+            ts(origin=f"{PLOTS}/sensing/delta_meas", name="delta the controller saw [rad]"),
+            ts(origin=f"{PLOTS}/sensing/angle_error", name="measured - true angle [rad]"),
+            ts(origin=f"{PLOTS}/sensing/rate_error", name="measured - true rate [rad/s]"),
+        ),
         rrb.Horizontal(
             ts(origin=f"{PLOTS}/adaptive/rho_hat", name="rho_hat [-]"),
             ts(origin=f"{PLOTS}/adaptive/gamma_bound", name="Gamma [N m]"),
@@ -1212,6 +1241,9 @@ def synthetic_log(
         "normal_force": 5 + np.cos(w * t),
         "disturbance": 0.1 * np.sin(2 * arg),
         "qpos": qpos,
+        "delta_meas": delta,
+        "delta_dot_meas": amplitude_rad * w * np.cos(arg - lag),
+        "tau_applied": 1.5 * np.sin(arg + 0.3),
     }
     for name, values in cols.items():
         log.arrays[name][:] = values
