@@ -49,6 +49,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     _add_inspect_parser(sub)
     _add_render_parser(sub)
     _add_view_parser(sub)
+    _add_study_parser(sub)
     return parser
 
 
@@ -816,6 +817,77 @@ def _cmd_view(args: argparse.Namespace) -> int:
         print("delta-arc view: close the viewer window to exit", file=sys.stderr)
     viewer = replay(log, speed=args.speed, wait=not args.exit_at_end, camera=camera)
     print(f"showed {viewer.frames_shown} frames of {log['t'][-1]:.3f} s", file=sys.stderr)
+    return 0
+
+
+# --- study ---------------------------------------------------------------------------------------
+
+
+def _add_study_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "study",
+        help="studies beyond the paper: 'robustness' (margins under real sensing and actuation)",
+        description="Runs a study and writes its figures, report.md and data into --out.",
+    )
+    studies = p.add_subparsers(dest="study", required=True, metavar="STUDY")
+    r = studies.add_parser(
+        "robustness",
+        help="delay, noise, encoder and control-rate margins of ARC, C1+C2, PD, sliding mode",
+        description=(
+            "Bisects, per controller (ARC at the five Table 2 gammas, C1 + C2, PD, the "
+            "sliding-mode example), the largest sensing delay and angle noise, the coarsest "
+            "encoder and the lowest control rate with realistic sensing it still tracks with; "
+            "writes margins.json, report.md and the figures margin_vs_gamma and error_vs_noise."
+        ),
+    )
+    r.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    r.add_argument("--quick", action="store_true", help="short runs, 3 bisection steps (~1 min)")
+    r.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        default="process",
+        help="where the runs go (default: process, one worker per core)",
+    )
+    r.add_argument(
+        "--dask", metavar="ADDR", help="'local' or tcp://HOST:PORT (with --executor dask)"
+    )
+    r.add_argument(
+        "--workers", type=int, metavar="N", help="processes or local Dask workers (default: cores)"
+    )
+    r.add_argument(
+        "--sliding-mode",
+        metavar="FILE",
+        help="the sliding-mode controller file (default: examples/sliding_mode.py of the repo)",
+    )
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.set_defaults(func=_cmd_study_robustness)
+
+
+def _cmd_study_robustness(args: argparse.Namespace) -> int:
+    from delta_arc.errors import ConfigError
+    from delta_arc.studies.robustness import RobustnessSettings, margins_table, robustness
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", args.workers, ">= 1")
+    executor = "dask" if args.dask and args.executor == "process" else args.executor
+    settings = RobustnessSettings.quick() if args.quick else RobustnessSettings()
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f"delta-arc study robustness: {line}", file=sys.stderr, flush=True)
+
+    result = robustness(
+        args.out,
+        settings,
+        executor=executor,
+        dask=args.dask,
+        max_workers=args.workers,
+        sliding_mode=args.sliding_mode,
+        log=progress,
+    )
+    print(margins_table(result.margins), end="")
+    print(f"{result.runs} runs, wall time {result.wall_time_s:.1f} s")
+    print(f"report: {result.out_dir / 'report.md'}")
     return 0
 
 

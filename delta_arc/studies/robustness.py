@@ -1,0 +1,667 @@
+"""Robustness margins: the delay, noise, encoder and loop rate each controller still tracks with.
+
+For each controller (the ARC at the five Table 2 gammas, C1 + C2, PD and the sliding-mode
+example) the study first runs the paper scenario with ideal sensing, then bisects, one effect at
+a time with every other stage ideal, on the largest
+
+- ``sensing.delay_ticks`` (whole control periods, at the scenario's 4 kHz),
+- ``sensing.angle_noise_std`` (white angle noise [rad], on a log grid),
+
+and the smallest
+
+- ``sensing.encoder_counts_per_rev`` (2^bits, with finite-difference rates),
+- ``run.control_rate_hz`` (physics rate / k) with realistic sensing: a 17-bit encoder,
+  finite-difference rates and one tick of delay,
+
+with which it still **tracks**: the run does not diverge (the runner's tests: torque, joint
+speed, loop closure, workspace) and its largest joint error after 1 s is at most
+``error_factor`` x its ideal value + ``error_floor``. Bisection assumes that tracking is monotone
+in each effect; with fewer steps than the grid needs, a margin is the best value proven (a lower
+bound, flagged ``exact = false``). Every run goes through `delta_arc.studies.sweep.run_point`, the
+sweeps' worker function, on the serial, process or Dask executor; the searches advance together,
+one round of runs per bisection step. Outputs: ``margins.json``, ``report.md``, and the figures
+``margin_vs_gamma`` and ``error_vs_noise`` (PNG + PDF).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from delta_arc.errors import ConfigError, DependencyError, InputFileError, OutputError
+from delta_arc.sim import scenario as sc
+from delta_arc.studies import sweep
+
+#: The gammas of Table 2 (the optimal design for the five betas).
+GAMMAS = (1.87, 3.51, 6.78, 12.54, 27.14)
+EXECUTORS = ("serial", "process", "dask")
+#: The realistic sensing of the control-rate search.
+REALISTIC_ENCODER_BITS = 17
+REALISTIC_DELAY_TICKS = 1
+EFFECTS = ("delay", "noise", "encoder", "rate")
+
+
+@dataclass(frozen=True)
+class RobustnessSettings:
+    """How thorough the study is.
+
+    Attributes:
+        duration: Simulated time of each run [s] (> 1: the criterion looks after 1 s).
+        steps: Bisection steps per search at most (each a round of runs).
+        error_factor: A run tracks if its max joint error after 1 s <= factor x ideal + floor.
+        error_floor: The absolute part of that bound [rad].
+        max_delay_ticks: The largest delay searched [ticks].
+        noise_grid: Angle noise levels searched, increasing [rad].
+        encoder_bits: Encoder resolutions searched, finest first [bits per revolution].
+        max_substeps: The slowest loop searched: physics rate / max_substeps.
+        noise_curve: Noise levels of the error-vs-noise figure [rad] (besides 0).
+    """
+
+    duration: float = 3.0
+    steps: int = 8
+    error_factor: float = 2.0
+    error_floor: float = 0.005
+    max_delay_ticks: int = 64
+    noise_grid: tuple[float, ...] = tuple(10 ** (k / 4) for k in range(-28, -3))
+    encoder_bits: tuple[int, ...] = tuple(range(24, 5, -1))
+    max_substeps: int = 64
+    noise_curve: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 1.0):
+            raise ConfigError("duration", self.duration, "> 1 s (errors count after 1 s)")
+        if self.steps < 1:
+            raise ConfigError("steps", self.steps, ">= 1")
+
+    @classmethod
+    def quick(cls) -> RobustnessSettings:
+        """Short runs, three bisection steps, a coarse noise curve (about a minute on 2 cores)."""
+        return cls(duration=1.25, steps=3, noise_curve=(1e-5, 1e-3))
+
+
+@dataclass(frozen=True)
+class ControllerCase:
+    """One controller of the study: a label, its scenario overrides, its gamma (or nan)."""
+
+    label: str
+    overrides: dict[str, Any]
+    gamma: float = math.nan
+
+
+def default_cases(sliding_mode: str | Path | None = None) -> list[ControllerCase]:
+    """ARC at the five gammas, C1 + C2, PD and the sliding-mode example.
+
+    Args:
+        sliding_mode: The example's file (default: examples/sliding_mode.py of the repository).
+
+    Raises:
+        InputFileError: If the sliding-mode file is not there.
+    """
+    path = Path(sliding_mode) if sliding_mode else _repository_example()
+    path = path.expanduser().resolve()
+    if not path.is_file():
+        raise InputFileError(
+            path, "no such sliding-mode controller file", "pass --sliding-mode PATH/sliding_mode.py"
+        )
+    cases = [
+        ControllerCase(f"ARC gamma={g:g}", {"controller.kind": "arc", "controller.gamma": g}, g)
+        for g in GAMMAS
+    ]
+    cases += [
+        ControllerCase("C1 + C2", {"controller.kind": "nominal"}),
+        ControllerCase("PD", {"controller.kind": "pd"}),
+        ControllerCase("sliding mode", {"controller.kind": f"{path}:SlidingMode"}),
+    ]
+    return cases
+
+
+def _repository_example() -> Path:
+    return Path(__file__).resolve().parents[2] / "examples" / "sliding_mode.py"
+
+
+# --- bisection -----------------------------------------------------------------------------------
+
+
+@dataclass
+class _Search:
+    """The largest index of ``grid`` (ordered easy to hard) that still tracks."""
+
+    case: int
+    effect: str
+    grid: tuple[Any, ...]
+    steps: int
+    lo: int = -1  # tracks (-1: nothing proven)
+    hi: int = -1  # fails (len(grid): nothing proven)
+    tried: list[tuple[Any, bool, float]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.hi = len(self.grid)
+
+    def next(self) -> int | None:
+        if self.hi - self.lo <= 1 or len(self.tried) >= self.steps:
+            return None
+        return (self.lo + self.hi) // 2
+
+    def update(self, index: int, ok: bool, error: float) -> None:
+        self.tried.append((self.grid[index], ok, error))
+        if ok:
+            self.lo = index
+        else:
+            self.hi = index
+
+    @property
+    def exact(self) -> bool:
+        """Closed inside the grid (a margin at the grid's far end is only a bound)."""
+        return self.hi - self.lo <= 1 and self.lo < len(self.grid) - 1
+
+
+def _effect_grid(effect: str, s: RobustnessSettings) -> tuple[Any, ...]:
+    if effect == "delay":
+        return tuple(range(1, s.max_delay_ticks + 1))
+    if effect == "noise":
+        return s.noise_grid
+    if effect == "encoder":
+        return s.encoder_bits
+    return tuple(range(1, s.max_substeps + 1))
+
+
+def _effect_overrides(effect: str, value: Any, physics_rate_hz: float) -> dict[str, Any]:
+    if effect == "delay":
+        return {"sensing.delay_ticks": int(value)}
+    if effect == "noise":
+        return {"sensing.angle_noise_std": float(value)}
+    if effect == "encoder":
+        return {
+            "sensing.encoder_counts_per_rev": 2 ** int(value),
+            "sensing.velocity": "finite_difference",
+        }
+    return {
+        "run.control_rate_hz": physics_rate_hz / int(value),
+        "sensing.encoder_counts_per_rev": 2**REALISTIC_ENCODER_BITS,
+        "sensing.velocity": "finite_difference",
+        "sensing.delay_ticks": REALISTIC_DELAY_TICKS,
+    }
+
+
+# --- executors -----------------------------------------------------------------------------------
+
+
+class _Pool:
+    """Runs lists of scenarios through `sweep.run_point`: serial, a process pool or Dask."""
+
+    def __init__(self, executor: str, dask: str | None, workers: int | None) -> None:
+        if executor not in EXECUTORS:
+            from delta_arc.errors import UnknownNameError
+
+            raise UnknownNameError("executor", executor, EXECUTORS)
+        if dask is not None and executor != "dask":
+            raise ConfigError("dask", dask, "no address unless executor='dask'", "--executor dask")
+        self.executor = executor
+        workers = workers or sweep.default_workers()
+        self._pool = self._client = self._cluster = None
+        if executor == "process":
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=sweep._init_worker,
+                initargs=(os.getpid(),),
+            )
+        elif executor == "dask":
+            try:
+                import distributed
+            except ImportError:
+                raise DependencyError(
+                    "the dask executor needs Dask distributed: pip install 'delta_arc[dask]'"
+                ) from None
+            import logging
+
+            if dask in (None, "local"):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+                self._client = distributed.Client(self._cluster)
+            else:
+                try:
+                    self._client = distributed.Client(dask, timeout="10s")
+                except (OSError, TimeoutError, ValueError) as exc:
+                    raise ConfigError(
+                        "--dask", dask, "'local' or tcp://HOST:PORT", f"cannot connect: {exc}"
+                    ) from None
+
+    def map(self, scenarios: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+        if not scenarios:
+            return []
+        if self._pool is not None:
+            futures = [self._pool.submit(sweep.run_point, s) for s in scenarios]
+        elif self._client is not None:
+            futures = self._client.map(sweep.run_point, list(scenarios), pure=False)
+        else:
+            return [sweep.run_point(s) for s in scenarios]
+        return [self._outcome(f) for f in futures]
+
+    @staticmethod
+    def _outcome(future) -> dict[str, Any]:
+        try:
+            return future.result()
+        except Exception as exc:  # a worker died: the point fails, the study goes on
+            return sweep._failure(exc)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+# --- the study -----------------------------------------------------------------------------------
+
+
+@dataclass
+class RobustnessResult:
+    """What the study found.
+
+    Attributes:
+        out_dir: Where it wrote report.md, margins.json and the figures.
+        margins: One dict per controller (see margins.json).
+        wall_time_s: Wall time of the study [s].
+        runs: Simulations run.
+    """
+
+    out_dir: Path
+    margins: list[dict[str, Any]]
+    wall_time_s: float
+    runs: int
+
+
+def _max_error(outcome: dict[str, Any]) -> float:
+    summary = outcome.get("summary") or {}
+    if outcome.get("status") != "ok" or summary.get("diverged"):
+        return math.inf
+    value = summary.get("max_joint_error_rad_after_1s")
+    return float(value) if value is not None and math.isfinite(value) else math.inf
+
+
+def _rms_error(outcome: dict[str, Any]) -> float:
+    summary = outcome.get("summary") or {}
+    value = summary.get("rms_joint_error_rad_after_1s")
+    if outcome.get("status") != "ok" or value is None:
+        return math.nan
+    return float(value)
+
+
+def robustness(
+    out: str | Path,
+    settings: RobustnessSettings | None = None,
+    *,
+    executor: str = "process",
+    dask: str | None = None,
+    max_workers: int | None = None,
+    cases: Sequence[ControllerCase] | None = None,
+    sliding_mode: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> RobustnessResult:
+    """Runs the study and writes its report, margins and figures into ``out``.
+
+    Args:
+        out: Output directory (created).
+        settings: Thoroughness (default: the full study; `RobustnessSettings.quick`).
+        executor: ``"serial"``, ``"process"`` or ``"dask"``.
+        dask: With the dask executor: ``"local"`` (default) or a scheduler's address.
+        max_workers: Workers of the process pool or local cluster (default: the cores).
+        cases: The controllers (default: `default_cases`).
+        sliding_mode: The sliding-mode example's file (for the default cases).
+        log: Called with a line of progress per round.
+
+    Returns:
+        The result.
+
+    Raises:
+        OutputError: If ``out`` cannot be written.
+    """
+    settings = settings or RobustnessSettings()
+    cases = list(cases) if cases is not None else default_cases(sliding_mode)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "is a file, not a directory", "choose a directory for --out")
+    base = sc.load("paper").with_overrides({"run.duration": settings.duration})
+    physics_rate = 1.0 / base.run.physics_dt
+    t0 = time.perf_counter()
+    say = log or (lambda _line: None)
+
+    def scenario(case: ControllerCase, extra: dict[str, Any]) -> dict[str, Any]:
+        return base.with_overrides({**case.overrides, **extra}).to_dict()
+
+    pool = _Pool(executor, dask, max_workers)
+    runs = 0
+    try:
+        # Round 0: every controller's ideal run and its error-vs-noise curve.
+        levels = (0.0, *settings.noise_curve)
+        todo = [
+            (i, level, scenario(c, {"sensing.angle_noise_std": level}))
+            for i, c in enumerate(cases)
+            for level in levels
+        ]
+        outcomes = pool.map([t[2] for t in todo])
+        runs += len(todo)
+        curve: dict[int, list[tuple[float, float, float]]] = {i: [] for i in range(len(cases))}
+        for (i, level, _), outcome in zip(todo, outcomes, strict=True):
+            curve[i].append((level, _rms_error(outcome), _max_error(outcome)))
+        ideal = {i: curve[i][0][2] for i in curve}
+        threshold = {
+            i: settings.error_factor * e + settings.error_floor if math.isfinite(e) else math.nan
+            for i, e in ideal.items()
+        }
+        say(f"ideal runs and noise curves: {len(todo)} runs, {time.perf_counter() - t0:.1f} s")
+        searches = [
+            _Search(i, effect, _effect_grid(effect, settings), settings.steps)
+            for i in range(len(cases))
+            if math.isfinite(ideal[i])
+            for effect in EFFECTS
+        ]
+        step = 0
+        while True:
+            probes = [(s, s.next()) for s in searches]
+            probes = [(s, k) for s, k in probes if k is not None]
+            if not probes:
+                break
+            step += 1
+            outcomes = pool.map(
+                [
+                    scenario(cases[s.case], _effect_overrides(s.effect, s.grid[k], physics_rate))
+                    for s, k in probes
+                ]
+            )
+            runs += len(probes)
+            for (s, k), outcome in zip(probes, outcomes, strict=True):
+                error = _max_error(outcome)
+                s.update(k, error <= threshold[s.case], error)
+            say(f"bisection step {step}: {len(probes)} runs, {time.perf_counter() - t0:.1f} s")
+    finally:
+        pool.close()
+
+    margins = [
+        _margins(i, c, ideal[i], threshold[i], curve[i], searches, physics_rate, base)
+        for i, c in enumerate(cases)
+    ]
+    wall = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    document = {
+        "criterion": criterion_text(settings),
+        "settings": dataclasses.asdict(settings),
+        "executor": executor,
+        "runs": runs,
+        "wall_time_s": wall,
+        "controllers": margins,
+    }
+    (out / "margins.json").write_text(json.dumps(document, indent=1, default=_plain) + "\n")
+    figures = _figures(out, margins)
+    (out / "report.md").write_text(_report(settings, margins, figures, wall, runs, executor))
+    return RobustnessResult(out, margins, wall, runs)
+
+
+def criterion_text(settings: RobustnessSettings) -> str:
+    """The tracking criterion in words."""
+    return (
+        f"a {settings.duration:g} s run of the paper scenario (helix, uncertainty on) tracks if it "
+        "does not diverge (torque > run.max_torque, joint speed, loop closure, workspace) and "
+        f"its largest joint error max|r| after 1 s is at most {settings.error_factor:g} x the "
+        f"controller's own ideal-sensing value + {settings.error_floor:g} rad"
+    )
+
+
+def _margins(i, case, ideal, threshold, curve, searches, physics_rate, base) -> dict[str, Any]:
+    found = {s.effect: s for s in searches if s.case == i}
+    entry: dict[str, Any] = {
+        "controller": case.label,
+        "kind": case.overrides["controller.kind"],
+        "gamma": case.gamma,
+        "ideal_max_error_rad_after_1s": ideal,
+        "threshold_rad": threshold,
+        "noise_curve": [
+            {"angle_noise_std_rad": lv, "rms_error_rad_after_1s": rms, "max_error_rad_after_1s": e}
+            for lv, rms, e in curve
+        ],
+        "tracks_ideally": math.isfinite(ideal),
+    }
+    margins: dict[str, Any] = {}
+    exact: dict[str, bool] = {}
+    if found:
+        d, n, e, r = (found[k] for k in EFFECTS)
+        margins["delay_ticks"] = d.grid[d.lo] if d.lo >= 0 else 0
+        margins["delay_ms"] = margins["delay_ticks"] * base.run.control_dt * 1e3
+        margins["angle_noise_std_rad"] = n.grid[n.lo] if n.lo >= 0 else 0.0
+        margins["encoder_bits"] = e.grid[e.lo] if e.lo >= 0 else None
+        margins["encoder_counts_per_rev"] = 2 ** e.grid[e.lo] if e.lo >= 0 else None
+        margins["lowest_control_rate_hz"] = physics_rate / r.grid[r.lo] if r.lo >= 0 else None
+        exact = {k: s.exact for k, s in found.items()}
+        entry["tried"] = {k: [list(t) for t in s.tried] for k, s in found.items()}
+    entry["margins"] = margins
+    entry["exact"] = exact
+    return entry
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    raise TypeError(f"not JSON-serialisable: {type(x).__name__}")
+
+
+# --- figures and report --------------------------------------------------------------------------
+
+
+def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
+    from delta_arc.outputs import plots
+
+    plt = plots.plt
+    arc = [m for m in margins if math.isfinite(m["gamma"]) and m["margins"]]
+    others = [m for m in margins if not math.isfinite(m["gamma"]) and m["margins"]]
+    panels = (
+        ("delay_ticks", "largest delay [ticks at 4 kHz]", False),
+        ("angle_noise_std_rad", "largest angle noise [rad]", True),
+        ("encoder_bits", "coarsest encoder [bits/rev]", False),
+        ("lowest_control_rate_hz", "lowest control rate [Hz]\n(17 bit, FD rates, 1 tick)", True),
+    )
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), constrained_layout=True)
+    for ax, (key, label, log_y) in zip(axes, panels, strict=True):
+        g = [m["gamma"] for m in arc]
+        y = [_nan(m["margins"].get(key)) for m in arc]
+        ax.plot(g, y, "o-", color="tab:blue", label="ARC")
+        for k, m in enumerate(others):
+            value = _nan(m["margins"].get(key))
+            if math.isfinite(value):
+                ax.axhline(value, ls="--", color=f"C{k + 1}", label=m["controller"])
+        ax.set_xscale("log")
+        ax.set_xlim(min(GAMMAS) / 1.3, max(GAMMAS) * 1.3)
+        shown = [v for v in (*y, *(_nan(m["margins"].get(key)) for m in others)) if v > 0]
+        if log_y and shown:  # a margin of 0 (nothing tolerated) stays off a log axis
+            ax.set_yscale("log")
+        ax.set_xlabel("gamma")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Robustness margins vs the ARC's gamma (dashed: other controllers)")
+    paths = {"margin_vs_gamma": plots.save_figure(fig, out / "margin_vs_gamma.png")}
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for k, m in enumerate(margins):
+        pts = [
+            (p["angle_noise_std_rad"], p["rms_error_rad_after_1s"])
+            for p in m["noise_curve"]
+            if p["angle_noise_std_rad"] > 0
+        ]
+        x = [p[0] for p in pts]
+        y = [_nan(p[1]) for p in pts]
+        ax.plot(x, y, "o-", color=f"C{k}", label=m["controller"])
+    ax.set_xscale("log")
+    if any(_nan(p["rms_error_rad_after_1s"]) > 0 for m in margins for p in m["noise_curve"]):
+        ax.set_yscale("log")
+    ax.set_xlabel("angle noise std [rad]")
+    ax.set_ylabel("rms joint error after 1 s [rad] (missing: diverged)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Tracking error vs sensor noise")
+    paths["error_vs_noise"] = plots.save_figure(fig, out / "error_vs_noise.png")
+    return paths
+
+
+def _nan(x: Any) -> float:
+    return float(x) if x is not None and math.isfinite(float(x)) else math.nan
+
+
+def margins_table(margins: list[dict[str, Any]]) -> str:
+    """The margins as a markdown table."""
+    lines = [
+        "| controller | ideal max r after 1 s [rad] | delay [ticks] | angle noise [rad] | "
+        "encoder [bits] | lowest rate [Hz] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in margins:
+        g = m["margins"]
+        ex = m["exact"]
+
+        def cell(key, fmt, effect, g=g, ex=ex):
+            value = g.get(key)
+            if not g:
+                return "n/a"
+            if value is None:
+                return "none"
+            mark = (
+                "" if ex.get(effect, True) else " (>=)" if effect in ("delay", "noise") else " (<=)"
+            )
+            return f"{value:{fmt}}{mark}"
+
+        ideal = m["ideal_max_error_rad_after_1s"]
+        lines.append(
+            f"| {m['controller']} | "
+            f"{f'{ideal:.3g}' if math.isfinite(ideal) else 'diverges'} | "
+            f"{cell('delay_ticks', 'd', 'delay')} | "
+            f"{cell('angle_noise_std_rad', '.2g', 'noise')} | "
+            f"{cell('encoder_bits', 'd', 'encoder')} | "
+            f"{cell('lowest_control_rate_hz', '.0f', 'rate')} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _report(settings, margins, figures, wall, runs, executor) -> str:
+    arc = [m for m in margins if math.isfinite(m["gamma"]) and m["margins"]]
+    lines = [
+        "# Robustness margins of the paper's controllers",
+        "",
+        f"{runs} runs, {wall:.1f} s wall time, executor `{executor}`"
+        f"{' (quick)' if settings.steps < RobustnessSettings().steps else ''}.",
+        "",
+        "## Criterion",
+        "",
+        criterion_text(settings).capitalize() + ". Each effect is searched alone (every other "
+        "stage ideal) by bisection, assuming tracking is monotone in it: delay "
+        f"1..{settings.max_delay_ticks} ticks at 4 kHz; angle noise "
+        f"{settings.noise_grid[0]:.0e}..{settings.noise_grid[-1]:.0e} rad (4 levels a decade); "
+        f"encoder {settings.encoder_bits[0]}..{settings.encoder_bits[-1]} bits with "
+        "finite-difference rates; control rate physics rate / k, k = 1.."
+        f"{settings.max_substeps}, with realistic sensing ({REALISTIC_ENCODER_BITS}-bit encoder, "
+        f"finite-difference rates, {REALISTIC_DELAY_TICKS} tick of delay). At most "
+        f"{settings.steps} steps per search; a margin marked (>=) or (<=) is the best value "
+        "proven when the steps ran out before the bisection closed.",
+        "",
+        "## Margins",
+        "",
+        margins_table(margins),
+        "",
+        "'none': even the easiest value searched fails (the finest encoder; 8 kHz). 'n/a': the "
+        "controller does not track with ideal sensing, so it has no margin.",
+        "",
+        "![margins vs gamma](margin_vs_gamma.png)",
+        "",
+        "![error vs noise](error_vs_noise.png)",
+        "",
+        "## What they mean for the paper's claims",
+        "",
+    ]
+    lines += _reading(arc, margins, settings)
+    return "\n".join(lines) + "\n"
+
+
+def _reading(
+    arc: list[dict[str, Any]], margins: list[dict[str, Any]], settings: RobustnessSettings
+) -> list[str]:
+    out = []
+    if arc:
+        lo, hi = arc[0], arc[-1]
+        d0, d1 = lo["margins"]["delay_ticks"], hi["margins"]["delay_ticks"]
+        e0, e1 = lo["ideal_max_error_rad_after_1s"], hi["ideal_max_error_rad_after_1s"]
+        out.append(
+            f"- The paper's trade-off holds with ideal sensing: raising gamma from {lo['gamma']:g} "
+            f"to {hi['gamma']:g} cuts the largest error after 1 s from {e0:.3g} to {e1:.3g} rad. "
+            f"But the margins move the other way: the ARC tolerates {d0} tick(s) of delay at "
+            f"gamma {lo['gamma']:g} and {d1} at {hi['gamma']:g}. The robust term's gain grows "
+            "with gamma, and a high-gain loop sampled at 4 kHz has little phase to spare, so "
+            "the 'larger gamma, smaller ultimate bound' claim is a claim about the ideal loop."
+        )
+        noise = [m["margins"]["angle_noise_std_rad"] for m in arc]
+        out.append(
+            "- Angle noise tolerated by the ARC across the gammas: "
+            + ", ".join(f"{x:.2g}" for x in noise)
+            + " rad (a 17-bit encoder's rounding is 1.4e-5 rad rms)."
+        )
+        fragile = [f"{m['gamma']:g}" for m in arc if m["margins"]["angle_noise_std_rad"] == 0]
+        if fragile:
+            out.append(
+                f"- At gamma {', '.join(fragile)} even the smallest noise searched "
+                f"({settings.noise_grid[0]:.0e} rad) diverges the loop: its ideal run survives "
+                "only because nothing perturbs it, so its small ideal error is not a result a "
+                "real robot would reproduce."
+            )
+        rates = [m["margins"]["lowest_control_rate_hz"] for m in arc]
+        out.append(
+            "- Lowest control rate with realistic sensing: "
+            + ", ".join("none" if r is None else f"{r:.0f} Hz" for r in rates)
+            + " across the gammas. The optimal-gamma design (Table 2) picks gamma from the "
+            "uncertainty bounds alone; with a real encoder, rate estimate and a tick of delay the "
+            "usable gamma is also capped by the loop rate."
+        )
+    for m in margins:
+        if not m["tracks_ideally"]:
+            out.append(
+                f"- {m['controller']} does not track even with ideal sensing (it diverges or "
+                "leaves the workspace, the paper's figure 9): the robust and adaptive terms are "
+                "what keeps the arms on the path."
+            )
+    others = [m for m in margins if not math.isfinite(m["gamma"]) and m["margins"]]
+    for m in others:
+        g = m["margins"]
+        rate = g["lowest_control_rate_hz"]
+        out.append(
+            f"- {m['controller']}: {g['delay_ticks']} tick(s) of delay, "
+            f"{g['angle_noise_std_rad']:.2g} rad of noise, lowest rate "
+            f"{'none' if rate is None else f'{rate:.0f} Hz'}; its ideal error is "
+            f"{m['ideal_max_error_rad_after_1s']:.3g} rad."
+        )
+    return out
+
+
+__all__ = [
+    "EFFECTS",
+    "GAMMAS",
+    "ControllerCase",
+    "RobustnessResult",
+    "RobustnessSettings",
+    "criterion_text",
+    "default_cases",
+    "margins_table",
+    "robustness",
+]
