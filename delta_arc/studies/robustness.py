@@ -82,8 +82,16 @@ class RobustnessSettings:
 
     @classmethod
     def quick(cls) -> RobustnessSettings:
-        """Short runs, three bisection steps, a coarse noise curve (about a minute on 2 cores)."""
-        return cls(duration=1.25, steps=3, noise_curve=(1e-5, 1e-3))
+        """Short runs and coarse grids that four bisection steps close (well under a minute)."""
+        return cls(
+            duration=1.25,
+            steps=4,
+            max_delay_ticks=8,
+            noise_grid=tuple(10 ** (k / 2) for k in range(-14, -1)),
+            encoder_bits=tuple(range(22, 7, -2)),
+            max_substeps=16,
+            noise_curve=(1e-5, 1e-3),
+        )
 
 
 @dataclass(frozen=True)
@@ -570,13 +578,15 @@ def _report(settings, margins, figures, wall, runs, executor) -> str:
         criterion_text(settings).capitalize() + ". Each effect is searched alone (every other "
         "stage ideal) by bisection, assuming tracking is monotone in it: delay "
         f"1..{settings.max_delay_ticks} ticks at 4 kHz; angle noise "
-        f"{settings.noise_grid[0]:.0e}..{settings.noise_grid[-1]:.0e} rad (4 levels a decade); "
-        f"encoder {settings.encoder_bits[0]}..{settings.encoder_bits[-1]} bits with "
+        f"{settings.noise_grid[0]:.0e}..{settings.noise_grid[-1]:.0e} rad "
+        f"({len(settings.noise_grid)} levels, log-spaced); encoder "
+        f"{settings.encoder_bits[0]}..{settings.encoder_bits[-1]} bits with "
         "finite-difference rates; control rate physics rate / k, k = 1.."
         f"{settings.max_substeps}, with realistic sensing ({REALISTIC_ENCODER_BITS}-bit encoder, "
         f"finite-difference rates, {REALISTIC_DELAY_TICKS} tick of delay). At most "
-        f"{settings.steps} steps per search; a margin marked (>=) or (<=) is the best value "
-        "proven when the steps ran out before the bisection closed.",
+        f"{settings.steps} steps per search; a margin marked (>=) or (<=) is only a bound: the "
+        "steps ran out before the bisection closed, or the controller still tracks at the "
+        "grid's end.",
         "",
         "## Margins",
         "",
@@ -604,13 +614,14 @@ def _reading(
         lo, hi = arc[0], arc[-1]
         d0, d1 = lo["margins"]["delay_ticks"], hi["margins"]["delay_ticks"]
         e0, e1 = lo["ideal_max_error_rad_after_1s"], hi["ideal_max_error_rad_after_1s"]
+        trend = "falls" if d1 < d0 else "does not grow" if d1 == d0 else "grows"
         out.append(
-            f"- The paper's trade-off holds with ideal sensing: raising gamma from {lo['gamma']:g} "
+            f"- With ideal sensing the paper's trade-off holds: raising gamma from {lo['gamma']:g} "
             f"to {hi['gamma']:g} cuts the largest error after 1 s from {e0:.3g} to {e1:.3g} rad. "
-            f"But the margins move the other way: the ARC tolerates {d0} tick(s) of delay at "
-            f"gamma {lo['gamma']:g} and {d1} at {hi['gamma']:g}. The robust term's gain grows "
-            "with gamma, and a high-gain loop sampled at 4 kHz has little phase to spare, so "
-            "the 'larger gamma, smaller ultimate bound' claim is a claim about the ideal loop."
+            f"The delay margin {trend} ({d0} tick(s) at gamma {lo['gamma']:g}, {d1} at "
+            f"{hi['gamma']:g}): the robust term's gain grows with gamma, and a high-gain loop "
+            "sampled at 4 kHz has little phase to spare, so 'larger gamma, smaller ultimate "
+            "bound' is a statement about the ideal loop."
         )
         noise = [m["margins"]["angle_noise_std_rad"] for m in arc]
         out.append(
@@ -627,12 +638,13 @@ def _reading(
                 "real robot would reproduce."
             )
         rates = [m["margins"]["lowest_control_rate_hz"] for m in arc]
+        shown = ", ".join("none" if r is None else f"{r:.0f} Hz" for r in rates)
         out.append(
-            "- Lowest control rate with realistic sensing: "
-            + ", ".join("none" if r is None else f"{r:.0f} Hz" for r in rates)
-            + " across the gammas. The optimal-gamma design (Table 2) picks gamma from the "
-            "uncertainty bounds alone; with a real encoder, rate estimate and a tick of delay the "
-            "usable gamma is also capped by the loop rate."
+            f"- Lowest control rate with realistic sensing across the gammas: {shown} ('none': "
+            "not even at the fastest rate searched). The paper's guarantee assumes continuous, "
+            "exact feedback and the optimal-gamma design (Table 2) picks gamma from the "
+            "uncertainty bounds alone; with a real encoder, rate estimate and a tick of delay "
+            "the sensing and the loop rate cap the usable gamma too."
         )
     for m in margins:
         if not m["tracks_ideally"]:
@@ -646,7 +658,7 @@ def _reading(
         g = m["margins"]
         rate = g["lowest_control_rate_hz"]
         out.append(
-            f"- {m['controller']}: {g['delay_ticks']} tick(s) of delay, "
+            f"- {m['controller']} (baseline): {g['delay_ticks']} tick(s) of delay, "
             f"{g['angle_noise_std_rad']:.2g} rad of noise, lowest rate "
             f"{'none' if rate is None else f'{rate:.0f} Hz'}; its ideal error is "
             f"{m['ideal_max_error_rad_after_1s']:.3g} rad."
