@@ -496,6 +496,10 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
                 ax.axhline(value, ls="--", color=f"C{k + 1}", label=m["controller"])
         ax.set_xscale("log")
         ax.set_xlim(min(GAMMAS) / 1.3, max(GAMMAS) * 1.3)
+        ax.set_xticks(GAMMAS, [f"{x:g}" for x in GAMMAS])
+        ax.minorticks_off()
+        if arc and not any(math.isfinite(v) for v in y):
+            ax.text(0.5, 0.5, "ARC: none tracks", transform=ax.transAxes, ha="center")
         shown = [v for v in (*y, *(_nan(m["margins"].get(key)) for m in others)) if v > 0]
         if log_y and shown:  # a margin of 0 (nothing tolerated) stays off a log axis
             ax.set_yscale("log")
