@@ -9,6 +9,7 @@ keeps one block of ticks, the log and the recording stream to disk.
 
 Usage:
     python scripts/bench_long_run.py [--duration 3600] [--log-rate 100] [--out DIR]
+                                     [--no-figures] [--no-rrd]
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ def main() -> None:
     parser.add_argument("--log-rate", type=float, default=100.0, help="stored rows per second")
     parser.add_argument("--out", default=None, help="run directory (default: a temporary one)")
     parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--no-rrd", action="store_true", help="no Rerun recording")
     args = parser.parse_args()
     out = Path(args.out or tempfile.mkdtemp(prefix="delta_arc-long-")) / "run"
     scenario = da.load_scenario("paper").with_overrides(
         {"run.duration": args.duration, "trajectory.descent": 0.0, "run.log_rate_hz": args.log_rate}
     )
-    outputs = da.Outputs(figures=not args.no_figures, rrd=True, video=False)
+    outputs = da.Outputs(figures=not args.no_figures, rrd=not args.no_rrd, video=False)
     t0 = time.perf_counter()
     result, written = da.simulate_to_directory(scenario, out, outputs, overwrite=True)
     wall = time.perf_counter() - t0

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from delta_arc.errors import ConfigError, DependencyError, InputFileError, OutputError
+from delta_arc.errors import ConfigError, InputFileError, OutputError
 from delta_arc.sim import scenario as sc
 from delta_arc.studies import sweep
 
@@ -225,30 +225,7 @@ class _Pool:
                 initargs=(os.getpid(),),
             )
         elif executor == "dask":
-            try:
-                import distributed
-            except ImportError:
-                raise DependencyError(
-                    "the dask executor needs Dask distributed: pip install 'delta_arc[dask]'"
-                ) from None
-            import logging
-
-            if dask in (None, "local"):
-                self._cluster = distributed.LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
-                self._client = distributed.Client(self._cluster)
-            else:
-                try:
-                    self._client = distributed.Client(dask, timeout="10s")
-                except (OSError, TimeoutError, ValueError) as exc:
-                    raise ConfigError(
-                        "--dask", dask, "'local' or tcp://HOST:PORT", f"cannot connect: {exc}"
-                    ) from None
+            self._cluster, self._client = sweep.dask_client(dask, workers)
 
     def map(self, scenarios: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         if not scenarios:

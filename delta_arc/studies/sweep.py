@@ -683,43 +683,55 @@ class _Process:
         self._pool.shutdown(wait=not abandon, cancel_futures=True)
 
 
+def dask_client(address: str | None, workers: int) -> tuple[Any, Any]:
+    """The Dask ``(cluster, client)`` the sweeps and studies run on.
+
+    A `LocalCluster` of one-thread workers for ``None`` or ``"local"``, else a client of the
+    running scheduler at ``address`` (cluster ``None``).
+
+    Raises:
+        DependencyError: Without Dask distributed installed.
+        ConfigError: For a scheduler that cannot be reached.
+    """
+    try:
+        import distributed
+    except ImportError:
+        raise DependencyError(
+            "the dask executor needs Dask distributed: pip install 'delta_arc[dask]' "
+            "(or pip install 'dask[distributed]')"
+        ) from None
+    import logging
+
+    if address in (None, "local"):
+        with _sigint_ignored():  # inherited by the spawned workers: Ctrl-C is the parent's
+            cluster = distributed.LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+        return cluster, distributed.Client(cluster)
+    try:
+        return None, distributed.Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError(
+            "--dask",
+            address,
+            "'local' or the address of a running Dask scheduler (tcp://HOST:PORT)",
+            f"cannot connect: {exc}",
+        ) from None
+
+
 class _Dask:
     """One task per point on an existing cluster or a `LocalCluster` of one-thread workers."""
 
     def __init__(
         self, todo: Sequence[SweepPoint], keep_log: bool, address: str | None, workers: int
     ) -> None:
-        try:
-            import distributed
-        except ImportError:
-            raise DependencyError(
-                "the dask executor needs Dask distributed: pip install 'delta_arc[dask]' "
-                "(or pip install 'dask[distributed]')"
-            ) from None
-        import logging
         import uuid
 
-        self._cluster = None
-        if address in (None, "local"):
-            with _sigint_ignored():  # inherited by the spawned workers: Ctrl-C is the parent's
-                self._cluster = distributed.LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
-            self._client = distributed.Client(self._cluster)
-        else:
-            try:
-                self._client = distributed.Client(address, timeout="10s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise ConfigError(
-                    "--dask",
-                    address,
-                    "'local' or the address of a running Dask scheduler (tcp://HOST:PORT)",
-                    f"cannot connect: {exc}",
-                ) from None
+        self._cluster, self._client = dask_client(address, workers)
         token = uuid.uuid4().hex[:8]
         self._futures = {
             self._client.submit(
