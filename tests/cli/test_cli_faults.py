@@ -151,6 +151,7 @@ def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path):
     long_run = ["--set", "run.duration=30", "--set", "trajectory.descent=0"]
     proc = start([*argv, *long_run], tmp_path)
     deadline = time.monotonic() + 120
+
     def streamed_bytes() -> int:  # the stream's time channel, once the run has appended
         return sum(p.stat().st_size for p in tmp_path.glob(".prev.tmp-*/log.stream/t.f8"))
 

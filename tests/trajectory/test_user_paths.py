@@ -1,12 +1,12 @@
-"""Waypoints from a CSV file through a quintic spline: through every point, C2 everywhere."""
+"""Users' paths: waypoints through a quintic spline (C2 everywhere), and joint-space references."""
 
 import numpy as np
 import pytest
 
-from delta_arc.errors import ConfigError
+from delta_arc.errors import ConfigError, ShapeError
 from delta_arc.sim import runner
 from delta_arc.sim import scenario as sc
-from delta_arc.trajectory import Waypoints
+from delta_arc.trajectory import JointTrajectory, Waypoints
 
 CSV = "t,x,y,z\n0.0,0.0,0.0,-0.37\n0.5,0.05,0.0,-0.40\n1.0,0.05,0.05,-0.42\n1.5,0.0,0.0,-0.38\n"
 
@@ -68,3 +68,39 @@ def test_a_bad_waypoint_file_is_refused_in_one_line(tmp_path, text, message):
 def test_waypoints_without_a_file_are_refused():
     with pytest.raises(ConfigError, match="trajectory.file"):
         sc.load("paper").with_overrides({"trajectory.kind": "waypoints"})
+
+
+class Sway(JointTrajectory):
+    """A user's joint-space reference: each arm swings about the home angle."""
+
+    def joint_reference(self, t):
+        w = 2 * np.pi * 0.5
+        phase = np.array([0.0, 2.0, 4.0])
+        arg = w * t[:, None] + phase
+        return (
+            0.3322 + 0.05 * np.sin(arg),
+            0.05 * w * np.cos(arg),
+            -0.05 * w**2 * np.sin(arg),
+        )
+
+
+def test_a_users_joint_space_reference_runs_with_its_platform_path_by_fk():
+    s = sc.load("paper").with_overrides({"run.duration": 1.2})
+    result = runner.run(s, trajectory=Sway())
+    assert not result.summary["diverged"] and result.summary["loop"] == "compiled"
+    log = result.log
+    np.testing.assert_allclose(log["delta_d"][0], [0.3322, 0.3322 + 0.05 * np.sin(2.0),
+                                                   0.3322 + 0.05 * np.sin(4.0)], atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        log["platform_pos_d"], s.robot().forward_kinematics(log["delta_d"]), atol=1e-12
+    )
+    assert result.summary["max_joint_error_rad_after_1s"] < 0.05
+
+
+def test_a_joint_reference_of_the_wrong_shape_is_refused_naming_the_class():
+    class Flat(JointTrajectory):
+        def joint_reference(self, t):
+            return np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
+
+    with pytest.raises(ShapeError, match="Flat.joint_reference delta_d"):
+        Flat().joints(np.zeros(4))
