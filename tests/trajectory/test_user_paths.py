@@ -89,8 +89,8 @@ def test_a_users_joint_space_reference_runs_with_its_platform_path_by_fk():
     result = runner.run(s, trajectory=Sway())
     assert not result.summary["diverged"] and result.summary["loop"] == "compiled"
     log = result.log
-    np.testing.assert_allclose(log["delta_d"][0], [0.3322, 0.3322 + 0.05 * np.sin(2.0),
-                                                   0.3322 + 0.05 * np.sin(4.0)], atol=1e-12)  # fmt: skip
+    start = 0.3322 + 0.05 * np.sin([0.0, 2.0, 4.0])
+    np.testing.assert_allclose(log["delta_d"][0], start, atol=1e-12)
     np.testing.assert_allclose(
         log["platform_pos_d"], s.robot().forward_kinematics(log["delta_d"]), atol=1e-12
     )
