@@ -177,21 +177,33 @@ def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path):
     assert RunLog.load(out).size == 200
 
 
-def test_a_sweep_killed_with_sigkill_leaves_no_worker_behind(tmp_path):
+def descendants(pid: int) -> list[int]:
+    """Children, grandchildren, ... of pid."""
+    found, todo = [], [pid]
+    while todo:
+        kids = children(todo.pop())
+        found += kids
+        todo += kids
+    return found
+
+
+@pytest.mark.parametrize("executor", ["process", "dask"])
+def test_a_sweep_killed_with_sigkill_leaves_no_worker_behind(tmp_path, executor):
     proc = start(
         ["sweep", "--grid", "uncertainty.dm=0,0.2,0.4,0.6", "--set", "run.duration=20",
-         "--executor", "process", "--workers", "2", "--quiet", "--out", str(tmp_path / "s")],
+         "--executor", executor, "--workers", "2", "--quiet", "--out", str(tmp_path / "s")],
         tmp_path,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     kids: list[int] = []
-    while len(kids) < 3 and time.monotonic() < deadline:  # two workers and the resource tracker
-        kids = children(proc.pid)
-        time.sleep(0.1)
+    while not (tmp_path / "s" / "spec.json").is_file() and time.monotonic() < deadline:
+        time.sleep(0.1)  # the executor is up (nothing is written before)
+    time.sleep(2.0)  # the points are running
+    kids = descendants(proc.pid)
     assert len(kids) >= 2, "the pool never started"
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 60  # a Dask worker outlives its scheduler by 10 s
     while any(alive(pid) for pid in kids) and time.monotonic() < deadline:
-        time.sleep(0.1)
+        time.sleep(0.2)
     assert not [pid for pid in kids if alive(pid)]
