@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -545,7 +546,7 @@ def compiled_unsupported(plant, controller: Controller) -> str | None:
 # --- the two engines -----------------------------------------------------------------------------
 
 
-class _Engine:
+class _Engine(ABC):
     """Runs blocks of ticks into ``rows`` (the `compiled_loop.ROW_FIELDS` layout)."""
 
     def __init__(self, run: _Run) -> None:
@@ -554,9 +555,11 @@ class _Engine:
         self.rows = np.full((BLOCK_TICKS, width), np.nan)
         self.rows_written = 0
 
+    @abstractmethod
     def prepare(self, progress: Progress | None) -> None:
         """Compiles or warms up what the loop calls, before the clock starts."""
 
+    @abstractmethod
     def block(
         self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
     ) -> None:
@@ -564,12 +567,12 @@ class _Engine:
 
         ``sense_noise`` and ``torque_noise`` are the stages' (n, 3) draws for the block.
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def final_check(self, ticks: int) -> None:
         """Checks the state the last period left."""
 
-    def finish(self) -> None:
+    def finish(self) -> None:  # noqa: B027  (only the compiled loop has objects to sync)
         """Syncs the Python objects after the run."""
 
 

@@ -13,7 +13,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from delta_arc.errors import ConfigurationOutsideWorkspace, ShapeError, UnreachablePoint
+from delta_arc.errors import (
+    ConfigError,
+    ConfigurationOutsideWorkspace,
+    ShapeError,
+    UnreachablePoint,
+)
 from delta_arc.robot.geometry import DeltaGeometry
 
 
@@ -94,7 +99,12 @@ class JointTrajectory(Trajectory):
 
     def platform(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Not used: a joint-space reference has no Cartesian derivatives of its own."""
-        raise NotImplementedError("JointTrajectory defines joint_reference, not platform")
+        raise ConfigError(
+            f"{type(self).__name__}.platform",
+            "called",
+            "joints(t, geometry): a joint-space "
+            "reference has p_d only by forward kinematics, through the robot's geometry",
+        )
 
     def joints(self, t, geometry: DeltaGeometry | None = None) -> JointReference:
         """The reference at times t, with p by forward kinematics.

@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from delta_arc.errors import ConfigError, ConfigurationOutsideWorkspace, ShapeError
+from delta_arc.errors import ConfigError, ConfigurationOutsideWorkspace, ModelError, ShapeError
 from delta_arc.robot.geometry import DeltaGeometry, vec3
 
 
@@ -117,8 +117,9 @@ class NominalModel(ABC):
         """
         form = self.compiled()
         if form is None:
-            raise NotImplementedError(
-                f"{type(self).__name__} implements neither terms nor compiled"
+            raise ModelError(
+                type(self).__name__,
+                "a NominalModel implements terms(delta, delta_dot) or compiled(); it has neither",
             )
         d, dd = vec3("delta", delta), vec3("delta_dot", delta_dot)
         status, terms = form.evaluate(d, dd)
