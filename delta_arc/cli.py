@@ -609,6 +609,19 @@ def _confirm_large_sweep(plan, yes: bool) -> None:
 # --- reproduce -----------------------------------------------------------------------------------
 
 
+def _add_executor_options(p: argparse.ArgumentParser) -> None:
+    """``--executor`` and ``--dask`` of the commands that run many simulations."""
+    p.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        default="process",
+        help="where the runs go (default: process, one worker per core)",
+    )
+    p.add_argument(
+        "--dask", metavar="ADDR", help="'local' or tcp://HOST:PORT (with --executor dask)"
+    )
+
+
 def _add_reproduce_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "reproduce",
@@ -620,15 +633,7 @@ def _add_reproduce_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--quick", action="store_true", help="coarse grids and short runs (~1 min)")
-    p.add_argument(
-        "--executor",
-        choices=("serial", "process", "dask"),
-        default="process",
-        help="sweeps' executor",
-    )
-    p.add_argument(
-        "--dask", metavar="ADDR", help="tcp://HOST:PORT or 'local' (with --executor dask)"
-    )
+    _add_executor_options(p)
     p.add_argument("--no-video", action="store_true", help="skip the main run's video")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)
@@ -842,15 +847,7 @@ def _add_study_parser(sub: argparse._SubParsersAction) -> None:
     )
     r.add_argument("--out", required=True, metavar="DIR", help="output directory")
     r.add_argument("--quick", action="store_true", help="short runs, 3 bisection steps (~1 min)")
-    r.add_argument(
-        "--executor",
-        choices=("serial", "process", "dask"),
-        default="process",
-        help="where the runs go (default: process, one worker per core)",
-    )
-    r.add_argument(
-        "--dask", metavar="ADDR", help="'local' or tcp://HOST:PORT (with --executor dask)"
-    )
+    _add_executor_options(r)
     r.add_argument(
         "--workers", type=int, metavar="N", help="processes or local Dask workers (default: cores)"
     )

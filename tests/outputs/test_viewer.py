@@ -157,6 +157,8 @@ def _robot_orange(img: np.ndarray) -> np.ndarray:
 def xvfb(tmp_path_factory):
     """An Xvfb server whose screen is readable as a file: (DISPLAY, framebuffer path)."""
     if shutil.which("xvfb-run") is None or shutil.which("Xvfb") is None:
+        if os.environ.get("CI"):  # .ci/run installs it: its absence there is a failure
+            pytest.fail("Xvfb is missing: .ci/run should have installed it")
         pytest.skip("needs Xvfb (apt-get install xvfb)")
     fbdir = tmp_path_factory.mktemp("xvfb")
     read, write = os.pipe()
@@ -171,7 +173,7 @@ def xvfb(tmp_path_factory):
         display = pipe.readline().strip()
     if not display:
         server.kill()
-        pytest.skip("Xvfb did not start")
+        pytest.fail("Xvfb is installed but did not start")
     yield f":{display}", fbdir / "Xvfb_screen0"
     server.terminate()
     server.wait(timeout=10)
