@@ -24,12 +24,17 @@ a thin wrapper that hands it the whole log as one block). Poses are sampled at a
 ``pose_rate_hz`` of simulated time (the tick at or before each frame
 time, and always the first and the last tick); time series keep every control tick. Everything
 is sent in columns (`rr.RecordingStream.send_columns`), one call per entity and batch of rows.
+Blocks are gathered into batches of at least `DEFAULT_BATCH_ROWS` rows before they are sent
+(with a viewer attached, also whenever a batch has waited `VIEWER_MAX_WAIT_S`): Rerun keeps an
+index entry per chunk in memory until the file is finished, so small sends would make a long
+run's memory grow with its duration.
 
 Crash safety: files are written to ``FILE.rrd.tmp`` and renamed to ``FILE.rrd`` when the
 recording is closed, so ``FILE.rrd`` is always complete (with its footer) or absent. `RunRecorder`
 closes in ``__exit__``, also when the run raises, so a run that stops early still gets a readable
 ``FILE.rrd``. After a hard crash (killed process) only ``FILE.rrd.tmp`` remains: it holds every
-row up to the last `RunRecorder.append` (each append flushes the file) and `read_recording` /
+row up to the last batch sent (each `RunRecorder.append` and `RecordingWriter.flush` sends and
+flushes; a run loses at most the batch it was gathering) and `read_recording` /
 ``delta-arc inspect`` read it, but it has no footer (``rerun rrd verify`` rejects it until
 ``rerun rrd optimize`` adds one).
 
@@ -42,6 +47,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -73,6 +79,12 @@ ACTUAL_PATH_COLOR = (230, 90, 50)
 ACTUAL_PATH_RADIUS = 0.002
 APPLICATION_ID = "delta_arc"
 VIEWER_TIMEOUT_S = 5.0  # how long closing waits for a viewer to take the data [s]
+#: Rows sent to Rerun at once. Each send makes one chunk per entity, and Rerun's file sink keeps
+#: a per-chunk index in memory until the file is finished: fewer, larger sends keep a long
+#: recording's memory flat (at a 100 Hz log, 0.5 s blocks sent one by one grew ~0.06 MB each).
+DEFAULT_BATCH_ROWS = 2000
+#: With a viewer attached, a batch waits at most this long [s of wall time] before it is sent.
+VIEWER_MAX_WAIT_S = 0.5
 
 _ARM_COLORS = ((228, 87, 46), (46, 160, 90), (52, 110, 220))
 _DESIRED_COLORS = ((245, 170, 140), (140, 215, 165), (150, 180, 245))
@@ -313,6 +325,39 @@ def pose_ticks(t: np.ndarray, rate_hz: float, previous_time: float | None = None
     return np.flatnonzero(np.diff(frame, prepend=before) > 0)
 
 
+class _EvenSample:
+    """Every ``stride``-th row of a stream of points, at most ``limit`` of them (and the last).
+
+    The stride doubles whenever the sample would exceed ``limit``, so memory stays bounded
+    whatever the length of the stream, and the sample stays evenly spread.
+    """
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self.stride = 1
+        self.seen = 0
+        self._rows = np.empty((0, 3))
+        self._last: np.ndarray | None = None
+
+    def add(self, points: np.ndarray) -> None:
+        n = len(points)
+        if n == 0:
+            return
+        local = np.arange((-self.seen) % self.stride, n, self.stride)
+        self._rows = np.concatenate([self._rows, points[local]])
+        self.seen += n
+        self._last = np.array(points[-1])
+        while len(self._rows) > self.limit:
+            self._rows = self._rows[::2].copy()
+            self.stride *= 2
+
+    def points(self) -> np.ndarray:
+        """The sample, ending with the last point seen."""
+        if self._last is None or (self.seen - 1) % self.stride == 0:
+            return self._rows
+        return np.concatenate([self._rows, self._last[None]])
+
+
 def _decimated(points: np.ndarray, max_points: int) -> np.ndarray:
     """At most ``max_points`` rows of ``points``, evenly spread, keeping the first and the last."""
     points = points[np.all(np.isfinite(points), axis=1)]
@@ -421,9 +466,10 @@ def viewer_url(address: str) -> str:
 class RecordingWriter:
     """Writes a run's Rerun recording block by block, as the runner produces it.
 
-    Each `append` takes a block of consecutive ticks (a `RunLog` holding only the new rows),
-    sends its time series, its body poses and the actual path's trail up to each pose frame,
-    and flushes; `close` logs the desired path and the summary and finishes the file. This is
+    Each `append` takes a block of consecutive ticks (a `RunLog` holding only the new rows) into
+    the batch being gathered; each batch sent carries its time series, its body poses and the
+    actual path's trail up to each pose frame, and flushes the file. `close` sends what is left,
+    logs the desired path and the summary and finishes the file. This is
     the sink interface the live viewer (`delta_arc.outputs.viewer.LiveViewer`) shares. Use it as a
     context manager so the recording is finished, and the file renamed into place, even when
     the run raises.
@@ -441,6 +487,8 @@ class RecordingWriter:
         provenance: What produced the run (`delta_arc.outputs.provenance.provenance`); computed here
             (with the hash of ``meta["scenario"]``) when omitted. Logged as recording
             properties and as the ``run/provenance`` text document.
+        batch_rows: Rows gathered before they are sent (`DEFAULT_BATCH_ROWS`); 1 sends every
+            block as it comes.
 
     Raises:
         ConfigError: If there is nowhere to send the recording or a setting is invalid.
@@ -458,11 +506,14 @@ class RecordingWriter:
         recording_name: str | None = None,
         spawn_port: int = 9876,
         provenance: Mapping[str, Any] | None = None,
+        batch_rows: int = DEFAULT_BATCH_ROWS,
     ) -> None:
         if path is None and not spawn and connect is None:
             raise ConfigError("path", None, "a .rrd path, spawn=True or connect=ADDRESS")
         if not (math.isfinite(pose_rate_hz) and pose_rate_hz > 0):
             raise ConfigError("pose_rate_hz", pose_rate_hz, "a finite rate > 0 Hz")
+        if isinstance(batch_rows, bool) or not isinstance(batch_rows, int) or batch_rows < 1:
+            raise ConfigError("batch_rows", batch_rows, "a whole number of rows >= 1")
         self.path = Path(path) if path is not None else None
         self._tmp = self.path.with_name(self.path.name + ".tmp") if self.path else None
         self._meta = dict(meta) if meta is not None else None
@@ -475,11 +526,17 @@ class RecordingWriter:
         self._provenance = dict(provenance) if provenance is not None else None
         self._rr, _ = _import_rerun()
         self._rec: _Streams | None = None
+        self.batch_rows = batch_rows
+        self._pending: list[RunLog] = []  # blocks appended, not yet sent
+        self._pending_rows = 0
+        self._pending_since = 0.0  # wall time of the first pending block
+        self._appended = 0  # ticks appended so far
         self._sent = 0  # ticks sent so far
-        self._last_time: float | None = None
+        self._last_time: float | None = None  # of the last tick appended
+        self._last_sent_time: float | None = None  # of the last tick sent
         self._trail_buffer = np.empty((1024, 3), np.float32)  # actual platform positions,
         self._trail_size = 0  # one per pose frame
-        self._desired: list[np.ndarray] = []  # desired platform positions, every tick
+        self._desired = _EvenSample(2 * MAX_PATH_POINTS)  # desired platform positions
         self._closed = False
 
     # --- lifecycle -------------------------------------------------------------------------------
@@ -496,8 +553,13 @@ class RecordingWriter:
 
     @property
     def rows_sent(self) -> int:
-        """Ticks sent so far."""
+        """Ticks sent to Rerun so far (the batch being gathered is not)."""
         return self._sent
+
+    @property
+    def rows_appended(self) -> int:
+        """Ticks appended so far, sent or gathered in the current batch."""
+        return self._appended
 
     def _start(self, block: RunLog) -> None:
         import mujoco
@@ -593,13 +655,17 @@ class RecordingWriter:
                 rec.log(entity, rr.AnyValues(**values), static=True)
 
     def append(self, block: RunLog) -> int:
-        """Sends a block of consecutive ticks (the rows after those already sent) and flushes.
+        """Takes a block of consecutive ticks (the rows after those already appended).
+
+        The block joins the batch being gathered, which is sent (and the file flushed) once it
+        holds ``batch_rows`` rows or, with a viewer attached, has waited `VIEWER_MAX_WAIT_S`;
+        `flush` and `close` send it at once. The block is copied: the caller may reuse it.
 
         Args:
             block: A log holding only the new ticks (`log_block`); may be empty.
 
         Returns:
-            The number of ticks sent.
+            The number of ticks taken.
 
         Raises:
             RecordingError: If the writer is closed or the block starts before the last tick.
@@ -615,12 +681,37 @@ class RecordingWriter:
                 f"a block starting at t = {t[0]:.6g} s after one ending at {self._last_time:.6g} s",
             )
         if self._rec is None:
-            self._start(block)
-        self._send_rows(block)
-        self._sent += len(block)
+            self._start(block)  # a log that does not fit the model is refused at once
+        if not self._pending:
+            self._pending_since = time.monotonic()
+        arrays = {name: np.array(block[name]) for name in block.arrays}
+        self._pending.append(RunLog(arrays=arrays, size=len(block), meta=block.meta))
+        self._pending_rows += len(block)
+        self._appended += len(block)
         self._last_time = float(t[-1])
-        self._streams().flush(wait_for_viewers=False)
+        viewer_waited = (
+            self._streams().viewer is not None
+            and time.monotonic() - self._pending_since >= VIEWER_MAX_WAIT_S
+        )
+        if self._pending_rows >= self.batch_rows or viewer_waited:
+            self.flush()
         return len(block)
+
+    def flush(self) -> int:
+        """Sends the batch being gathered and flushes the file; returns the ticks sent."""
+        if not self._pending:
+            return 0
+        blocks, self._pending, self._pending_rows = self._pending, [], 0
+        if len(blocks) == 1:
+            batch = blocks[0]
+        else:
+            nq = blocks[0].arrays["qpos"].shape[1]
+            batch = RunLog.concatenate(blocks, nq, blocks[0].meta)
+        self._send_rows(batch)
+        self._sent += len(batch)
+        self._last_sent_time = float(batch["t"][-1])
+        self._streams().flush(wait_for_viewers=False)
+        return len(batch)
 
     def _send_rows(self, block: RunLog) -> None:
         import mujoco
@@ -635,9 +726,8 @@ class RecordingWriter:
                 indexes=index,
                 columns=rr.Scalars.columns(scalars=values.reshape(len(t), -1)),
             )
-        desired = block["platform_pos_d"]
-        self._desired.append(desired[np.all(np.isfinite(desired), axis=1)].copy())
-        frames = pose_ticks(t, self.pose_rate_hz, self._last_time)
+        self._desired.add(block["platform_pos_d"])
+        frames = pose_ticks(t, self.pose_rate_hz, self._last_sent_time)
         is_last = len(block) - 1
         if frames[-1:].tolist() != [is_last]:  # show the latest pose a partial log reached
             frames = np.append(frames, is_last)
@@ -724,6 +814,7 @@ class RecordingWriter:
             if self._rec is not None:
                 if meta is not None:
                     self._meta = dict(meta)
+                self.flush()
                 self._log_desired_path()
                 self._log_meta(self._rec, self._meta or {}, summary)
         finally:
@@ -745,8 +836,7 @@ class RecordingWriter:
 
     def _log_desired_path(self) -> None:
         rr = self._rr
-        desired = np.concatenate(self._desired) if self._desired else np.empty((0, 3))
-        strip = _decimated(desired, MAX_PATH_POINTS)
+        strip = _decimated(self._desired.points(), MAX_PATH_POINTS)
         if len(strip) >= 2:
             self._streams().log(
                 DESIRED_PATH,
@@ -791,14 +881,16 @@ class RunRecorder:
         Raises:
             RecordingError: If the recorder is closed or the log shrank.
         """
-        sent = self._writer.rows_sent
+        sent = self._writer.rows_appended
         if self._writer._closed:
             raise RecordingError(self.path or "viewer", "the recorder is closed")
         if len(log) < sent:
             raise RecordingError(
                 self.path or "viewer", f"the log shrank from {sent} to {len(log)} rows"
             )
-        return self._writer.append(log_block(log, sent))
+        taken = self._writer.append(log_block(log, sent))
+        self._writer.flush()
+        return taken
 
     def close(self, log: RunLog | None = None) -> Path | None:
         """Sends what is left of ``log``, its desired path and summary, and finishes the file.
@@ -816,7 +908,7 @@ class RunRecorder:
         if log is None or self._writer._closed:
             return self._writer.close()
         try:
-            if len(log) == 0 and self._writer.rows_sent == 0:
+            if len(log) == 0 and self._writer.rows_appended == 0:
                 raise ConfigError("log", "0 rows", "at least one tick to record")
             self.append(log)
         except BaseException:

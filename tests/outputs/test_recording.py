@@ -389,6 +389,76 @@ def test_writer_fed_in_blocks_gives_the_rows_of_a_one_shot_recording(log, rrd, t
     )
 
 
+def _temporal_chunks(path: Path, entity: str) -> int:
+    return sum(
+        1
+        for chunk in RrdReader(path).stream().to_chunks()
+        if chunk.entity_path == entity and not chunk.is_static
+    )
+
+
+def test_small_blocks_are_sent_in_batches_of_batch_rows(log, rrd, tmp_path) -> None:
+    # Rerun keeps an index entry per chunk until the file is finished: small blocks sent one by
+    # one made a long run's memory grow. Batches bound the chunks; the rows are the same.
+    path = tmp_path / "batched.rrd"
+    with recording.RecordingWriter(path, log.meta, batch_rows=200) as writer:
+        sent = []
+        for start in range(0, len(log), 50):
+            writer.append(recording.log_block(log, start, start + 50))
+            sent.append((writer.rows_appended, writer.rows_sent))
+        writer.close(log.meta["summary"])
+    assert sent[:4] == [(50, 0), (100, 0), (150, 0), (200, 200)]
+    assert sent[-1] == (500, 400)  # the last 100 rows wait for close
+    entity = "/plots/torque/tau"
+    assert _temporal_chunks(path, entity) == 3  # 200 + 200 + 100 rows
+    np.testing.assert_array_equal(
+        _columns(path, entity, "Scalars:scalars"), _columns(rrd, entity, "Scalars:scalars")
+    )
+    unbatched = tmp_path / "unbatched.rrd"
+    with recording.RecordingWriter(unbatched, log.meta, batch_rows=1) as writer:
+        for start in range(0, len(log), 50):
+            writer.append(recording.log_block(log, start, start + 50))
+    assert _temporal_chunks(unbatched, entity) == 10
+
+
+def test_a_writer_reuses_no_block_the_caller_changes_afterwards(log, rrd, tmp_path) -> None:
+    path = tmp_path / "copied.rrd"
+    with recording.RecordingWriter(path, log.meta) as writer:
+        for start in range(0, len(log), 100):
+            block = RunLog(
+                arrays={k: np.array(v[start : start + 100]) for k, v in log.arrays.items()},
+                size=min(100, len(log) - start),
+                meta=log.meta,
+            )
+            writer.append(block)
+            for values in block.arrays.values():
+                values[:] = np.nan  # the caller reuses its buffer
+        writer.close(log.meta["summary"])
+    entity = "/plots/torque/tau"
+    np.testing.assert_array_equal(
+        _columns(path, entity, "Scalars:scalars"), _columns(rrd, entity, "Scalars:scalars")
+    )
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "100"])
+def test_batch_rows_must_be_a_whole_number_of_rows(bad, tmp_path) -> None:
+    with pytest.raises(ConfigError, match="batch_rows"):
+        recording.RecordingWriter(tmp_path / "r.rrd", batch_rows=bad)
+
+
+def test_the_desired_path_sample_is_bounded_and_even() -> None:
+    sample = recording._EvenSample(100)
+    points = np.arange(3 * 10_001, dtype=float).reshape(-1, 3)
+    for start in range(0, len(points), 37):
+        sample.add(points[start : start + 37])
+    kept = sample.points()
+    assert len(kept) <= 101
+    steps = np.diff(kept[:-1, 0]) / 3
+    assert steps.min() == steps.max() == sample.stride  # evenly spread, from the first point
+    np.testing.assert_array_equal(kept[0], points[0])
+    np.testing.assert_array_equal(kept[-1], points[-1])  # and the last
+
+
 def test_a_block_that_starts_before_the_last_tick_is_refused(log, tmp_path) -> None:
     with recording.RecordingWriter(tmp_path / "r.rrd", log.meta) as writer:
         writer.append(recording.log_block(log, 0, 100))
