@@ -38,9 +38,10 @@ if TYPE_CHECKING:  # the runner (MuJoCo, numba, scipy) loads only when a run sta
 #: Resident bytes per kept log byte: the log and the figures' and video's copies of it.
 IN_MEMORY_LOG_FACTOR = 3.0
 
-#: The largest log kept in memory for the figures and the video [bytes]; a longer run streams
-#: only (log.npz and run.rrd) and says that it skips them (``run.log_rate_hz`` decimates).
-KEEP_LOG_BYTES = 2e9
+#: The most log kept in memory for the figures and the video [bytes]. A longer log is kept
+#: decimated to fit (every k-th stored row, said in a notice and ``log.meta["kept_every"]``):
+#: memory stays flat in the duration, and log.npz and run.rrd still hold every stored row.
+KEEP_LOG_BYTES = 1e8
 
 #: Disk bytes per logged byte: the stream plus the npz packed from it at the end.
 DISK_LOG_FACTOR = 2.0
@@ -240,8 +241,13 @@ def log_bytes(scenario: Scenario) -> float:
 
 
 def keeps_log(scenario: Scenario, outputs: Outputs) -> bool:
-    """Whether the run keeps its log in memory: for figures or a video, when it fits."""
-    return (outputs.figures or outputs.video) and log_bytes(scenario) <= KEEP_LOG_BYTES
+    """Whether the run keeps its log in memory: for figures or a video."""
+    return outputs.figures or outputs.video
+
+
+def kept_rows(scenario: Scenario) -> int:
+    """The most rows of the log kept in memory for the figures and the video."""
+    return max(1, int(KEEP_LOG_BYTES // bytes_per_tick(_robot_nq(scenario))))
 
 
 def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool = False) -> None:
@@ -249,7 +255,7 @@ def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool 
 
     Estimates from the log's bytes per row times its rows (``run.log_rate_hz`` decimates) against
     the free space of ``out_dir``'s filesystem and, for a log kept in memory (not ``streaming``),
-    ``MemAvailable``.
+    ``MemAvailable``; a log kept in memory is decimated to at most `KEEP_LOG_BYTES`.
 
     Raises:
         ResourceError: With the estimate, what is available, and how to make the run fit.
@@ -268,7 +274,7 @@ def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool 
     if free is not None and disk_needed > free:
         raise ResourceError("disk", disk_needed, free, f"{hint}, or write to another disk")
     if not streaming:
-        memory_needed = IN_MEMORY_LOG_FACTOR * row * rs.logged_rows()
+        memory_needed = IN_MEMORY_LOG_FACTOR * min(row * rs.logged_rows(), KEEP_LOG_BYTES)
         available = _available_memory()
         if available is not None and memory_needed > available:
             raise ResourceError(
@@ -317,16 +323,9 @@ def simulate_to_directory(
         out_dir: The run directory; refused if it exists and is not empty, unless ``overwrite``.
         outputs: Which artefacts besides summary.json and log.npz.
         progress: A `Progress` display, or True for one on stderr (live on a terminal).
-        overwrite: Replace a non-empty ``out_dir`` whole.
-
-    Args:
-        scenario: What to run.
-        out_dir: The run directory.
-        outputs: Which artefacts besides summary.json and log.npz.
-        progress: Show progress on stderr.
         controller: A controller object instead of the scenario's (see `runner.run`).
         trajectory: A trajectory instead of the scenario's.
-        overwrite: Replace an existing run directory.
+        overwrite: Replace a non-empty ``out_dir`` whole.
 
     Returns:
         The run result and ``{artefact: path}`` of what was written (paths in ``out_dir``).
@@ -366,10 +365,11 @@ def simulate_to_directory(
             from delta_arc.outputs.viewer import LiveViewer
 
             sinks.append(LiveViewer(speed=outputs.viewer_speed))  # paced as the blocks arrive
-        if (outputs.figures or outputs.video) and not keep:
+        every = runner.kept_every(scenario, kept_rows(scenario))
+        if keep and every > 1:
             display.notice(
-                f"the log ({log_bytes(scenario) / 1e9:.1f} GB) is too long to keep for the figures "
-                "and the video: skipping them (set run.log_rate_hz to decimate)"
+                f"the log ({log_bytes(scenario) / 1e9:.2f} GB) is long: the figures and the video "
+                f"show every {every}th logged row; log.npz and the recording hold them all"
             )
         with display.phase("simulate"):
             result = runner.run(
@@ -380,6 +380,7 @@ def simulate_to_directory(
                 progress=display,
                 record_qpos=needs_qpos,
                 keep_log=keep,
+                keep_rows=kept_rows(scenario),
             )
     except BaseException:
         run_dir.abort()

@@ -296,6 +296,7 @@ def run(
     progress: Progress | None = None,
     record_qpos: bool = True,
     keep_log: bool = True,
+    keep_rows: int | None = None,
 ) -> RunResult:
     """Simulates a scenario, optionally with the user's own controller or trajectory.
 
@@ -310,6 +311,9 @@ def run(
         record_qpos: Log the MuJoCo qpos every stored tick (needed for 3-D views and video).
         keep_log: Keep the whole log in memory for `RunResult.log` (``False`` for long runs
             that stream to sinks: memory then stays flat in the duration).
+        keep_rows: Keep at most this many rows in `RunResult.log`: every k-th stored row, k
+            the smallest whole number that fits (``log.meta["kept_every"]``); the sinks still
+            get every stored row. None keeps them all.
 
     Returns:
         The result; never raises for a divergence or Ctrl-C (see `RunResult`).
@@ -322,7 +326,22 @@ def run(
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        return _Run(scenario, controller, trajectory, sinks, progress, record_qpos).go(keep_log)
+        every = kept_every(scenario, keep_rows)
+        one = _Run(scenario, controller, trajectory, sinks, progress, record_qpos)
+        return one.go(keep_log, every)
+
+
+def kept_every(scenario: Scenario, keep_rows: int | None) -> int:
+    """Stored rows per row kept in memory, for at most ``keep_rows`` kept rows (None: 1).
+
+    Raises:
+        ConfigError: For a ``keep_rows`` that is not a whole number >= 1.
+    """
+    if keep_rows is None:
+        return 1
+    if isinstance(keep_rows, bool) or not isinstance(keep_rows, int) or keep_rows < 1:
+        raise ConfigError("keep_rows", keep_rows, "a whole number of rows >= 1, or None")
+    return max(1, -(-scenario.run.logged_rows() // keep_rows))
 
 
 class _Run:
@@ -395,7 +414,7 @@ class _Run:
 
     # --- the clock ------------------------------------------------------------------------------
 
-    def go(self, keep_log: bool) -> RunResult:
+    def go(self, keep_log: bool, keep_every: int = 1) -> RunResult:
         scenario, controller, plant = self.scenario, self.controller, self.plant
         controller.reset()
         self.sensing.reset()
@@ -421,10 +440,10 @@ class _Run:
                     engine.block(k0, ref, *noise)
                 except (_Divergence, KeyboardInterrupt):
                     wall += _time.perf_counter() - wall0
-                    done = self._emit(engine, k0, ref, metrics, kept, keep_log)
+                    done = self._emit(engine, k0, ref, metrics, kept if keep_log else None, keep_every)
                     raise
                 wall += _time.perf_counter() - wall0
-                done = self._emit(engine, k0, ref, metrics, kept, keep_log)
+                done = self._emit(engine, k0, ref, metrics, kept if keep_log else None, keep_every)
                 if self.progress is not None:
                     self.progress("simulate", done, self.ticks)
             wall0 = _time.perf_counter()
@@ -466,11 +485,16 @@ class _Run:
             if keep_log
             else RunLog.allocate(0, self.nq, self.meta)
         )
+        if keep_log and keep_every > 1:
+            log.meta["kept_every"] = keep_every
         log.meta["summary"] = summary
         return RunResult(log, summary, divergence, interrupted)
 
-    def _emit(self, engine, k0: int, ref: JointReference, metrics, kept, keep_log) -> int:
-        """The rows the engine wrote for this block, as a log block: metrics, sinks, kept."""
+    def _emit(self, engine, k0: int, ref: JointReference, metrics, kept, keep_every) -> int:
+        """The rows the engine wrote for this block, as a log block: metrics, sinks, kept.
+
+        ``kept`` (None: keep nothing) gets every ``keep_every``-th stored row.
+        """
         rows = engine.rows_written
         if not rows:
             return k0
@@ -480,8 +504,9 @@ class _Run:
         if stored.size:
             for sink in self.sinks:
                 sink.append(stored)
-            if keep_log:
-                kept.append(stored)
+            if kept is not None:
+                every = self.log_every * keep_every
+                kept.append(stored if keep_every == 1 else block.every(every, (-k0) % every))
         return k0 + rows
 
     def _block_log(self, rows: np.ndarray, ref: JointReference, n: int) -> RunLog:

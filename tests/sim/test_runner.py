@@ -288,3 +288,41 @@ def test_changing_the_arc_parameters_changes_the_torque():
     arc.reset()  # a KernelController takes new parameters at reset
     after = arc.step(obs, 2.5e-4)
     assert not np.allclose(before, after)
+
+
+class _Collect:
+    """A sink that keeps copies of every block it is given."""
+
+    def __init__(self):
+        self.blocks = []
+
+    def append(self, block):
+        self.blocks.append({k: np.array(block[k]) for k in block.arrays})
+
+    def close(self, summary):
+        pass
+
+
+@pytest.mark.parametrize("log_rate", [0.0, 1000.0])
+def test_keep_rows_keeps_every_kth_stored_row_and_the_sinks_get_them_all(log_rate):
+    # 1.2 s at 4 kHz: 2.4 blocks of 2000 ticks, so the decimation crosses block boundaries.
+    s = paper(**{"run.duration": 1.2, "run.log_rate_hz": log_rate})
+    stored = s.run.logged_rows()
+    sink = _Collect()
+    result = runner.run(s, sinks=[sink], keep_rows=stored // 7)
+    every = result.log.meta["kept_every"]
+    assert every == runner.kept_every(s, stored // 7) == -(-stored // (stored // 7))
+    streamed = np.concatenate([b["t"] for b in sink.blocks])
+    assert len(streamed) == stored
+    np.testing.assert_array_equal(result.log["t"], streamed[::every])
+    assert len(result.log) <= stored // 7
+    whole = runner.run(s).log
+    assert "kept_every" not in whole.meta
+    for name in ("delta", "tau", "qpos"):
+        np.testing.assert_array_equal(result.log[name], whole[name][::every], err_msg=name)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True])
+def test_keep_rows_must_be_a_whole_number(bad):
+    with pytest.raises(ConfigError, match="keep_rows"):
+        runner.run(paper(**{"run.duration": 0.01}), keep_rows=bad)
