@@ -965,83 +965,90 @@ def run_sweep(
         raise ConfigError("max_workers", max_workers, "an integer >= 1")
     out = Path(out_dir)
     identity = spec_hash(spec)
-    start_over = _check_sweep_dir(out, spec, identity, resume=resume, overwrite=overwrite)
-    resume = resume and not start_over
-    points = spec.expand()
-    plan = plan_sweep(spec, max_workers)
-    if confirm is not None and not confirm(plan):
-        raise NotConfirmed(plan.describe(), "nothing was run")
-    points_dir = out / "points"
+    with _DirectoryLock(out) as lock:  # held until the table is written
+        if out.is_dir():
+            lock.acquire()  # before the directory is read: what resume skips stays true
+        start_over = _check_sweep_dir(out, spec, identity, resume=resume, overwrite=overwrite)
+        resume = resume and not start_over
+        points = spec.expand()
+        plan = plan_sweep(spec, max_workers)
+        if confirm is not None and not confirm(plan):
+            raise NotConfirmed(plan.describe(), "nothing was run")
+        points_dir = out / "points"
 
-    rows: dict[str, dict[str, Any]] = {}
-    skipped = []
-    for point in points:
-        if resume and _is_done(points_dir / point.point_id, spec):
-            summary = _read_summary(points_dir / point.point_id)
-            if summary is not None:
-                rows[point.point_id] = _row(point, _status_of(summary), None, summary)
-                skipped.append(point.point_id)
-    todo = [p for p in points if p.point_id not in rows]
-    ran: list[str] = []
-    interrupted = False
-    bar = _progress_bar(len(todo), len(skipped), progress)
+        rows: dict[str, dict[str, Any]] = {}
+        skipped = []
+        for point in points:
+            if resume and _is_done(points_dir / point.point_id, spec):
+                summary = _read_summary(points_dir / point.point_id)
+                if summary is not None:
+                    rows[point.point_id] = _row(point, _status_of(summary), None, summary)
+                    skipped.append(point.point_id)
+        todo = [p for p in points if p.point_id not in rows]
+        ran: list[str] = []
+        interrupted = False
+        bar = _progress_bar(len(todo), len(skipped), progress)
 
-    def record(point: SweepPoint, outcome: dict[str, Any]) -> None:
-        if outcome["status"] == "interrupted":
-            return
-        _write_point(points_dir, point, outcome, spec)
-        rows[point.point_id] = _row(point, outcome["status"], outcome["error"], outcome["summary"])
-        ran.append(point.point_id)
-        if bar is not None:
-            failed = sum(rows[i]["status"] == "failed" for i in ran)
-            diverged = sum(rows[i]["status"] == "diverged" for i in ran)
-            bar.set_postfix_str(f"failed={failed} diverged={diverged}", refresh=False)
-            bar.update(1)
+        def record(point: SweepPoint, outcome: dict[str, Any]) -> None:
+            if outcome["status"] == "interrupted":
+                return
+            _write_point(points_dir, point, outcome, spec)
+            status, error = outcome["status"], outcome["error"]
+            rows[point.point_id] = _row(point, status, error, outcome["summary"])
+            ran.append(point.point_id)
+            if bar is not None:
+                failed = sum(rows[i]["status"] == "failed" for i in ran)
+                diverged = sum(rows[i]["status"] == "diverged" for i in ran)
+                bar.set_postfix_str(f"failed={failed} diverged={diverged}", refresh=False)
+                bar.update(1)
 
-    runner_: Any = None
-    abandon = False
-    try:
-        if todo:
-            keep_log = spec.save_logs or spec.figures
-            runner_ = _make_executor(executor, todo, keep_log, dask, max_workers)
-        _prepare_sweep_dir(out, spec, identity, start_over)  # once the executor is up
-        if todo:
-            try:
-                for point, outcome in runner_.results():
-                    if outcome["status"] == "interrupted":  # Ctrl-C reached a serial run
-                        raise KeyboardInterrupt
-                    record(point, outcome)
-            except KeyboardInterrupt:
-                interrupted = True
+        runner_: Any = None
+        abandon = False
+        try:
+            if todo:
+                keep_log = spec.save_logs or spec.figures
+                runner_ = _make_executor(executor, todo, keep_log, dask, max_workers)
+            if not lock.held:  # a fresh directory: created, then locked, once the executor is up
+                _make_dir(out)
+                lock.acquire()
+            _prepare_sweep_dir(out, spec, identity, start_over)
+            if todo:
                 try:
-                    for point, outcome in runner_.stop():
+                    for point, outcome in runner_.results():
+                        if outcome["status"] == "interrupted":  # Ctrl-C reached a serial run
+                            raise KeyboardInterrupt
                         record(point, outcome)
                 except KeyboardInterrupt:
-                    abandon = True
-    finally:
-        if runner_ is not None:
-            runner_.close(abandon=abandon)
-        if bar is not None:
-            bar.close()
+                    interrupted = True
+                    try:
+                        for point, outcome in runner_.stop():
+                            record(point, outcome)
+                    except KeyboardInterrupt:
+                        abandon = True
+        finally:
+            if runner_ is not None:
+                runner_.close(abandon=abandon)
+            if bar is not None:
+                bar.close()
 
-    finished = [rows[p.point_id] for p in points if p.point_id in rows]
-    columns = _columns(spec.swept_keys, finished)
-    table = tuple({c: row.get(c) for c in columns} for row in finished)
-    paths = {"points": points_dir, "spec": out / "spec.json"}
-    paths.update(write_table(table, columns, out))
-    return SweepResult(
-        spec=spec,
-        out_dir=out,
-        table=table,
-        columns=columns,
-        point_ids=tuple(p.point_id for p in points),
-        ran=tuple(sorted(ran)),
-        skipped=tuple(skipped),
-        not_run=tuple(p.point_id for p in points if p.point_id not in rows),
-        interrupted=interrupted,
-        paths=MappingProxyType(paths),
-        elapsed_s=time.perf_counter() - t0,
-    )
+        finished = [rows[p.point_id] for p in points if p.point_id in rows]
+        columns = _columns(spec.swept_keys, finished)
+        table = tuple({c: row.get(c) for c in columns} for row in finished)
+        paths = {"points": points_dir, "spec": out / "spec.json"}
+        paths.update(write_table(table, columns, out))
+        return SweepResult(
+            spec=spec,
+            out_dir=out,
+            table=table,
+            columns=columns,
+            point_ids=tuple(p.point_id for p in points),
+            ran=tuple(sorted(ran)),
+            skipped=tuple(skipped),
+            not_run=tuple(p.point_id for p in points if p.point_id not in rows),
+            interrupted=interrupted,
+            paths=MappingProxyType(paths),
+            elapsed_s=time.perf_counter() - t0,
+        )
 
 
 @dataclass(frozen=True)
@@ -1178,6 +1185,64 @@ def _writable(directory: Path) -> bool:
     os.close(fd)
     os.unlink(probe)
     return True
+
+
+class _DirectoryLock:
+    """An exclusive lock on a sweep directory (flock on its own descriptor: writes nothing).
+
+    Held from before the directory is read until the table is written, so two sweeps into
+    one directory cannot mix: the second is refused at once. The kernel drops it when the
+    process dies, ``kill -9`` included. (Where ``fcntl`` is missing, nothing is locked.)
+    """
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self._fd: int | None = None
+        self.held = False
+
+    def acquire(self) -> None:
+        """Takes the lock.
+
+        Raises:
+            OutputError: If another sweep holds it, or the directory cannot be opened.
+        """
+        try:
+            import fcntl
+        except ImportError:
+            self.held = True
+            return
+        try:
+            fd = os.open(self.out, os.O_RDONLY | os.O_DIRECTORY)
+        except OSError as exc:
+            raise OutputError(self.out, f"cannot open it ({exc.strerror or exc})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise OutputError(
+                self.out,
+                "another sweep is running there",
+                "wait for it to finish, or choose another --out",
+            ) from None
+        self._fd, self.held = fd, True
+
+    def __enter__(self) -> _DirectoryLock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the descriptor drops the lock
+        self._fd, self.held = None, False
+
+
+def _make_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(out, f"cannot write the sweep ({exc.strerror or exc})") from None
 
 
 def _prepare_sweep_dir(out: Path, spec: SweepSpec, identity: str, start_over: bool) -> None:

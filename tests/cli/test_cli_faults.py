@@ -207,3 +207,24 @@ def test_a_sweep_killed_with_sigkill_leaves_no_worker_behind(tmp_path, executor)
     while any(alive(pid) for pid in kids) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not [pid for pid in kids if alive(pid)]
+
+
+def test_a_second_sweep_into_a_running_sweeps_directory_is_refused(tmp_path):
+    out = tmp_path / "s"
+    argv = ["sweep", "--grid", "uncertainty.dm=0,0.2,0.4", "--set", "run.duration=1.5",
+            "--executor", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+    first = start(argv, tmp_path)
+    deadline = time.monotonic() + 120
+    while not (out / "spec.json").is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)  # the first sweep holds the directory
+    assert first.poll() is None, first.stderr.read()
+    for extra in ([], ["--resume"], ["--overwrite"]):
+        second = subprocess.run(
+            [*CLI, *argv, *extra], cwd=tmp_path, env=ENV, capture_output=True, text=True
+        )
+        lines = [line for line in second.stderr.splitlines() if line.strip()]
+        assert second.returncode == 2, second.stderr
+        assert len(lines) == 1 and "another sweep is running there" in lines[0], lines
+    assert first.wait(timeout=300) == 0, first.stderr.read()
+    with open(out / "results.csv") as f:
+        assert len(f.readlines()) == 1 + 3  # the first sweep's three points, unmixed

@@ -235,6 +235,49 @@ def test_resume_runs_only_the_missing_points(tiny_spec, serial_result, tmp_path)
     assert again.ran == () and len(again.table) == 4
 
 
+def _contents(directory):
+    return {
+        str(p.relative_to(directory)): p.read_bytes() if p.is_file() else None
+        for p in sorted(directory.rglob("*"))
+    }
+
+
+def test_a_second_sweep_into_a_directory_in_use_is_refused_and_changes_nothing(
+    tiny_spec, tmp_path
+):
+    out = tmp_path / "busy"
+    sweep.run_sweep(tiny_spec, out, executor="serial")
+    before = _contents(out)
+    with sweep._DirectoryLock(out) as held:  # as another sweep holds it while it runs
+        held.acquire()
+        for resume in (False, True):
+            with pytest.raises(DeltaArcError, match="another sweep is running there"):
+                sweep.run_sweep(tiny_spec, out, executor="serial", resume=resume)
+    assert _contents(out) == before
+    again = sweep.run_sweep(tiny_spec, out, executor="serial", resume=True)  # released
+    assert again.ran == () and len(again.table) == 4
+
+
+def test_two_sweeps_racing_into_a_fresh_directory_leave_one_complete_sweep(
+    tiny_spec, tmp_path, monkeypatch
+):
+    out = tmp_path / "fresh"
+    original = sweep._make_dir
+    other = sweep._DirectoryLock(out)
+
+    def the_other_sweep_gets_there_first(path):
+        original(path)
+        other.acquire()  # between this sweep's mkdir and its lock
+
+    monkeypatch.setattr(sweep, "_make_dir", the_other_sweep_gets_there_first)
+    with pytest.raises(DeltaArcError, match="another sweep is running there"):
+        sweep.run_sweep(tiny_spec, out, executor="serial")
+    assert list(out.iterdir()) == []  # refused before it wrote anything
+    other.release()
+    monkeypatch.setattr(sweep, "_make_dir", original)
+    assert len(sweep.run_sweep(tiny_spec, out, executor="serial").table) == 4
+
+
 def test_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     # A radius of 1 m passes the scenario's checks, but the runner refuses the unreachable path.
     spec = sweep.SweepSpec(set=FAST, grid={"trajectory.radius": [0.1, 1.0, 0.05]})
