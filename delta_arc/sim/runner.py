@@ -426,6 +426,7 @@ class _Run:
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
         metrics = Metrics(1.0, self.dt)
         kept: list[RunLog] = []
+        keeping = kept if keep_log else None
         divergence: SimulationDiverged | None = None
         interrupted = False
         done = 0
@@ -440,10 +441,10 @@ class _Run:
                     engine.block(k0, ref, *noise)
                 except (_Divergence, KeyboardInterrupt):
                     wall += _time.perf_counter() - wall0
-                    done = self._emit(engine, k0, ref, metrics, kept if keep_log else None, keep_every)
+                    done = self._emit(engine, k0, ref, metrics, keeping, keep_every)
                     raise
                 wall += _time.perf_counter() - wall0
-                done = self._emit(engine, k0, ref, metrics, kept if keep_log else None, keep_every)
+                done = self._emit(engine, k0, ref, metrics, keeping, keep_every)
                 if self.progress is not None:
                     self.progress("simulate", done, self.ticks)
             wall0 = _time.perf_counter()

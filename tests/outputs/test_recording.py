@@ -270,6 +270,29 @@ def test_a_running_viewer_gets_the_recording_and_the_file_is_written_too(log, tm
     server.disconnect()
 
 
+def test_with_a_viewer_a_small_batch_waits_at_most_the_viewer_wait(log, tmp_path, monkeypatch):
+    import rerun as rr
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = rr.RecordingStream("delta_arc_test_server")
+    server.serve_grpc(grpc_port=port)
+    clock = [0.0]
+    monkeypatch.setattr(recording.time, "monotonic", lambda: clock[0])
+    writer = recording.RecordingWriter(connect=f"127.0.0.1:{port}", batch_rows=10_000)
+    sent = []
+    for k, start in enumerate(range(0, 200, 50)):
+        clock[0] = 0.2 * k  # 0.2 s of wall time between blocks
+        writer.append(recording.log_block(log, start, start + 50))
+        sent.append(writer.rows_sent)
+    writer.close()
+    server.disconnect()
+    # The first block waits; at 0.6 s (>= VIEWER_MAX_WAIT_S = 0.5 s after it) all four go.
+    assert recording.VIEWER_MAX_WAIT_S == 0.5
+    assert sent == [0, 0, 0, 200]
+
+
 @pytest.mark.parametrize(
     ("address", "url"),
     [

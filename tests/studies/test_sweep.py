@@ -242,9 +242,7 @@ def _contents(directory):
     }
 
 
-def test_a_second_sweep_into_a_directory_in_use_is_refused_and_changes_nothing(
-    tiny_spec, tmp_path
-):
+def test_a_second_sweep_into_a_directory_in_use_is_refused_and_changes_nothing(tiny_spec, tmp_path):
     out = tmp_path / "busy"
     sweep.run_sweep(tiny_spec, out, executor="serial")
     before = _contents(out)
