@@ -317,5 +317,5 @@ def write_run_figures(log: RunLog, directory: str | Path) -> list[Path]:
     every = int(log.meta.get("kept_every", 1))
     if every > 1:  # a long run's figures are drawn from a decimated copy of its log
         for fig in figures.values():
-            fig.text(0.01, 0.005, f"every {every}th logged row shown", fontsize=7, color="0.4")
+            fig.text(0.01, 0.005, f"one logged row in {every} shown", fontsize=7, color="0.4")
     return [save_figure(fig, directory / name) for name, fig in figures.items()]

@@ -365,11 +365,12 @@ def simulate_to_directory(
             from delta_arc.outputs.viewer import LiveViewer
 
             sinks.append(LiveViewer(speed=outputs.viewer_speed))  # paced as the blocks arrive
-        every = runner.kept_every(scenario, kept_rows(scenario))
+        keep_rows = kept_rows(scenario)
+        every = runner.kept_every(scenario, keep_rows)
         if keep and every > 1:
             display.notice(
                 f"the log ({log_bytes(scenario) / 1e9:.2f} GB) is long: the figures and the video "
-                f"show every {every}th logged row; log.npz and the recording hold them all"
+                f"show one logged row in {every}; log.npz and the recording hold them all"
             )
         with display.phase("simulate"):
             result = runner.run(
@@ -380,7 +381,7 @@ def simulate_to_directory(
                 progress=display,
                 record_qpos=needs_qpos,
                 keep_log=keep,
-                keep_rows=kept_rows(scenario),
+                keep_rows=keep_rows,
             )
     except BaseException:
         run_dir.abort()

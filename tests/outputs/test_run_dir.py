@@ -29,7 +29,7 @@ def test_a_long_log_is_kept_decimated_for_the_figures_and_whole_on_disk(tmp_path
     )
     assert result.log.meta["kept_every"] == 5
     assert len(result.log) == -(-rows // 5)
-    assert "every 5th logged row" in stream.getvalue()
+    assert "one logged row in 5" in stream.getvalue()
     on_disk = RunLog.load(written["log"])
     assert len(on_disk) == rows
     np.testing.assert_array_equal(result.log["tau"], on_disk["tau"][::5])
