@@ -234,6 +234,49 @@ def _check_lengths(path: Path, arrays: dict[str, np.ndarray]) -> None:
         raise InputFileError(path, f"channels of different lengths {lengths}", "not a run log")
 
 
+class LogBuffer:
+    """A log filled block by block into arrays reserved up front: no copy when it is done.
+
+    The arrays are reserved with ``np.empty``, so the operating system gives memory to a row only
+    when it is written: a run that stops early holds only what it logged. Unlike a list of blocks
+    joined at the end, the finished log needs no second copy.
+
+    Args:
+        capacity: The most rows it will take.
+        nq: Width of ``qpos``.
+        meta: The log's ``meta``.
+    """
+
+    def __init__(self, capacity: int, nq: int, meta: dict[str, Any] | None = None) -> None:
+        self.capacity = int(capacity)
+        self.size = 0
+        self.meta = dict(meta or {})
+        self._arrays = {
+            name: np.empty((self.capacity, *(nq if s == "nq" else s for s in shape)))
+            for name, shape in CHANNELS.items()
+        }
+
+    def append(self, block: RunLog) -> None:
+        """Copies the ``block.size`` valid rows of every channel after those already taken.
+
+        Raises:
+            DeltaArcError: If the block would overflow the capacity.
+        """
+        n = int(block.size)
+        if self.size + n > self.capacity:
+            raise DeltaArcError(
+                f"LogBuffer: {self.size} + {n} rows exceed its capacity of {self.capacity}"
+            )
+        for name, values in self._arrays.items():
+            values[self.size : self.size + n] = block[name]
+        self.size += n
+
+    def log(self) -> RunLog:
+        """The rows taken so far, as a log (views of the buffer)."""
+        arrays = {name: values[: self.size] for name, values in self._arrays.items()}
+        return RunLog(arrays=arrays, size=self.size, meta=dict(self.meta))
+
+
 # --- streaming to disk ---------------------------------------------------------------------------
 
 _STREAM_META = "meta.json"  # written when the writer opens

@@ -54,7 +54,7 @@ from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import DeltaGeometry
 from delta_arc.sim import compiled_loop as cl
 from delta_arc.sim.actuation import Actuation
-from delta_arc.sim.runlog import CHANNELS, RunLog
+from delta_arc.sim.runlog import CHANNELS, LogBuffer, RunLog
 from delta_arc.sim.scenario import Scenario
 from delta_arc.sim.sensing import Sensing
 from delta_arc.trajectory import TRAJECTORIES, JointReference, Trajectory, Waypoints
@@ -425,8 +425,8 @@ class _Run:
         engine = _CompiledEngine(self) if self.loop == "compiled" else _PythonEngine(self)
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
         metrics = Metrics(1.0, self.dt)
-        kept: list[RunLog] = []
-        keeping = kept if keep_log else None
+        stride = self.log_every * keep_every  # ticks per kept row
+        kept = LogBuffer(-(-self.ticks // stride), self.nq, self.meta) if keep_log else None
         divergence: SimulationDiverged | None = None
         interrupted = False
         done = 0
@@ -441,10 +441,10 @@ class _Run:
                     engine.block(k0, ref, *noise)
                 except (_Divergence, KeyboardInterrupt):
                     wall += _time.perf_counter() - wall0
-                    done = self._emit(engine, k0, ref, metrics, keeping, keep_every)
+                    done = self._emit(engine, k0, ref, metrics, kept, keep_every)
                     raise
                 wall += _time.perf_counter() - wall0
-                done = self._emit(engine, k0, ref, metrics, keeping, keep_every)
+                done = self._emit(engine, k0, ref, metrics, kept, keep_every)
                 if self.progress is not None:
                     self.progress("simulate", done, self.ticks)
             wall0 = _time.perf_counter()
@@ -481,12 +481,8 @@ class _Run:
                 sink.close(summary)
             except DeltaArcError as exc:
                 summary.setdefault("output_errors", []).append(str(exc))
-        log = (
-            RunLog.concatenate(kept, self.nq, self.meta)
-            if keep_log
-            else RunLog.allocate(0, self.nq, self.meta)
-        )
-        if keep_log and keep_every > 1:
+        log = kept.log() if kept is not None else RunLog.allocate(0, self.nq, self.meta)
+        if kept is not None and keep_every > 1:
             log.meta["kept_every"] = keep_every
         log.meta["summary"] = summary
         return RunResult(log, summary, divergence, interrupted)

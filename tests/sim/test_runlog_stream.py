@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from delta_arc.errors import DeltaArcError, InputFileError
-from delta_arc.sim.runlog import CHANNELS, LogWriter, RunLog, bytes_per_tick, stream_path
+from delta_arc.sim.runlog import (
+    CHANNELS,
+    LogBuffer,
+    LogWriter,
+    RunLog,
+    bytes_per_tick,
+    stream_path,
+)
 
 NQ = 5
 
@@ -159,3 +166,17 @@ def test_stream_appends_are_unbuffered_so_readers_see_them_at_once(tmp_path):
     assert RunLog.load(tmp_path).size == 7
     assert os.path.getsize(tmp_path / "log.stream" / "t.f8") == 7 * 8
     writer.close()
+
+
+def test_a_log_buffer_holds_the_blocks_it_took_and_refuses_more_than_its_capacity():
+    log = random_log(300)
+    buffer = LogBuffer(300, NQ, {"control_rate_hz": 4000.0})
+    for start in range(0, 300, 128):
+        buffer.append(log.rows(start, start + 128))
+    kept = buffer.log()
+    assert kept.size == 300 and kept.meta == {"control_rate_hz": 4000.0}
+    for name in CHANNELS:
+        np.testing.assert_array_equal(kept[name], log[name], err_msg=name)
+    with pytest.raises(DeltaArcError, match="capacity of 300"):
+        buffer.append(log.rows(0, 1))
+    assert buffer.log().size == 300  # the refused block changed nothing
