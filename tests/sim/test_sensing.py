@@ -5,6 +5,7 @@ import json
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -38,12 +39,15 @@ def measure_sequence(settings: sc.SensingSettings, delta, rate, noise=None):
 def test_default_scenario_log_is_bit_for_bit_the_main_branch_log(loop):
     # Hashes of the first 400 ticks of the paper scenario's log written by the main branch before
     # the sensing and actuation stages existed (commit c906c3f; scripts in the issue 15 report).
+    # Bit for bit holds for the MuJoCo the hashes were recorded with (pyproject pins its minor
+    # version); another one steps differently in the last bits, and this test says so.
     golden = json.loads(GOLDEN.read_text())
     log = runner.run(paper(**{"run.duration": 0.1, "run.loop": loop})).log
     assert log.size == golden["ticks"]
+    versions = f"recorded with mujoco {golden['mujoco']}, running {mujoco.__version__}"
     for name, digest in golden["loops"][loop].items():
         data = np.ascontiguousarray(log[name], "<f8").tobytes()
-        assert hashlib.sha256(data).hexdigest() == digest, name
+        assert hashlib.sha256(data).hexdigest() == digest, f"{name} ({versions})"
     np.testing.assert_array_equal(log["delta_meas"], log["delta"])
     np.testing.assert_array_equal(log["delta_dot_meas"], log["delta_dot"])
     np.testing.assert_array_equal(log["tau_applied"], log["tau"])
