@@ -7,20 +7,49 @@ Rerun recording and the figures (no video), and prints the peak resident memory 
 (``ru_maxrss``), the wall time and the sizes written. Memory is flat in the duration: the runner
 keeps one block of ticks, the log and the recording stream to disk.
 
+``--phases`` also prints the resident memory (and its peak so far) as each phase starts and ends,
+from ``/proc/self/status``: where a longer run's memory goes.
+
 Usage:
     python scripts/bench_long_run.py [--duration 3600] [--log-rate 100] [--out DIR]
-                                     [--no-figures] [--no-rrd]
+                                     [--no-figures] [--no-rrd] [--phases]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import resource
 import tempfile
 import time
 from pathlib import Path
 
 import delta_arc as da
+from delta_arc.outputs.progress import Progress
+from delta_arc.outputs.run_dir import simulate_phases
+
+
+def memory_mb() -> str:
+    """VmRSS, its peak VmHWM and RssAnon of this process [MB], from /proc/self/status."""
+    values = {}
+    with open("/proc/self/status") as f:
+        for line in f:
+            key = line.split(":")[0]
+            if key in ("VmRSS", "VmHWM", "RssAnon"):
+                values[key] = int(line.split()[1]) // 1024
+    return ", ".join(f"{k} {v} MB" for k, v in values.items())
+
+
+class PhaseMemory(Progress):
+    """A quiet progress display that prints the memory as each phase starts and ends."""
+
+    @contextlib.contextmanager
+    def phase(self, name: str):
+        """The phase, with the memory printed before and after it."""
+        print(f"  {name} starts: {memory_mb()}", flush=True)
+        with super().phase(name):
+            yield
+        print(f"  {name} ends:   {memory_mb()}", flush=True)
 
 
 def main() -> None:
@@ -30,14 +59,17 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="run directory (default: a temporary one)")
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--no-rrd", action="store_true", help="no Rerun recording")
+    parser.add_argument("--phases", action="store_true", help="memory at each phase")
     args = parser.parse_args()
     out = Path(args.out or tempfile.mkdtemp(prefix="delta_arc-long-")) / "run"
     scenario = da.load_scenario("paper").with_overrides(
         {"run.duration": args.duration, "trajectory.descent": 0.0, "run.log_rate_hz": args.log_rate}
     )
     outputs = da.Outputs(figures=not args.no_figures, rrd=not args.no_rrd, video=False)
+    phases = simulate_phases(outputs)
+    display = PhaseMemory("simulate", phases, quiet=True) if args.phases else False
     t0 = time.perf_counter()
-    result, written = da.simulate_to_directory(scenario, out, outputs, overwrite=True)
+    result, written = da.simulate_to_directory(scenario, out, outputs, display, overwrite=True)
     wall = time.perf_counter() - t0
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     s = result.summary
