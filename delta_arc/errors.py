@@ -151,42 +151,37 @@ class DependencyError(DeltaArcError, ImportError):
     """An optional dependency or system library is missing; names what to install."""
 
 
-class OutputError(DeltaArcError):
+class _PathError(DeltaArcError):
+    """A path and what is wrong with it, with an optional hint: ``PATH: problem; hint``.
+
+    Attributes:
+        path: The path.
+        problem: What is wrong with it.
+        hint: How to fix it.
+    """
+
+    def __init__(self, path: Any, problem: str, hint: str = "") -> None:
+        self.path = str(path)
+        self.problem = problem
+        self.hint = hint
+        message = f"{self.path}: {problem}"
+        if hint:
+            message += f"; {hint}"
+        super().__init__(message)
+
+
+class OutputError(_PathError):
     """An output path cannot be written (exists, is a file, not writable, taken by another run).
 
-    Attributes:
-        path: The output path.
-        problem: What is wrong with it.
-        hint: How to fix it.
+    Has ``path``, ``problem`` and ``hint``; the message is ``PATH: problem; hint``.
     """
 
-    def __init__(self, path: Any, problem: str, hint: str = "") -> None:
-        self.path = str(path)
-        self.problem = problem
-        self.hint = hint
-        message = f"{self.path}: {problem}"
-        if hint:
-            message += f"; {hint}"
-        super().__init__(message)
 
-
-class InputFileError(DeltaArcError):
+class InputFileError(_PathError):
     """An input file (scenario, sweep spec, log) cannot be read or is not what it should be.
 
-    Attributes:
-        path: The input file.
-        problem: What is wrong with it.
-        hint: How to fix it.
+    Has ``path``, ``problem`` and ``hint``; the message is ``PATH: problem; hint``.
     """
-
-    def __init__(self, path: Any, problem: str, hint: str = "") -> None:
-        self.path = str(path)
-        self.problem = problem
-        self.hint = hint
-        message = f"{self.path}: {problem}"
-        if hint:
-            message += f"; {hint}"
-        super().__init__(message)
 
 
 class ResourceError(DeltaArcError):

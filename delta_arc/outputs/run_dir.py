@@ -240,7 +240,7 @@ def log_bytes(scenario: Scenario) -> float:
     return bytes_per_tick(_robot_nq(scenario)) * scenario.run.logged_rows()
 
 
-def keeps_log(scenario: Scenario, outputs: Outputs) -> bool:
+def keeps_log(outputs: Outputs) -> bool:
     """Whether the run keeps its log in memory: for figures or a video."""
     return outputs.figures or outputs.video
 
@@ -344,7 +344,7 @@ def simulate_to_directory(
         display = Progress("simulate", simulate_phases(outputs), quiet=not progress)
     from delta_arc.sim import runner
 
-    keep = keeps_log(scenario, outputs)
+    keep = keeps_log(outputs)
     run_dir = RunDirectory(out_dir, overwrite=overwrite)
     try:
         check_resources(scenario, run_dir.out, streaming=not keep)

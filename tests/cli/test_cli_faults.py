@@ -32,6 +32,13 @@ def start(argv, cwd, **kwargs):
     )
 
 
+def run(argv, cwd=None):
+    """The CLI run to the end (at most 300 s), output captured."""
+    return subprocess.run(
+        [*CLI, *argv], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=300
+    )
+
+
 def beside(out: Path) -> list[str]:
     """Names next to out that belong to it (temporary dirs, locks, kept runs)."""
     return sorted(p.name for p in out.parent.iterdir() if out.name in p.name and p != out)
@@ -102,13 +109,7 @@ def test_overwrite_replaces_the_previous_run_whole(tmp_path):
     out.mkdir()
     (out / "video.mp4").write_bytes(b"the previous run's video")
     (out / "summary.json").write_text('{"old": true}')
-    done = subprocess.run(
-        [*CLI, "simulate", "--out", str(out), "--overwrite", "--no-rrd", "--quiet", *SHORT],
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = run(["simulate", "--out", str(out), "--overwrite", "--no-rrd", "--quiet", *SHORT])
     assert done.returncode == 0, done.stderr
     assert not (out / "video.mp4").exists()  # nothing of the old run is left beside the new
     assert "old" not in json.loads((out / "summary.json").read_text())
@@ -117,24 +118,8 @@ def test_overwrite_replaces_the_previous_run_whole(tmp_path):
 
 def test_a_diverged_run_is_moved_into_place_with_what_it_logged(tmp_path):
     out = tmp_path / "diverged"
-    done = subprocess.run(
-        [
-            *CLI,
-            "simulate",
-            "--out",
-            str(out),
-            "--no-rrd",
-            "--quiet",
-            "--no-figures",
-            *SHORT,
-            "--set",
-            "run.control_rate_hz=1000",
-        ],  # fmt: skip
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = run(["simulate", "--out", str(out), "--no-rrd", "--quiet", "--no-figures", *SHORT,
+                "--set", "run.control_rate_hz=1000"])  # fmt: skip
     assert done.returncode == 3
     summary = json.loads((out / "summary.json").read_text())
     assert summary["diverged"] and 0 < RunLog.load(out).size < 50
@@ -166,13 +151,7 @@ def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path):
     np.testing.assert_allclose(partial["t"], np.arange(partial.size) * 0.00025, atol=1e-12)
     assert partial.meta["scenario"]["run"]["duration"] == 30.0
     # The next run takes the directory over: the dead run's lock does not block it.
-    done = subprocess.run(
-        [*CLI, "simulate", "--out", str(out), "--overwrite", "--quiet", "--no-rrd", *SHORT],
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = run(["simulate", "--out", str(out), "--overwrite", "--quiet", "--no-rrd", *SHORT])
     assert done.returncode == 0, done.stderr
     assert RunLog.load(out).size == 200
 
@@ -219,9 +198,7 @@ def test_a_second_sweep_into_a_running_sweeps_directory_is_refused(tmp_path):
         time.sleep(0.05)  # the first sweep holds the directory
     assert first.poll() is None, first.stderr.read()
     for extra in ([], ["--resume"], ["--overwrite"]):
-        second = subprocess.run(
-            [*CLI, *argv, *extra], cwd=tmp_path, env=ENV, capture_output=True, text=True
-        )
+        second = run([*argv, *extra], cwd=tmp_path)
         lines = [line for line in second.stderr.splitlines() if line.strip()]
         assert second.returncode == 2, second.stderr
         assert len(lines) == 1 and "another sweep is running there" in lines[0], lines
