@@ -3,7 +3,8 @@
 The public API, everything a user needs (see the README's "Python API" and ``docs/api.md``):
 
 - scenarios: `load_scenario`, `scenario_from_dict`, `Scenario` (``with_overrides``);
-- the robot and its models: `DeltaGeometry`, `DeltaPlant`, `OdePlant`, `Uncertainty`,
+- the robot and its models: `Robot` (any closed chain, `Robot.from_mjcf`), `DeltaRobot`,
+  `DeltaGeometry`, `DeltaPlant`, `OdePlant`, `Uncertainty`,
   `NominalModel` (+ `CompiledNominal`), `LumpedNominal`, `PinocchioNominal`;
 - controllers: `Controller` (Python), `KernelController` (compiled), `CompiledController`,
   `Observation`, the built-ins `ARC`, `NominalControl`, `PDGravity`;
@@ -46,6 +47,8 @@ __version__ = "0.2.0"
 _LAZY = {
     "Scenario": "delta_arc.sim.scenario",
     "DeltaGeometry": "delta_arc.robot.geometry",
+    "Robot": "delta_arc.robot.base",
+    "DeltaRobot": "delta_arc.robot.delta",
     "DeltaPlant": "delta_arc.dynamics.plant",
     "OdePlant": "delta_arc.dynamics.ode",
     "Uncertainty": "delta_arc.dynamics.uncertainty",
@@ -96,6 +99,7 @@ __all__ = [
     "DeltaArcError",
     "DeltaGeometry",
     "DeltaPlant",
+    "DeltaRobot",
     "DynamicsTerms",
     "FixedPoint",
     "Helix",
@@ -112,6 +116,7 @@ __all__ = [
     "PDGravity",
     "PickAndPlace",
     "PinocchioNominal",
+    "Robot",
     "RunLog",
     "RunResult",
     "Scenario",
@@ -174,6 +179,8 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
     from delta_arc.dynamics.plant import DeltaPlant
     from delta_arc.dynamics.uncertainty import Uncertainty
     from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
+    from delta_arc.robot.base import Robot
+    from delta_arc.robot.delta import DeltaRobot
     from delta_arc.robot.geometry import DeltaGeometry
     from delta_arc.sim.runlog import RunLog
     from delta_arc.sim.runner import (

@@ -99,6 +99,91 @@ def hard_constraint_acceleration(plant: DeltaPlant) -> np.ndarray:
     return qacc
 
 
+def _loop_jacobians(robot, model, data) -> tuple[np.ndarray, np.ndarray]:
+    """(3 L, nv) loop Jacobian K and (3 L,) K_dot qvel at ``data``'s state (after mj_forward).
+
+    The points' Jacobians and their time derivatives from MuJoCo (``mj_jac``, ``mj_jacDot``),
+    first minus second point of each connect.
+    """
+    nv = model.nv
+    rows = np.zeros((3 * len(robot.loops), nv))
+    bias = np.zeros(3 * len(robot.loops))
+    jacp, jdot = np.zeros((3, nv)), np.zeros((3, nv))
+    for k, pair in enumerate(robot._loop_points):
+        for side, sign in zip(pair, (1.0, -1.0), strict=True):
+            body = side.body
+            point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ np.asarray(side.point)
+            mujoco.mj_jac(model, data, jacp, None, point, body)
+            mujoco.mj_jacDot(model, data, jdot, None, point, body)
+            rows[3 * k : 3 * k + 3] += sign * jacp
+            bias[3 * k : 3 * k + 3] += sign * (jdot @ data.qvel)
+    return rows, bias
+
+
+def rigid_reduction(robot, qpos: np.ndarray, qa_dot: np.ndarray, model=None, data=None):
+    """The rigid chain's reduced M, C qa_dot and G from MuJoCo's own quantities.
+
+    At a loop-consistent ``qpos`` with ``qvel = S qa_dot``: ``S = [I; -K_p^+ K_a]`` from the
+    connect Jacobians, ``M = S^T M_q S`` (``mj_fullM``, armature included),
+    ``G = S^T qfrc_bias(q, 0)`` and the velocity term
+    ``S^T (M_q s + qfrc_bias(q, qvel)) - G`` with ``s = [0; -K_p^+ K_dot qvel]``.
+
+    Args:
+        robot: The `delta_arc.robot.Robot`.
+        qpos: (nq,) a configuration with closed loops (`Robot.complete`).
+        qa_dot: (n,) actuated rates.
+        model: The ``MjModel`` to evaluate (the robot's own by default).
+        data: Scratch ``MjData`` of ``model``.
+
+    Returns:
+        ``(M (n, n), C qa_dot (n,), G (n,))``.
+    """
+    model = robot.model if model is None else model
+    data = mujoco.MjData(model) if data is None else data
+    act, pas = robot.dof_adr, robot.passive_dofs
+    data.qpos[:] = qpos
+    data.qvel[:] = 0.0
+    mujoco.mj_forward(model, data)
+    gravity = data.qfrc_bias.copy()
+    jac, _ = _loop_jacobians(robot, model, data)
+    pinv = np.linalg.pinv(jac[:, pas])
+    s = np.zeros((model.nv, robot.n_actuated))
+    s[act, np.arange(robot.n_actuated)] = 1.0
+    s[pas] = -pinv @ jac[:, act]
+    data.qvel[:] = s @ np.asarray(qa_dot, dtype=float)
+    mujoco.mj_forward(model, data)
+    _, kdot_qdot = _loop_jacobians(robot, model, data)
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)
+    drift = np.zeros(model.nv)
+    drift[pas] = -pinv @ kdot_qdot
+    m_red, g_red = s.T @ mass @ s, s.T @ gravity
+    return m_red, s.T @ (mass @ drift + data.qfrc_bias) - g_red, g_red
+
+
+def rigid_acceleration(robot, model, data) -> np.ndarray:
+    """(nv,) qacc of the hard-constraint closed chain at ``data``'s state and forces.
+
+    ``[M K^T; K 0] [qacc; -lambda] = [f; -K_dot qvel]`` with MuJoCo's mass matrix, forces
+    (``qfrc_actuator + qfrc_passive + qfrc_applied - qfrc_bias``) and connect Jacobians; the
+    dependent rows of a planar loop are dropped (least squares). ``mj_forward`` is run first,
+    so ``data`` holds MuJoCo's own (soft) solution afterwards.
+    """
+    mujoco.mj_forward(model, data)
+    nv = model.nv
+    mass = np.zeros((nv, nv))
+    mujoco.mj_fullM(model, data, mass)
+    force = data.qfrc_actuator + data.qfrc_passive + data.qfrc_applied - data.qfrc_bias
+    jac, kdot_qdot = _loop_jacobians(robot, model, data)
+    # Null-space form: qacc = S a + s0 with K S = 0, K s0 = -K_dot qvel; then S^T (M qacc - f) = 0.
+    u, sv, vt = np.linalg.svd(jac)
+    rank = int(np.sum(sv > 1e-9 * max(sv[0], 1.0)))
+    basis = vt[rank:].T
+    s0 = -np.linalg.pinv(jac) @ kdot_qdot
+    a = np.linalg.solve(basis.T @ mass @ basis, basis.T @ (force - mass @ s0))
+    return basis @ a + s0
+
+
 @dataclass(frozen=True)
 class FidelityResult:
     """Relative active-joint acceleration errors over the sampled states (2-norm ratios).

@@ -1,6 +1,8 @@
-"""What the robot is: its dimensions (`DeltaGeometry`), closed-form kinematics and its MJCF."""
+"""What the robot is: the `Robot` protocol for any closed chain, and the Delta (`DeltaRobot`)."""
 
-from delta_arc.robot import mjcf
+from delta_arc.robot import loading, mjcf
+from delta_arc.robot.base import Robot
+from delta_arc.robot.delta import DeltaRobot
 from delta_arc.robot.geometry import (
     ARM_AZIMUTHS,
     ARM_ROTATIONS,
@@ -16,6 +18,9 @@ __all__ = [
     "GRAVITY",
     "HOME_DELTA",
     "DeltaGeometry",
+    "DeltaRobot",
+    "Robot",
     "ScalarKinematics",
+    "loading",
     "mjcf",
 ]

@@ -50,26 +50,23 @@ import numpy as np
 
 from delta_arc import _validate as v
 from delta_arc.errors import UnknownNameError
+from delta_arc.robot import loading
 from delta_arc.robot.geometry import ARM_AZIMUTHS, ARM_ROTATIONS, GRAVITY, HOME_DELTA, DeltaGeometry
 
 VARIANTS = ("distributed", "lumped")
 ARMS = (1, 2, 3)
 SIDES = ("a", "b")
 
-#: Physics settings chosen by measurement (scripts/tune_plant.py; numbers in README).
+#: Physics settings chosen by measurement (scripts/tune_plant.py; numbers in README). The loop
+#: constraints' settings are the project's tuning rule, kept with the model loader
+#: (`delta_arc.robot.loading`) that applies them to any robot.
 DEFAULT_TIMESTEP = 0.000125
-DEFAULT_SOLREF = (0.001, 1.0)
-#: The loops run at |violation| << width, where the impedance is dmin: both at MuJoCo's cap
-#: (mjMAXIMP = 0.9999; larger values are clamped to it).
-DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-#: Factor on ``body_invweight0`` that `delta_arc.dynamics.plant.DeltaPlant` applies after
-#: loading (MJCF cannot set it). MuJoCo's constraint regularisation is
-#: R = (1 - d) / d * (invweight0 of the connect's two bodies); with d capped at 0.9999 the
-#: loops still yield by ~5e-3 of the rigid accelerations (scripts/tune_plant.py), and R is
-#: linear in this factor.
-DEFAULT_INVWEIGHT_SCALE = 0.1
+DEFAULT_SOLREF = loading.DEFAULT_SOLREF
+DEFAULT_SOLIMP = loading.DEFAULT_SOLIMP
+#: Factor on ``body_invweight0`` that the loader applies after loading (MJCF cannot set it).
+DEFAULT_INVWEIGHT_SCALE = loading.DEFAULT_INVWEIGHT_SCALE
 #: Name of the ``<custom><numeric>`` that carries the factor in the model file.
-INVWEIGHT_SCALE_NUMERIC = "delta_arc_invweight0_scale"
+INVWEIGHT_SCALE_NUMERIC = loading.INVWEIGHT_SCALE_NUMERIC
 
 #: Small masses/inertias that keep moving bodies positive definite in MuJoCo [kg], [kg m^2].
 LUMPED_CROSS_MASS = 1e-4

@@ -7,11 +7,16 @@ from delta_arc.dynamics.nominal.base import (
     kappa0_estimates,
 )
 from delta_arc.dynamics.nominal.lumped import LumpedNominal
-from delta_arc.dynamics.nominal.pinocchio import ConfigurationMap, PinocchioNominal
+from delta_arc.dynamics.nominal.pinocchio import (
+    ConfigurationMap,
+    DeltaPinocchioNominal,
+    PinocchioNominal,
+)
 
 __all__ = [
     "CompiledNominal",
     "ConfigurationMap",
+    "DeltaPinocchioNominal",
     "DynamicsTerms",
     "LumpedNominal",
     "NominalModel",

@@ -57,7 +57,8 @@ class CompiledNominal:
 
     def evaluate(self, delta: np.ndarray, delta_dot: np.ndarray) -> tuple[int, DynamicsTerms]:
         """Runs the kernel once: ``(status, terms)``."""
-        mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+        n = len(delta)
+        mass, cor, grav = np.empty((n, n)), np.empty((n, n)), np.empty(n)
         status = int(self.terms(delta, delta_dot, self.fparams, self.iparams, mass, cor, grav))
         return status, DynamicsTerms(mass, cor, grav)
 
@@ -129,7 +130,7 @@ class NominalModel(ABC):
 
     def mass_matrix(self, delta) -> np.ndarray:
         """(3, 3) M(delta) [kg m^2]."""
-        return self.terms(delta, np.zeros(3)).mass_matrix
+        return self.terms(delta, np.zeros(np.shape(delta))).mass_matrix
 
     def coriolis(self, delta, delta_dot) -> np.ndarray:
         """(3, 3) C(delta, delta_dot) [kg m^2 / s]."""
@@ -137,7 +138,7 @@ class NominalModel(ABC):
 
     def gravity(self, delta) -> np.ndarray:
         """(3,) G(delta) [N m]."""
-        return self.terms(delta, np.zeros(3)).gravity
+        return self.terms(delta, np.zeros(np.shape(delta))).gravity
 
     def bias(self, delta, delta_dot) -> np.ndarray:
         """(3,) h = C delta_dot + G [N m]."""

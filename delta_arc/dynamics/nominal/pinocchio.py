@@ -1,16 +1,24 @@
-"""The nominal model derived with Pinocchio from the robot's MJCF, reduced to the active joints.
+"""The nominal model derived with Pinocchio from a robot's MJCF, reduced to the actuated joints.
 
-For given delta it completes the closed chain in closed form, builds the map
-``q_dot = S delta_dot`` from the loop-closure constraint Jacobian K (rod-end minus anchor site
-Jacobians, K S = 0) and reduces: ``M = S^T M_q S``, ``C = S^T (M_q S_dot + C_q S)``,
-``G = S^T g_q``, with ``S_dot = -[0; K_p^-1 K_dot S]`` (K_p: the passive columns). Every
+For given actuated positions it completes the closed chain, builds the map
+``q_dot = S qa_dot`` from the loop-closure constraint Jacobian K (first minus second point
+Jacobians of each connect, K S = 0) and reduces: ``M = S^T M_q S``, ``C = S^T (M_q S_dot + C_q S)``,
+``G = S^T g_q``, with ``S_dot = -[0; K_p^+ K_dot S]`` (K_p: the passive columns; the
+pseudo-inverse, as a planar loop closed by a 3-D connect gives dependent rows). Every
 rigid-body quantity comes from Pinocchio (crba, computeCoriolisMatrix, computeGeneralizedGravity,
 frame Jacobians and their time variation). The reduced C keeps the skew-symmetry of
 M_dot - 2 C. Its compiled form is the twin in `delta_arc.dynamics.nominal.pinocchio_twin`.
 
-The mapping between MuJoCo qpos and Pinocchio q lives here (`ConfigurationMap`): the joint order
-is the same in both engines (one joint per body), only the ball joint's quaternion differs
-(MuJoCo w, x, y, z; Pinocchio x, y, z, w); no hinge uses ``ref``.
+`PinocchioNominal(robot)` takes any `delta_arc.robot.Robot`: its Pinocchio model is built from
+MuJoCo's compiled model (`pinocchio_model.build_from_mujoco`) and the chain is completed by
+Newton (`Robot.complete`). The Delta (``PinocchioNominal("lumped")``, or a
+`delta_arc.robot.delta.DeltaRobot`) keeps its fast path, `DeltaPinocchioNominal`: the model from
+Pinocchio's MJCF parser (its file is written for it and checked against MuJoCo's masses in the
+tests), the chain completed in closed form.
+
+For the Delta, the mapping between MuJoCo qpos and Pinocchio q lives here (`ConfigurationMap`):
+the joint order is the same in both engines (one joint per body), only the ball joint's
+quaternion differs (MuJoCo w, x, y, z; Pinocchio x, y, z, w); no hinge uses ``ref``.
 """
 
 from __future__ import annotations
@@ -25,8 +33,17 @@ from scipy.linalg import lapack as _lapack
 from delta_arc import _validate as v
 from delta_arc.dynamics.nominal import pinocchio_twin as twin
 from delta_arc.dynamics.nominal.base import CompiledNominal, DynamicsTerms, NominalModel
-from delta_arc.errors import ConfigurationOutsideWorkspace, ModelError
+from delta_arc.dynamics.nominal.pinocchio_model import build_from_mujoco
+from delta_arc.errors import (
+    ConfigError,
+    ConfigurationOutsideWorkspace,
+    ModelError,
+    ShapeError,
+    UnassemblableConfiguration,
+)
 from delta_arc.robot import mjcf
+from delta_arc.robot.base import Robot
+from delta_arc.robot.delta import DeltaRobot
 from delta_arc.robot.geometry import DeltaGeometry, vec3
 
 
@@ -91,11 +108,170 @@ def _mjcf_gravity(path: Path) -> np.ndarray:
 
 
 class PinocchioNominal(NominalModel):
-    """Nominal model derived with Pinocchio from the robot MJCF, reduced to the active joints.
+    """Nominal model derived with Pinocchio from a robot's MJCF, reduced to its actuated joints.
+
+    ``PinocchioNominal(robot)`` for any `Robot`; the Delta's forms
+    (``PinocchioNominal("lumped", geometry=...)``, ``PinocchioNominal(DeltaRobot(...))``) give
+    its fast path, `DeltaPinocchioNominal`.
 
     Args:
-        variant: Mass variant of the committed model (``"lumped"`` by default: the paper's
-            distribution; ``"distributed"`` gives the plant's own masses).
+        robot: The robot (a `Robot`), or the Delta's mass variant (see `DeltaPinocchioNominal`).
+
+    Raises:
+        ModelError: If the robot's model has a joint the reduction cannot take.
+    """
+
+    geometry: DeltaGeometry | None  # type: ignore[assignment]
+
+    def __new__(cls, robot: Robot | str = "lumped", *args, **kwargs):  # noqa: D102
+        # The Delta's forms (a variant name or a DeltaRobot) build its fast path.
+        if cls is PinocchioNominal and isinstance(robot, (str, DeltaRobot)):
+            cls = DeltaPinocchioNominal
+        return super().__new__(cls)
+
+    def __init__(
+        self,
+        robot: Robot | str = "lumped",
+        platform_mass: float | None = None,
+        geometry: DeltaGeometry | None = None,
+        path: str | Path | None = None,
+    ) -> None:
+        import pinocchio as pin
+
+        if not isinstance(robot, Robot):
+            raise ModelError(robot, "PinocchioNominal takes a Robot (delta_arc.Robot.from_mjcf)")
+        for name, given in (("platform_mass", platform_mass), ("geometry", geometry),
+                            ("path", path)):  # fmt: skip
+            if given is not None:
+                raise ConfigError(name, given, "None: it belongs to the Delta's forms only")
+        self._pin = pin
+        self.robot = robot
+        self.path = robot.path
+        self.geometry = None
+        self.platform_mass = 0.0
+        self.model, frames, self.map = build_from_mujoco(
+            robot.model, robot._loop_points, robot.path
+        )
+        self.data = self.model.createData()
+        self._frame_list = list(frames)
+        self._nrows = 3 * (len(frames) // 2)
+        self._active_v = np.asarray(robot.dof_adr)
+        self._passive_v = np.asarray(robot.passive_dofs)
+        self._compiled: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def name(self) -> str:
+        """``"pinocchio-<robot name>"``."""
+        return f"pinocchio-{self.robot.name}"
+
+    @property
+    def n_actuated(self) -> int:
+        """Number of actuated joints n (the size of M, C, G)."""
+        return len(self._active_v)
+
+    def _vector(self, name: str, x) -> np.ndarray:
+        arr = np.asarray(x, dtype=float)
+        if arr.shape != (self.n_actuated,):
+            raise ShapeError(name, arr.shape, (self.n_actuated,))
+        return arr
+
+    def configuration(self, q_act) -> np.ndarray:
+        """Pinocchio q (nq,) of the closed chain at the actuated positions (`Robot.complete`)."""
+        return self.map.mujoco_to_pinocchio(self.robot.complete(q_act))
+
+    def constraint_jacobian(self, q: np.ndarray, rate: np.ndarray | None = None) -> np.ndarray:
+        """Loop-closure Jacobian K (3 L, nv), or its time variation along ``rate`` if given.
+
+        Rows: first minus second point linear Jacobians (world-aligned) of each loop, so
+        K q_dot is the rate at which each loop's points drift apart.
+        """
+        pin, model, data = self._pin, self.model, self.data
+        if rate is None:
+            pin.computeJointJacobians(model, data, q)
+            get = pin.getFrameJacobian
+        else:
+            pin.computeJointJacobiansTimeVariation(model, data, q, rate)
+            get = pin.getFrameJacobianTimeVariation
+        pin.updateFramePlacements(model, data)
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        jac = np.array([get(model, data, f, lwa) for f in self._frame_list])
+        return (jac[0::2, :3] - jac[1::2, :3]).reshape(self._nrows, model.nv)
+
+    def reduction(self, q_act, qa_dot, q: np.ndarray | None = None):
+        """q, S (nv, n) and S_dot (nv, n) at a configuration (least squares on K_p).
+
+        Returns:
+            ``(q, S, S_dot)`` with q_dot = S qa_dot and q_ddot = S qa_ddot + S_dot qa_dot.
+        """
+        if q is None:
+            q = self.configuration(q_act)
+        act, pas = self._active_v, self._passive_v
+        k = self.constraint_jacobian(q)
+        pinv = np.linalg.pinv(k[:, pas])
+        s = np.zeros((self.model.nv, len(act)))
+        s[act, np.arange(len(act))] = 1.0
+        s[pas] = -pinv @ k[:, act]
+        k_dot = self.constraint_jacobian(q, s @ np.asarray(qa_dot, dtype=float))
+        s_dot = np.zeros_like(s)
+        s_dot[pas] = -pinv @ (k_dot @ s)
+        return q, s, s_dot
+
+    def _reduced(self, q, s, s_dot, rate) -> DynamicsTerms:
+        pin, model, data = self._pin, self.model, self.data
+        v = s @ rate
+        mass_q = pin.crba(model, data, q)
+        coriolis_q = pin.computeCoriolisMatrix(model, data, q, v)
+        gravity_q = pin.computeGeneralizedGravity(model, data, q)
+        st = s.T
+        mass_s = mass_q @ s
+        return DynamicsTerms(st @ mass_s, st @ (mass_q @ s_dot + coriolis_q @ s), st @ gravity_q)
+
+    def terms(self, delta, delta_dot) -> DynamicsTerms:
+        """M (n, n), C (n, n), G (n,) at actuated positions and rates (Pinocchio).
+
+        Raises:
+            ShapeError: For inputs not of shape (n,).
+            UnassemblableConfiguration: Where the loops do not close.
+        """
+        qa, rate = self._vector("q_act", delta), self._vector("qa_dot", delta_dot)
+        q, s, s_dot = self.reduction(qa, rate)
+        return self._reduced(q, s, s_dot, rate)
+
+    def compiled_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """This model as the ``(ints, floats)`` arrays of its compiled twin."""
+        if self._compiled is None:
+            self._compiled = twin.export_robot(self)
+        return self._compiled
+
+    def compiled(self) -> CompiledNominal:
+        """The compiled twin (`pinocchio_twin.robot_terms`) on this model's arrays."""
+        ints, floats = self.compiled_arrays()
+        return CompiledNominal(twin.robot_terms, floats, ints)
+
+    def status_error(self, status: int, delta) -> ConfigurationOutsideWorkspace:
+        """The twin's codes: loops that do not close, a singular loop-closure Jacobian."""
+        if status == twin.STATUS_NOT_CLOSED:
+            return UnassemblableConfiguration(delta, "the loops do not close")
+        if status == twin.STATUS_SINGULAR:
+            return ConfigurationOutsideWorkspace(delta, "the loop-closure Jacobian is singular")
+        return ConfigurationOutsideWorkspace(delta, f"status {status} of the compiled model")
+
+    def terms_compiled(self, delta, delta_dot) -> DynamicsTerms:
+        """`terms` from the compiled twin, not Pinocchio (equal to rounding, tested)."""
+        d, dd = self._vector("q_act", delta), self._vector("qa_dot", delta_dot)
+        status, terms = self.compiled().evaluate(d, dd)
+        if status:
+            raise self.status_error(status, d)
+        return terms
+
+
+class DeltaPinocchioNominal(PinocchioNominal):
+    """The Delta's Pinocchio nominal model: its MJCF parsed by Pinocchio, closed-form completion.
+
+    Args:
+        variant: The Delta's `DeltaRobot`, or the mass variant of the committed model
+            (``"lumped"`` by default: the paper's distribution; ``"distributed"`` gives the
+            plant's own masses).
         platform_mass: Payload mo the model assumes [kg]; ``geometry.mo`` when omitted.
         geometry: The geometry the model was generated from.
         path: An explicit robot MJCF instead of the committed one.
@@ -104,15 +280,23 @@ class PinocchioNominal(NominalModel):
         ModelError: If the file does not load or lacks the expected joints, sites or loops.
     """
 
+    geometry: DeltaGeometry
+
     def __init__(
         self,
-        variant: str = "lumped",
+        variant: str | DeltaRobot = "lumped",
         platform_mass: float | None = None,
         geometry: DeltaGeometry | None = None,
         path: str | Path | None = None,
     ) -> None:
         import pinocchio as pin
 
+        robot: DeltaRobot | None = None
+        if isinstance(variant, DeltaRobot):
+            robot = variant
+            variant = robot.variant
+            geometry, path = robot.geometry, robot.path
+        self.robot = robot  # type: ignore[assignment]  # None: a variant name needs no Robot
         self._pin = pin
         self.geometry = geometry or DeltaGeometry()
         self.variant = variant
@@ -230,24 +414,6 @@ class PinocchioNominal(NominalModel):
 
     # --- reduction -------------------------------------------------------------------------------
 
-    def constraint_jacobian(self, q: np.ndarray, rate: np.ndarray | None = None) -> np.ndarray:
-        """Loop-closure Jacobian K (18, nv), or its time variation along ``rate`` if given.
-
-        Rows: rod-end minus anchor linear Jacobians (world-aligned) of each loop, so K q_dot is
-        the rate at which each rod end drifts from its anchor.
-        """
-        pin, model, data = self._pin, self.model, self.data
-        if rate is None:
-            pin.computeJointJacobians(model, data, q)
-            get = pin.getFrameJacobian
-        else:
-            pin.computeJointJacobiansTimeVariation(model, data, q, rate)
-            get = pin.getFrameJacobianTimeVariation
-        pin.updateFramePlacements(model, data)
-        lwa = pin.LOCAL_WORLD_ALIGNED
-        jac = np.array([get(model, data, f, lwa) for f in self._frame_list])
-        return (jac[0::2, :3] - jac[1::2, :3]).reshape(self._nrows, model.nv)
-
     def reduction(self, delta, delta_dot, q: np.ndarray | None = None):
         """q, S (nv, 3) and S_dot (nv, 3) at a configuration.
 
@@ -299,7 +465,7 @@ class PinocchioNominal(NominalModel):
         """Kinematics codes, or the twin's singular loop-closure Jacobian."""
         if status == twin.STATUS_SINGULAR:
             return ConfigurationOutsideWorkspace(delta, "the loop-closure Jacobian is singular")
-        return super().status_error(status, delta)
+        return NominalModel.status_error(self, status, delta)
 
     def terms_compiled(self, delta, delta_dot) -> DynamicsTerms:
         """`terms` from the compiled twin of the reduction, not Pinocchio.
@@ -310,16 +476,9 @@ class PinocchioNominal(NominalModel):
 
     def terms(self, delta, delta_dot) -> DynamicsTerms:
         """M, C, G at one configuration (see `NominalModel.terms`)."""
-        pin, model, data = self._pin, self.model, self.data
         d, dd = vec3("delta", delta), vec3("delta_dot", delta_dot)
         kernel = self.geometry.scalar()
         p, rows = kernel.forward(d)
         kernel.check(d, rows)
         q, s, s_dot = self.reduction(d, dd, self.configuration(d, p, rows))
-        v = s @ dd
-        mass_q = pin.crba(model, data, q)
-        coriolis_q = pin.computeCoriolisMatrix(model, data, q, v)
-        gravity_q = pin.computeGeneralizedGravity(model, data, q)
-        st = s.T
-        mass_s = mass_q @ s
-        return DynamicsTerms(st @ mass_s, st @ (mass_q @ s_dot + coriolis_q @ s), st @ gravity_q)
+        return self._reduced(q, s, s_dot, dd)

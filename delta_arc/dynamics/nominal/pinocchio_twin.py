@@ -48,39 +48,47 @@ _JOINT_CODES = {
     "JointModelSpherical": SPHERICAL,
 }  # fmt: skip
 
-#: Integer arrays, in order, after the 4-entry header [njoints, nv, nq, nframes].
+#: Integer arrays, in order, after the header (`PIN_HEADER`). The last four are the Delta's
+#: closed-form completion; a generic robot leaves them empty.
 PIN_INT_FIELDS = (
     "jtype", "parent", "idx_q", "idx_v", "nvj", "support", "frame_joint", "active_v",
-    "passive_v", "iq_active", "iq_rods", "iq_slides", "iq_ball",
+    "passive_v", "rows", "iq_active", "iq_rods", "iq_slides", "iq_ball",
 )  # fmt: skip
-#: Float arrays, in order.
+#: Float arrays, in order. ``p0`` and ``config`` are the Delta's closed form; ``q_home``,
+#: ``s_home``, ``qa_home`` and ``qa_offset`` the generic completion's start (see `complete`).
 PIN_FLOAT_FIELDS = (
-    "rot", "trans", "mass", "lever", "inertia", "frame_rot", "frame_trans", "gravity", "p0",
-    "config",
+    "rot", "trans", "mass", "lever", "inertia", "frame_rot", "frame_trans", "gravity",
+    "armature", "p0", "config", "q_home", "s_home", "qa_home", "qa_offset",
 )  # fmt: skip
-_HEADER = 4
+#: Header entries of the integer array, then one offset per field.
+PIN_HEADER = ("njoints", "nv", "nq", "nframes", "n_act", "support_width", "has_armature")
+_HEADER = len(PIN_HEADER)
 _NI = len(PIN_INT_FIELDS)
-#: Most velocity columns a joint and its ancestors span (the ``support`` rows, -1 padded).
-MAX_SUPPORT = 8
+(_JTYPE, _PARENT, _IDX_Q, _IDX_V, _NVJ, _SUPPORT, _FRAME_JOINT, _ACTIVE_V, _PASSIVE_V, _ROWS,
+ _IQ_ACTIVE, _IQ_RODS, _IQ_SLIDES, _IQ_BALL) = range(_NI)  # fmt: skip
+(_ROT, _TRANS, _MASS, _LEVER, _INERTIA, _FRAME_ROT, _FRAME_TRANS, _GRAVITY, _ARMATURE, _P0,
+ _CONFIG, _Q_HOME, _S_HOME, _QA_HOME, _QA_OFFSET) = range(len(PIN_FLOAT_FIELDS))  # fmt: skip
 #: `pin_terms` status for a singular loop-closure Jacobian (the other codes: robot.kinematics).
 STATUS_SINGULAR = 50
+#: `robot_terms` status where Newton does not close the loops (residual above the tolerance).
+STATUS_NOT_CLOSED = 51
+#: Newton on the loops (`complete`): iterations, and the residuals that stop it [m].
+NEWTON_ITERATIONS = 50
+NEWTON_TOLERANCE = 1e-12
+CLOSURE_TOLERANCE = 1e-6
 
 
-def export_pinocchio(nominal) -> tuple[np.ndarray, np.ndarray]:
-    """The ``(ints, floats)`` arrays of a `nominal.PinocchioNominal` (its current platform mass).
-
-    Raises:
-        ModelError: For a joint type the kernel does not implement.
-    """
-    model, cmap = nominal.model, nominal.map
-    nj, nv = model.njoints, model.nv
+def _tree_arrays(model, path) -> tuple[dict, dict]:
+    """Joint types, parents, layouts, supports, placements and inertias of a Pinocchio model."""
+    nj = model.njoints
     ints: dict[str, np.ndarray] = {}
     floats: dict[str, np.ndarray] = {}
-    jtype, support = np.zeros(nj, np.int64), np.full((nj, MAX_SUPPORT), -1, np.int64)
+    jtype = np.zeros(nj, np.int64)
+    supports: list[list[int]] = [[]]
     for i in range(1, nj):
         name = model.joints[i].shortname()
         if name not in _JOINT_CODES:
-            raise ModelError(nominal.path, f"joint {model.names[i]!r} is a {name}: no kernel")
+            raise ModelError(path, f"joint {model.names[i]!r} is a {name}: no kernel")
         jtype[i] = _JOINT_CODES[name]
         cols: list[int] = []
         j = i
@@ -88,45 +96,48 @@ def export_pinocchio(nominal) -> tuple[np.ndarray, np.ndarray]:
             lo = model.joints[j].idx_v
             cols.extend(range(lo, lo + model.joints[j].nv))
             j = model.parents[j]
-        if len(cols) > MAX_SUPPORT:
-            raise ModelError(nominal.path, f"joint {model.names[i]!r} has over {MAX_SUPPORT} dofs")
-        support[i, : len(cols)] = sorted(cols)
+        supports.append(sorted(cols))
+    width = max(1, max(len(c) for c in supports))
+    support = np.full((nj, width), -1, np.int64)
+    for i, cols in enumerate(supports):
+        support[i, : len(cols)] = cols
     ints["jtype"] = jtype
     ints["parent"] = np.array(model.parents, np.int64)
     ints["idx_q"] = np.array([max(j.idx_q, 0) for j in model.joints], np.int64)
     ints["idx_v"] = np.array([max(j.idx_v, 0) for j in model.joints], np.int64)
     ints["nvj"] = np.array([0] + [model.joints[i].nv for i in range(1, nj)], np.int64)
     ints["support"] = support
-    frames = nominal._frame_list  # rod end, anchor, rod end, anchor, ...
-    ints["frame_joint"] = np.array([model.frames[f].parentJoint for f in frames], np.int64)
-    ints["active_v"] = np.asarray(nominal._active_v, np.int64)
-    ints["passive_v"] = np.asarray(nominal._passive_v, np.int64)
-    ints["iq_active"] = np.array(nominal._iq_active, np.int64)
-    ints["iq_rods"] = np.array(nominal._iq_rods, np.int64)  # (arm, side, [pitch, roll])
-    ints["iq_slides"] = np.array(nominal._iq_slides, np.int64)
-    ints["iq_ball"] = np.array([cmap.ball_q], np.int64)
     floats["rot"] = np.array([m.rotation for m in model.jointPlacements])
     floats["trans"] = np.array([m.translation for m in model.jointPlacements])
     floats["mass"] = np.array([y.mass for y in model.inertias])
     floats["lever"] = np.array([y.lever for y in model.inertias])
     floats["inertia"] = np.array([y.inertia for y in model.inertias])
+    floats["gravity"] = np.array(model.gravity.linear)
+    floats["armature"] = np.array(model.armature, dtype=float)
+    return ints, floats
+
+
+def _frame_arrays(model, frames, ints: dict, floats: dict) -> None:
+    ints["frame_joint"] = np.array([model.frames[f].parentJoint for f in frames], np.int64)
     floats["frame_rot"] = np.array([model.frames[f].placement.rotation for f in frames])
     floats["frame_trans"] = np.array([model.frames[f].placement.translation for f in frames])
-    floats["gravity"] = np.array(model.gravity.linear)
-    floats["p0"] = np.array(nominal._p0)
-    floats["config"] = np.array(
-        [nominal._a0, 1.0 / nominal.geometry.lp, *nominal._cos_alpha, *nominal._sin_alpha]
-    )
-    # The kernels' fixed sizes: 3 active joints, 2 rods per arm, a square loop-closure block.
-    sizes = (len(ints["active_v"]), ints["iq_rods"].size, len(frames) % 2)
-    if sizes != (3, 12, 0) or nv - 3 != 3 * (len(frames) // 2):
-        raise ModelError(
-            nominal.path,
-            f"the compiled twin needs 3 active joints, 12 rod joints and nv - 3 = 3 x loops; "
-            f"got {sizes[0]} active, {sizes[1]} rod joints, nv={nv}, {len(frames) // 2} loops",
-        )
-    header = [nj, nv, model.nq, len(frames)]
-    int_parts = [ints[k].ravel() for k in PIN_INT_FIELDS]
+
+
+def _pack(model, ints: dict, floats: dict, n_act: int, nframes: int):
+    for name in PIN_INT_FIELDS:
+        ints.setdefault(name, np.zeros(0, np.int64))
+    for name in PIN_FLOAT_FIELDS:
+        floats.setdefault(name, np.zeros(0))
+    header = [
+        model.njoints,
+        model.nv,
+        model.nq,
+        nframes,
+        n_act,
+        ints["support"].shape[1],
+        int(np.any(floats["armature"] != 0.0)),
+    ]
+    int_parts = [np.asarray(ints[k], np.int64).ravel() for k in PIN_INT_FIELDS]
     float_parts = [np.ascontiguousarray(floats[k], dtype=float).ravel() for k in PIN_FLOAT_FIELDS]
     offsets, at = [], _HEADER + len(PIN_INT_FIELDS) + len(PIN_FLOAT_FIELDS)
     for part in int_parts:
@@ -138,6 +149,80 @@ def export_pinocchio(nominal) -> tuple[np.ndarray, np.ndarray]:
         at += part.size
     packed_ints = np.concatenate([np.array(header + offsets, np.int64), *int_parts])
     return packed_ints, np.concatenate(float_parts)
+
+
+def export_pinocchio(nominal) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(ints, floats)`` arrays of the Delta's `PinocchioNominal` (its platform mass now).
+
+    Raises:
+        ModelError: For a joint type the kernel does not implement, or a model that is not the
+            Delta's layout (3 active joints, 12 rod joints, a square loop-closure block).
+    """
+    model, cmap = nominal.model, nominal.map
+    nv = model.nv
+    ints, floats = _tree_arrays(model, nominal.path)
+    frames = nominal._frame_list  # rod end, anchor, rod end, anchor, ...
+    _frame_arrays(model, frames, ints, floats)
+    ints["active_v"] = np.asarray(nominal._active_v, np.int64)
+    ints["passive_v"] = np.asarray(nominal._passive_v, np.int64)
+    ints["rows"] = np.arange(3 * (len(frames) // 2), dtype=np.int64)
+    ints["iq_active"] = np.array(nominal._iq_active, np.int64)
+    ints["iq_rods"] = np.array(nominal._iq_rods, np.int64)  # (arm, side, [pitch, roll])
+    ints["iq_slides"] = np.array(nominal._iq_slides, np.int64)
+    ints["iq_ball"] = np.array([cmap.ball_q], np.int64)
+    floats["p0"] = np.array(nominal._p0)
+    floats["config"] = np.array(
+        [nominal._a0, 1.0 / nominal.geometry.lp, *nominal._cos_alpha, *nominal._sin_alpha]
+    )
+    # The closed form's fixed sizes: 3 active joints, 2 rods per arm, a square loop block.
+    sizes = (len(ints["active_v"]), ints["iq_rods"].size, len(frames) % 2)
+    if sizes != (3, 12, 0) or nv - 3 != 3 * (len(frames) // 2):
+        raise ModelError(
+            nominal.path,
+            f"the compiled twin needs 3 active joints, 12 rod joints and nv - 3 = 3 x loops; "
+            f"got {sizes[0]} active, {sizes[1]} rod joints, nv={nv}, {len(frames) // 2} loops",
+        )
+    return _pack(model, ints, floats, 3, len(frames))
+
+
+def independent_rows(jac: np.ndarray, count: int) -> np.ndarray:
+    """Indices of ``count`` linearly independent rows of ``jac`` (QR with column pivoting).
+
+    A planar loop closed by a 3-D connect has a row that is zero in every configuration of the
+    plane; the compiled reduction solves on the independent rows only (a square block).
+    """
+    from scipy.linalg import qr
+
+    _, _, pivots = qr(jac.T, mode="economic", pivoting=True)
+    return np.sort(pivots[:count]).astype(np.int64)
+
+
+def export_robot(nominal) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(ints, floats)`` arrays of a `PinocchioNominal` on any `Robot` (see `robot_terms`).
+
+    Raises:
+        ModelError: For a joint type the kernel does not implement, or loops whose independent
+            rows at the keyframe do not determine the passive joints.
+    """
+    model, robot = nominal.model, nominal.robot
+    n, nv = robot.n_actuated, model.nv
+    ints, floats = _tree_arrays(model, robot.path)
+    _frame_arrays(model, nominal._frame_list, ints, floats)
+    ints["active_v"] = np.asarray(robot.dof_adr, np.int64)
+    ints["passive_v"] = np.asarray(robot.passive_dofs, np.int64)
+    q_home = nominal.map.mujoco_to_pinocchio(robot.home_qpos)
+    jac = nominal.constraint_jacobian(q_home)
+    rows = independent_rows(jac, nv - n)
+    block = jac[np.ix_(rows, ints["passive_v"])]
+    if np.linalg.matrix_rank(block) != nv - n:
+        raise ModelError(robot.path, "the loops' independent rows do not fix the passive joints")
+    ints["rows"] = rows
+    ints["iq_active"] = np.asarray(robot.qpos_adr, np.int64)
+    floats["q_home"] = q_home
+    floats["s_home"] = robot.velocity_map(robot.home_qpos)
+    floats["qa_home"] = np.asarray(robot.home, dtype=float)
+    floats["qa_offset"] = np.asarray(robot.home_qpos[robot.qpos_adr] - q_home[robot.qpos_adr])
+    return _pack(model, ints, floats, n, len(nominal._frame_list))
 
 
 @kernel(inline="always")
@@ -156,9 +241,9 @@ def _floats(pi, pf, k, n):  # pragma: no cover - compiled
 def configuration(delta, p, rows, pi, pf, q):  # pragma: no cover - compiled
     """Pinocchio q of the closed chain (`PinocchioNominal.configuration`), into ``q``."""
     nq = pi[2]
-    iq_active, iq_rods = _ints(pi, 9, 3), _ints(pi, 10, 12)
-    iq_slides, iq_ball = _ints(pi, 11, 3), _ints(pi, 12, 1)
-    p0, config = _floats(pi, pf, 8, 3), _floats(pi, pf, 9, 8)
+    iq_active, iq_rods = _ints(pi, _IQ_ACTIVE, 3), _ints(pi, _IQ_RODS, 12)
+    iq_slides, iq_ball = _ints(pi, _IQ_SLIDES, 3), _ints(pi, _IQ_BALL, 1)
+    p0, config = _floats(pi, pf, _P0, 3), _floats(pi, pf, _CONFIG, 8)
     a0, inv_lp = config[0], config[1]
     for j in range(nq):
         q[j] = 0.0
@@ -264,10 +349,10 @@ def kinematics(q, pi, pf, orot, opos, jac):  # pragma: no cover - compiled
     dominated this kernel when it used views.
     """
     nj = pi[0]
-    jtype, parent = _ints(pi, 0, nj), _ints(pi, 1, nj)
-    idx_q, idx_v = _ints(pi, 2, nj), _ints(pi, 3, nj)
-    rot = _floats(pi, pf, 0, 9 * nj).reshape((nj, 3, 3))
-    trans = _floats(pi, pf, 1, 3 * nj).reshape((nj, 3))
+    jtype, parent = _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj)
+    idx_q, idx_v = _ints(pi, _IDX_Q, nj), _ints(pi, _IDX_V, nj)
+    rot = _floats(pi, pf, _ROT, 9 * nj).reshape((nj, 3, 3))
+    trans = _floats(pi, pf, _TRANS, 3 * nj).reshape((nj, 3))
     local, prot, ppos = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     jac[:, :] = 0.0
     for r in range(3):
@@ -341,32 +426,17 @@ def _inertia_row(m, cx, cy, cz, ic, src, ks, dst, kd):  # pragma: no cover - com
 
 
 @kernel
-def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
-    """M, C, G of the reduced Pinocchio model into the given arrays; a status code.
+def _loop_jacobian(pi, pf, orot, opos, jac, points, kmat):  # pragma: no cover - compiled
+    """The loops' points (nf, 3) and K (3 L, nv): rows 3l..3l+2 = J(first) - J(second).
 
-    The `STATUS_*` codes of `jacobians`, or `STATUS_SINGULAR`.
+    Linear Jacobians at each point: column c contributes v_c + w_c x x.
     """
-    nj, nv, nq, nf = pi[0], pi[1], pi[2], pi[3]
-    p, rows = np.empty(3), np.empty((3, 3))
-    if not forward(delta, geo, p, rows):
-        return STATUS_UNASSEMBLABLE
-    status = workspace_status(delta, rows, geo)
-    if status != STATUS_OK:
-        return status
-    q = np.empty(nq)
-    configuration(delta, p, rows, pi, pf, q)
-    orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
-    jac = np.empty((6, nv))
-    kinematics(q, pi, pf, orot, opos, jac)
-    support = _ints(pi, 5, nj * MAX_SUPPORT).reshape((nj, MAX_SUPPORT))
-    frame_joint = _ints(pi, 6, nf)
-    active, passive = _ints(pi, 7, 3), _ints(pi, 8, nv - 3)
-    ft = _floats(pi, pf, 6, 3 * nf).reshape((nf, 3))
-    # Loop-closure points and K: rows 3l..3l+2 = J(rod end) - J(anchor), linear, at each point:
-    # column c contributes v_c + w_c x x.
-    nrows = 3 * (nf // 2)
-    points = np.empty((nf, 3))
-    kmat = np.zeros((nrows, nv))
+    nj, nf = pi[0], pi[3]
+    width = pi[5]
+    support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
+    frame_joint = _ints(pi, _FRAME_JOINT, nf)
+    ft = _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3))
+    kmat[:, :] = 0.0
     for f in range(nf):
         j = frame_joint[f]
         for r in range(3):
@@ -376,7 +446,7 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
         x0, x1, x2 = points[f, 0], points[f, 1], points[f, 2]
         sign = 1.0 if f % 2 == 0 else -1.0
         r0 = 3 * (f // 2)
-        for n in range(MAX_SUPPORT):
+        for n in range(width):
             c = support[j, n]
             if c < 0:
                 break
@@ -384,36 +454,62 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
             kmat[r0, c] += sign * (jac[0, c] + wy * x2 - wz * x1)
             kmat[r0 + 1, c] += sign * (jac[1, c] + wz * x0 - wx * x2)
             kmat[r0 + 2, c] += sign * (jac[2, c] + wx * x1 - wy * x0)
-    kp, sp = np.empty((nrows, nrows)), np.empty((nrows, 3))
-    for r in range(nrows):
-        for c in range(nrows):
-            kp[r, c] = kmat[r, passive[c]]
-        for c in range(3):
-            sp[r, c] = -kmat[r, active[c]]
-    piv = np.empty(nrows, np.int64)
+
+
+@kernel
+def reduce(q, rate, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
+    """M, C, G reduced to the active joints at a closed configuration q; a status code.
+
+    ``S = [I; -K_p^-1 K_a]`` and ``S_dot = [0; -K_p^-1 K_dot S]`` on the independent rows of K
+    (``rows``), then the sums over bodies (module docstring). `STATUS_SINGULAR` where K_p is.
+    """
+    nj, nv, nf, na = pi[0], pi[1], pi[3], pi[4]
+    width = pi[5]
+    npas = nv - na
+    orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
+    jac = np.empty((6, nv))
+    kinematics(q, pi, pf, orot, opos, jac)
+    support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
+    frame_joint = _ints(pi, _FRAME_JOINT, nf)
+    active, passive = _ints(pi, _ACTIVE_V, na), _ints(pi, _PASSIVE_V, npas)
+    rows = _ints(pi, _ROWS, npas)
+    nrows = 3 * (nf // 2)
+    points = np.empty((nf, 3))
+    kmat = np.empty((nrows, nv))
+    _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+    kp, sp = np.empty((npas, npas)), np.empty((npas, na))
+    for r in range(npas):
+        for c in range(npas):
+            kp[r, c] = kmat[rows[r], passive[c]]
+        for c in range(na):
+            sp[r, c] = -kmat[rows[r], active[c]]
+    piv = np.empty(npas, np.int64)
     if not _lu_factor(kp, piv):
         return STATUS_SINGULAR
     _lu_solve(kp, piv, sp)
     # S = [I; -K_p^-1 K_a] (rows in velocity order).
-    smat = np.zeros((nv, 3))
-    for c in range(3):
+    smat = np.zeros((nv, na))
+    for c in range(na):
         smat[active[c], c] = 1.0
-    for r in range(nrows):
-        for c in range(3):
+    for r in range(npas):
+        for c in range(na):
             smat[passive[r], c] = sp[r, c]
     qdot = np.empty(nv)
     for c in range(nv):
-        qdot[c] = smat[c, 0] * rate[0] + smat[c, 1] * rate[1] + smat[c, 2] * rate[2]
+        acc = 0.0
+        for k in range(na):
+            acc += smat[c, k] * rate[k]
+        qdot[c] = acc
     # Body velocities v_i = J_i qdot, then dJ columns v_i x J_c for the joint's own columns.
     ov = np.zeros((nj, 6))
     for i in range(1, nj):
-        for n in range(MAX_SUPPORT):
+        for n in range(width):
             c = support[i, n]
             if c < 0:
                 break
             for r in range(6):
                 ov[i, r] += jac[r, c] * qdot[c]
-    idx_v, nvj = _ints(pi, 3, nj), _ints(pi, 4, nj)
+    idx_v, nvj = _ints(pi, _IDX_V, nj), _ints(pi, _NVJ, nj)
     djac = np.empty((6, nv))
     for i in range(1, nj):
         vx, vy, vz, wx, wy, wz = ov[i, 0], ov[i, 1], ov[i, 2], ov[i, 3], ov[i, 4], ov[i, 5]
@@ -434,14 +530,14 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
             djac[4, c] = wz * ax - wx * az
             djac[5, c] = wx * ay - wy * ax
     # K_dot S: d/dt (v_c + w_c x x) = dv_c + dw_c x x + w_c x x_dot, x_dot the point's velocity.
-    kdot_s = np.zeros((nrows, 3))
+    kdot_s = np.zeros((nrows, na))
     for f in range(nf):
         j = frame_joint[f]
         sign = 1.0 if f % 2 == 0 else -1.0
         r0 = 3 * (f // 2)
         x0, x1, x2 = points[f, 0], points[f, 1], points[f, 2]
         xd0 = xd1 = xd2 = 0.0
-        for n in range(MAX_SUPPORT):
+        for n in range(width):
             c = support[j, n]
             if c < 0:
                 break
@@ -449,7 +545,7 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
             xd0 += (jac[0, c] + wy * x2 - wz * x1) * qdot[c]
             xd1 += (jac[1, c] + wz * x0 - wx * x2) * qdot[c]
             xd2 += (jac[2, c] + wx * x1 - wy * x0) * qdot[c]
-        for n in range(MAX_SUPPORT):
+        for n in range(width):
             c = support[j, n]
             if c < 0:
                 break
@@ -458,38 +554,42 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
             e0 = sign * (djac[0, c] + dy * x2 - dz * x1 + wy * xd2 - wz * xd1)
             e1 = sign * (djac[1, c] + dz * x0 - dx * x2 + wz * xd0 - wx * xd2)
             e2 = sign * (djac[2, c] + dx * x1 - dy * x0 + wx * xd1 - wy * xd0)
-            for k in range(3):
+            for k in range(na):
                 kdot_s[r0, k] += e0 * smat[c, k]
                 kdot_s[r0 + 1, k] += e1 * smat[c, k]
                 kdot_s[r0 + 2, k] += e2 * smat[c, k]
-    _lu_solve(kp, piv, kdot_s)
-    sdot = np.zeros((nv, 3))
-    for r in range(nrows):
-        for c in range(3):
-            sdot[passive[r], c] = -kdot_s[r, c]
+    kdot_sel = np.empty((npas, na))
+    for r in range(npas):
+        for k in range(na):
+            kdot_sel[r, k] = kdot_s[rows[r], k]
+    _lu_solve(kp, piv, kdot_sel)
+    sdot = np.zeros((nv, na))
+    for r in range(npas):
+        for c in range(na):
+            sdot[passive[r], c] = -kdot_sel[r, c]
     # Sum over bodies of A^T Y A, A^T (Y A_dot + B A), A^T Y a_g (world frame), A = J_body S.
-    body_mass = _floats(pi, pf, 2, nj)
-    lever = _floats(pi, pf, 3, 3 * nj).reshape((nj, 3))
-    inertia = _floats(pi, pf, 4, 9 * nj).reshape((nj, 3, 3))
-    gravity = _floats(pi, pf, 7, 3)
+    body_mass = _floats(pi, pf, _MASS, nj)
+    lever = _floats(pi, pf, _LEVER, 3 * nj).reshape((nj, 3))
+    inertia = _floats(pi, pf, _INERTIA, 9 * nj).reshape((nj, 3, 3))
+    gravity = _floats(pi, pf, _GRAVITY, 3)
     mass[:, :] = 0.0
     cor[:, :] = 0.0
     grav[:] = 0.0
-    big_a, big_adot = np.empty((3, 6)), np.empty((3, 6))  # row k: column k of A, A_dot
-    ya, xs, terms = np.empty((3, 6)), np.empty((3, 6)), np.empty((3, 6))
+    big_a, big_adot = np.empty((na, 6)), np.empty((na, 6))  # row k: column k of A, A_dot
+    ya, xs, terms = np.empty((na, 6)), np.empty((na, 6)), np.empty((na, 6))
     half, h = np.empty((1, 6)), np.empty((1, 6))
     tmp, ic = np.empty((3, 3)), np.empty((3, 3))
     for i in range(1, nj):
         m = body_mass[i]
         if m == 0.0 and not np.any(inertia[i]):
-            continue  # no inertia at all (the carriages): nothing to add
+            continue  # no inertia at all (the carriages, massless joint frames): nothing to add
         big_a[:, :] = 0.0
         big_adot[:, :] = 0.0
-        for n in range(MAX_SUPPORT):
+        for n in range(width):
             c = support[i, n]
             if c < 0:
                 break
-            for k in range(3):
+            for k in range(na):
                 s_ck, sd_ck = smat[c, k], sdot[c, k]
                 for r in range(6):
                     big_a[k, r] += jac[r, c] * s_ck
@@ -529,9 +629,10 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
                     + tmp[r, 2] * orot[i, c, 2]
                 )
         for r in range(6):
-            half[0, r] = 0.5 * (
-                big_a[0, r] * rate[0] + big_a[1, r] * rate[1] + big_a[2, r] * rate[2]
-            )
+            acc = 0.0
+            for k in range(na):
+                acc += big_a[k, r] * rate[k]
+            half[0, r] = 0.5 * acc
         _inertia_row(m, cx, cy, cz, ic, half, 0, h, 0)  # h / 2 = Y v / 2
         vx, vy, vz, wx, wy, wz = (
             half[0, 0],
@@ -542,7 +643,7 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
             half[0, 5],
         )
         hx, hy, hz, gx, gy, gz = h[0, 0], h[0, 1], h[0, 2], h[0, 3], h[0, 4], h[0, 5]
-        for k in range(3):
+        for k in range(na):
             _inertia_row(m, cx, cy, cz, ic, big_a, k, ya, k)
             lx, ly, lz = big_a[k, 0], big_a[k, 1], big_a[k, 2]
             ax, ay, az = big_a[k, 3], big_a[k, 4], big_a[k, 5]
@@ -570,8 +671,8 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
             terms[k, 5] += (
                 vx * fy - vy * fx + wx * ty - wy * tx - (hx * ly - hy * lx) - (gx * ay - gy * ax)
             )
-        for k in range(3):
-            for j in range(3):
+        for k in range(na):
+            for j in range(na):
                 mj = 0.0
                 cj = 0.0
                 for r in range(6):
@@ -581,7 +682,133 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
                 cor[j, k] += cj
             # a_g = -gravity (linear): the generalized force that holds the body up.
             grav[k] -= ya[k, 0] * gravity[0] + ya[k, 1] * gravity[1] + ya[k, 2] * gravity[2]
+    if pi[6]:  # armature (reflected rotor inertia): + S^T diag(armature) S
+        armature = _floats(pi, pf, _ARMATURE, nv)
+        for j in range(na):
+            for k in range(na):
+                acc = 0.0
+                for c in range(nv):
+                    acc += armature[c] * smat[c, j] * smat[c, k]
+                mass[j, k] += acc
     return STATUS_OK
+
+
+@kernel
+def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
+    """M, C, G of the Delta's reduced Pinocchio model (closed-form completion); a status code.
+
+    The `STATUS_*` codes of `jacobians`, or `STATUS_SINGULAR`.
+    """
+    nq = pi[2]
+    p, rows = np.empty(3), np.empty((3, 3))
+    if not forward(delta, geo, p, rows):
+        return STATUS_UNASSEMBLABLE
+    status = workspace_status(delta, rows, geo)
+    if status != STATUS_OK:
+        return status
+    q = np.empty(nq)
+    configuration(delta, p, rows, pi, pf, q)
+    return reduce(q, rate, pi, pf, mass, cor, grav)
+
+
+@kernel
+def _integrate(q, dv, pi):  # pragma: no cover - compiled
+    """Moves q by dv: joint values add, a ball's quaternion (x y z w) turns by exp(dv), local."""
+    nj = pi[0]
+    jtype = _ints(pi, _JTYPE, nj)
+    idx_q, idx_v = _ints(pi, _IDX_Q, nj), _ints(pi, _IDX_V, nj)
+    for i in range(1, nj):
+        a, b = idx_q[i], idx_v[i]
+        if jtype[i] != SPHERICAL:
+            q[a] += dv[b]
+            continue
+        wx, wy, wz = dv[b], dv[b + 1], dv[b + 2]
+        angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if angle > 0.0:
+            f = math.sin(0.5 * angle) / angle
+            ex, ey, ez, ew = wx * f, wy * f, wz * f, math.cos(0.5 * angle)
+        else:
+            ex, ey, ez, ew = 0.5 * wx, 0.5 * wy, 0.5 * wz, 1.0
+        x, y, z, w = q[a], q[a + 1], q[a + 2], q[a + 3]
+        nx = w * ex + x * ew + y * ez - z * ey
+        ny = w * ey - x * ez + y * ew + z * ex
+        nz = w * ez + x * ey - y * ex + z * ew
+        nw = w * ew - x * ex - y * ey - z * ez
+        norm = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz + nw * nw)
+        q[a], q[a + 1], q[a + 2], q[a + 3] = nx * norm, ny * norm, nz * norm, nw * norm
+
+
+@kernel
+def complete(delta, pi, pf, q):  # pragma: no cover - compiled
+    """Closes the loops at actuated positions ``delta`` (MuJoCo qpos values) into q; a status.
+
+    Newton on the independent rows of the loops' residual, from the keyframe moved to first
+    order along its velocity map (``q_home + S_home (delta - qa_home)``), as
+    `delta_arc.robot.base.Robot.complete` does: the same assembly branch.
+    """
+    nj, nv, nq, nf, na = pi[0], pi[1], pi[2], pi[3], pi[4]
+    npas = nv - na
+    passive = _ints(pi, _PASSIVE_V, npas)
+    rows, iq_active = _ints(pi, _ROWS, npas), _ints(pi, _IQ_ACTIVE, na)
+    q_home = _floats(pi, pf, _Q_HOME, nq)
+    s_home = _floats(pi, pf, _S_HOME, nv * na).reshape((nv, na))
+    qa_home, qa_offset = _floats(pi, pf, _QA_HOME, na), _floats(pi, pf, _QA_OFFSET, na)
+    dv = np.zeros(nv)
+    for c in range(nv):
+        acc = 0.0
+        for k in range(na):
+            acc += s_home[c, k] * (delta[k] - qa_home[k])
+        dv[c] = acc
+    for j in range(nq):
+        q[j] = q_home[j]
+    _integrate(q, dv, pi)
+    for k in range(na):
+        q[iq_active[k]] = delta[k] - qa_offset[k]
+    orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
+    jac = np.empty((6, nv))
+    nrows = 3 * (nf // 2)
+    points = np.empty((nf, 3))
+    kmat = np.empty((nrows, nv))
+    kp, rhs = np.empty((npas, npas)), np.empty((npas, 1))
+    piv = np.empty(npas, np.int64)
+    gap = math.inf
+    for _ in range(NEWTON_ITERATIONS):
+        kinematics(q, pi, pf, orot, opos, jac)
+        _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+        gap = 0.0
+        for r in range(npas):
+            loop, axis = rows[r] // 3, rows[r] % 3
+            rhs[r, 0] = points[2 * loop + 1, axis] - points[2 * loop, axis]
+            gap = max(gap, abs(rhs[r, 0]))
+        if not gap >= 0.0:  # NaN
+            return STATUS_NOT_CLOSED
+        if gap < NEWTON_TOLERANCE:
+            return STATUS_OK
+        for r in range(npas):
+            for c in range(npas):
+                kp[r, c] = kmat[rows[r], passive[c]]
+        if not _lu_factor(kp, piv):
+            return STATUS_SINGULAR
+        _lu_solve(kp, piv, rhs)
+        dv[:] = 0.0
+        for r in range(npas):
+            dv[passive[r]] = rhs[r, 0]
+        _integrate(q, dv, pi)
+    return STATUS_OK if gap <= CLOSURE_TOLERANCE else STATUS_NOT_CLOSED
+
+
+@kernel
+def robot_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no cover - compiled
+    """M, C, G of any robot's reduced Pinocchio model, in the `CompiledNominal` signature.
+
+    ``fparams`` / ``iparams`` are `export_robot`'s floats and ints; a status code
+    (`STATUS_NOT_CLOSED`, `STATUS_SINGULAR` or `STATUS_OK`).
+    """
+    q = np.empty(iparams[2])
+    status = complete(delta, iparams, fparams, q)
+    if status != STATUS_OK:
+        return status
+    return reduce(q, rate, iparams, fparams, mass, cor, grav)
 
 
 _NGEO = len(GEOMETRY_FIELDS)
