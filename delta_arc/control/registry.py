@@ -7,7 +7,8 @@ A scenario's ``controller.kind`` (and ``delta-arc simulate --controller``) names
   ``delta_arc.controllers`` (``[project.entry-points."delta_arc.controllers"]
   my_ctrl = "my_pkg.ctrl:MyController"`` in its pyproject.toml), by its entry-point name;
 - ``"package.module:Class"`` (importable from ``sys.path``);
-- ``"path/to/file.py:Class"`` (a file, relative to the working directory or absolute).
+- ``"path/to/file.py:Class"`` (a file: in a scenario file, relative to that file; on the
+  command line or in Python, relative to the working directory; or absolute).
 
 Every worker of a sweep resolves the same name the same way, so user controllers run on the
 serial, process and Dask executors alike.
@@ -69,11 +70,17 @@ def controller_class(kind: str) -> type[Controller]:
             ) from None
         return _checked(kind, cls)
     where, _, name = kind.rpartition(":")
-    module = _load_file(kind, where) if where.endswith(".py") else _load_module(kind, where)
+    module = _load_file(kind, where) if split_file_kind(kind) else _load_module(kind, where)
     cls = getattr(module, name, None)
     if cls is None:
         raise ConfigError("controller.kind", kind, f"a class named {name!r} in {where}")
     return _checked(kind, cls)
+
+
+def split_file_kind(kind: str) -> tuple[str, str] | None:
+    """``"path/to/file.py:Class"`` -> ``("path/to/file.py", "Class")``; None for other kinds."""
+    where, sep, name = kind.rpartition(":")
+    return (where, name) if sep and where.endswith(".py") else None
 
 
 def _load_module(kind: str, name: str):

@@ -641,8 +641,17 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     raise ConfigError(key, value, f"a value like {default!r}")
 
 
-def from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
+def from_dict(
+    data: dict[str, Any], name: str = "custom", base: str | Path | None = None
+) -> Scenario:
     """A scenario from a nested dict (a parsed TOML file); missing values take the defaults.
+
+    Args:
+        data: ``{section: {key: value}}``.
+        name: The scenario's name.
+        base: The directory relative paths in ``data`` are taken against (`resolve_paths`); the
+            scenario file's own directory when it comes from a file. None leaves them as
+            given (relative to the working directory when used).
 
     Raises:
         UnknownNameError: For an unknown section or key.
@@ -662,7 +671,54 @@ def from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
             raise UnknownNameError("scenario section", section, list(SECTIONS))
         for key, value in values.items():
             overrides[f"{section}.{key}"] = value
+    if base is not None:
+        overrides = resolve_paths(overrides, base)
     return dataclasses.replace(defaults, name=name).with_overrides(overrides)
+
+
+#: Scenario keys whose value is a file path. A relative path in a scenario file is relative to
+#: that file; on the command line (``--set``) or in Python, to the working directory. Add a key
+#: here when a section gains one; ``controller.kind`` (``"path/to/file.py:Class"``) is the other
+#: kind of value that holds a path.
+PATH_KEYS = ("trajectory.file",)
+
+
+def resolve_path(key: str, value: Any, base: str | Path | None = None) -> Any:
+    """The value of scenario key ``key`` with a relative file path in it made absolute.
+
+    Args:
+        key: A dotted scenario key (``"trajectory.file"``, ``"controller.kind"``, ...).
+        value: Its value; values of other keys, and values that hold no path, come back as is.
+        base: The directory a relative path is relative to (a scenario file's directory); the
+            working directory when None.
+
+    Returns:
+        The value, its path absolute (``~`` expanded). A ``controller.kind`` of the form
+        ``"path/to/file.py:Class"`` keeps its ``:Class``.
+    """
+    if not isinstance(value, str) or not value:
+        return value
+    root = Path.cwd() if base is None else Path(base)
+    if key == "controller.kind":
+        from delta_arc.control.registry import split_file_kind
+
+        parts = split_file_kind(value)
+        if parts is None:
+            return value
+        return f"{_absolute(parts[0], root)}:{parts[1]}"
+    if key in PATH_KEYS:
+        return _absolute(value, root)
+    return value
+
+
+def resolve_paths(values: dict[str, Any], base: str | Path | None = None) -> dict[str, Any]:
+    """``{key: value}`` of flat scenario keys with every path made absolute (`resolve_path`)."""
+    return {key: resolve_path(key, value, base) for key, value in values.items()}
+
+
+def _absolute(path: str, root: Path) -> str:
+    p = Path(path).expanduser()
+    return str(p if p.is_absolute() else (root / p).resolve())
 
 
 def shipped() -> list[str]:
@@ -704,13 +760,7 @@ def load(name_or_path: str | Path) -> Scenario:
             "the scenario file sets nothing (it would run the built-in defaults, not the paper's)",
             "start from delta_arc/scenarios/paper.toml, or use --scenario paper",
         )
-    scenario = from_dict(data, name=name)
-    waypoints = scenario.trajectory.file
-    if path.is_file() and waypoints and not Path(waypoints).is_absolute():
-        # A waypoint file named in a scenario file is relative to that file.
-        resolved = str((path.parent / waypoints).resolve())
-        scenario = scenario.with_overrides({"trajectory.file": resolved})
-    return scenario
+    return from_dict(data, name=name, base=path.parent if path.is_file() else None)
 
 
 def read_toml_text(path: Path, what: str) -> str:

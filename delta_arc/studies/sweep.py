@@ -271,6 +271,19 @@ class SweepSpec:
             )
         return tuple(out)
 
+    def with_paths_resolved(self, root: str | Path | None = None) -> SweepSpec:
+        """A copy with every relative path in set, grid and points made absolute.
+
+        Against ``root`` (the spec file's directory; the working directory when None), as
+        `delta_arc.sim.scenario.resolve_path` does for a scenario file.
+        """
+        return dataclasses.replace(
+            self,
+            set=sc.resolve_paths(dict(self.set), root),
+            grid={k: [sc.resolve_path(k, v, root) for v in vs] for k, vs in self.grid.items()},
+            points=tuple(sc.resolve_paths(dict(p), root) for p in self.points),
+        )
+
     def extended(
         self,
         *,
@@ -466,7 +479,7 @@ def spec_from_dict(
     points = data.get("points", [])
     if isinstance(points, Mapping) or not isinstance(points, list):
         raise ConfigError("points", points, 'an array of tables: [[points]] "section.key" = v')
-    return SweepSpec(
+    spec = SweepSpec(
         base=base,
         set=data.get("set", {}),
         grid=data.get("grid", {}),
@@ -474,6 +487,7 @@ def spec_from_dict(
         **outputs,
         name=name,
     )
+    return spec if root is None else spec.with_paths_resolved(root)
 
 
 def parse_grid_option(text: str) -> tuple[str, list[Any]]:

@@ -241,13 +241,13 @@ def test_cli_render_rerenders_a_saved_run_into_its_directory(tmp_path, capsys) -
         [
             "render",
             str(run_dir),
-            "--width",
+            "--video-width",
             "160",
-            "--height",
+            "--video-height",
             "120",
-            "--fps",
+            "--video-fps",
             "20",
-            "--speed",
+            "--video-speed",
             "0.5",
         ]
     )
@@ -268,9 +268,9 @@ def test_cli_render_uses_the_variant_from_the_log_meta(tmp_path, monkeypatch) ->
     argv = [
         "render",
         str(tmp_path / "log.npz"),
-        "--width",
+        "--video-width",
         "64",
-        "--height",
+        "--video-height",
         "48",
         "--out",
         str(out),
@@ -290,7 +290,7 @@ def test_cli_render_without_a_log_fails_cleanly_with_exit_2(tmp_path, capsys) ->
 
 def test_cli_render_too_large_fails_cleanly_with_the_offwidth_hint(tmp_path, capsys) -> None:
     synthetic_log(0.05, 2000.0).save(tmp_path / "log.npz")
-    code = main(["render", str(tmp_path), "--width", "2560", "--height", "1440"])
+    code = main(["render", str(tmp_path), "--video-width", "2560", "--video-height", "1440"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert len(err) == 1

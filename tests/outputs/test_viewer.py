@@ -210,7 +210,7 @@ def test_view_replays_a_run_in_a_real_window_that_shows_the_robot(xvfb, tmp_path
     display, screen = xvfb
     run_dir = tmp_path / "run"
     synthetic_log(0.5, 2000.0).save(run_dir / "log.npz")
-    command = [sys.executable, "-m", "delta_arc", "view", str(run_dir), "--speed", "0.1"]
+    command = [sys.executable, "-m", "delta_arc", "view", str(run_dir), "--viewer-speed", "0.1"]
     code, err, img = _watch_screen([*command, "--exit-at-end"], display, screen)
     assert code == 0, err[-2000:]
     assert "showed" in err

@@ -1,0 +1,105 @@
+"""``delta-arc simulate``: one run of a scenario, written to a run directory."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from delta_arc.cli.options import (
+    add_camera_option,
+    add_deprecated_alias,
+    add_out_option,
+    add_overwrite_option,
+    add_quiet_option,
+    add_scenario_options,
+    add_video_options,
+    add_viewer_speed_option,
+    scenario_from_args,
+    video_settings,
+)
+
+#: Exit status of a run that diverged (its outputs are written first).
+EXIT_DIVERGED = 3
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Adds ``simulate``."""
+    p = sub.add_parser(
+        "simulate",
+        help="run a scenario (default: the paper's) and write summary, log, figures, rrd, video",
+        description=(
+            "Simulates a scenario on the chosen plant and writes summary.json, log.npz, figures, "
+            "run.rrd and video.mp4 into --out. With no options but --out: the paper scenario. "
+            "A path inside a scenario file is relative to that file; a path on the command line "
+            "(--scenario, --controller, --set) to the working directory."
+        ),
+    )
+    add_scenario_options(p)
+    add_out_option(p)
+    add_overwrite_option(p, "a non-empty --out whole")
+    add_quiet_option(p, "no progress, no summary table")
+    p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
+    p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
+    p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
+    p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
+    add_video_options(p, toggle=True)
+    add_camera_option(p, " of the video")
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="show the run in MuJoCo's interactive viewer, paced to real time (needs a display)",
+    )
+    add_viewer_speed_option(p)
+    add_deprecated_alias(p, "--fps", "--video-fps")
+    add_deprecated_alias(p, "--speed", "--video-speed")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs ``simulate``."""
+    scenario = scenario_from_args(args)  # bad input is refused before the heavy imports
+    if args.video:  # bad video settings are refused before the run instead of after it
+        from delta_arc.outputs.render import VideoSettings
+
+        VideoSettings(**video_settings(args))
+    from delta_arc.outputs.progress import Progress
+    from delta_arc.outputs.run_dir import Outputs, simulate_phases, simulate_to_directory
+
+    outputs = Outputs(
+        figures=not args.no_figures,
+        rrd=not args.no_rrd,
+        spawn=args.spawn,
+        connect=args.connect,
+        video=args.video,
+        video_settings=video_settings(args),
+    )
+    if args.viewer:
+        outputs = dataclasses.replace(outputs, viewer=True, viewer_speed=args.viewer_speed)
+    display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
+    result, written = simulate_to_directory(
+        scenario, args.out, outputs, progress=display, overwrite=args.overwrite
+    )
+    if not args.quiet:
+        print(format_summary(result.summary))
+        for name, path in written.items():
+            print(f"  {name:>8}: {path}")
+    if result.interrupted:
+        print("delta-arc simulate: interrupted; what was logged is written", file=sys.stderr)
+        return 130
+    if result.divergence is not None:
+        print(f"delta-arc simulate: error: {result.divergence}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0
+
+
+def format_summary(summary: dict) -> str:
+    """The summary metrics as a right-aligned table, one per line."""
+    from delta_arc.sim.runner import SUMMARY_KEYS
+
+    lines = []
+    for key in SUMMARY_KEYS:
+        value = summary.get(key)
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        lines.append(f"{key:>32}  {text}")
+    return "\n".join(lines)
