@@ -4,7 +4,9 @@ A scenario has five sections, each a frozen, validated dataclass: ``[run]``, ``[
 ``[trajectory]``, ``[uncertainty]`` and ``[initial]``. Every value can be overridden with
 ``section.key=value`` (the value in TOML syntax: ``controller.gamma=12.54``,
 ``uncertainty.friction_on=false``, ``initial.delta=[0.3, 0.3, 0.3]``). Unknown keys and
-ill-typed values are refused with the valid keys listed.
+ill-typed values are refused with the valid keys listed. A path inside a scenario file
+(`PATH_KEYS`, a controller file in ``controller.kind``) is relative to that file; one given as an
+override, to the working directory (`resolve_path`).
 
 The shipped ``paper`` scenario is section 5.2 exactly: the helix, the paper's gains, uncertainty
 bounds 0.8 and gamma from the optimal design for beta = (1, 1, 1) (6.7754, the paper's 6.78).

@@ -277,12 +277,8 @@ class SweepSpec:
         Against ``root`` (the spec file's directory; the working directory when None), as
         `delta_arc.sim.scenario.resolve_path` does for a scenario file.
         """
-        return dataclasses.replace(
-            self,
-            set=sc.resolve_paths(dict(self.set), root),
-            grid={k: [sc.resolve_path(k, v, root) for v in vs] for k, vs in self.grid.items()},
-            points=tuple(sc.resolve_paths(dict(p), root) for p in self.points),
-        )
+        fixed, grid, points = _resolved(self.set, self.grid, self.points, root)
+        return dataclasses.replace(self, set=fixed, grid=grid, points=points)
 
     def extended(
         self,
@@ -479,15 +475,32 @@ def spec_from_dict(
     points = data.get("points", [])
     if isinstance(points, Mapping) or not isinstance(points, list):
         raise ConfigError("points", points, 'an array of tables: [[points]] "section.key" = v')
-    spec = SweepSpec(
-        base=base,
-        set=data.get("set", {}),
-        grid=data.get("grid", {}),
-        points=points,
-        **outputs,
-        name=name,
-    )
-    return spec if root is None else spec.with_paths_resolved(root)
+    fixed, grid = data.get("set", {}), data.get("grid", {})
+    if root is not None:  # a path in the spec file is relative to that file
+        fixed, grid, points = _resolved(fixed, grid, points, root)
+    return SweepSpec(base=base, set=fixed, grid=grid, points=points, **outputs, name=name)
+
+
+def _resolved(fixed: Any, grid: Any, points: Any, root: str | Path | None) -> tuple[Any, Any, Any]:
+    """set, grid and points with every relative path made absolute (`sc.resolve_path`).
+
+    Values of the wrong form are passed on as they are, for `SweepSpec` to refuse.
+    """
+    if isinstance(fixed, Mapping):
+        fixed = sc.resolve_paths(_flat_keys(fixed, "set"), root)
+    if isinstance(grid, Mapping):
+        grid = {
+            key: [sc.resolve_path(key, v, root) for v in values]
+            if isinstance(values, list | tuple)
+            else values
+            for key, values in _flat_keys(grid, "grid").items()
+        }
+    if isinstance(points, list | tuple):
+        points = [
+            sc.resolve_paths(_flat_keys(p, "points"), root) if isinstance(p, Mapping) else p
+            for p in points
+        ]
+    return fixed, grid, points
 
 
 def parse_grid_option(text: str) -> tuple[str, list[Any]]:
