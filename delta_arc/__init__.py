@@ -4,10 +4,12 @@ The public API, everything a user needs (see the README's "Python API" and ``doc
 
 - scenarios: `load_scenario`, `scenario_from_dict`, `Scenario` (``with_overrides``);
 - the robot and its models: `Robot` (any closed chain, `Robot.from_mjcf`), `DeltaRobot`,
-  `DeltaGeometry`, `DeltaPlant`, `OdePlant`, `Uncertainty`,
+  `DeltaGeometry`, `Plant` (+ `CompiledPlant`), `MujocoPlant`, `DeltaPlant`, `OdePlant`,
+  `Uncertainty`,
   `NominalModel` (+ `CompiledNominal`), `LumpedNominal`, `PinocchioNominal`;
 - controllers: `Controller` (Python), `KernelController` (compiled), `CompiledController`,
-  `Observation`, the built-ins `ARC`, `NominalControl`, `PDGravity`;
+  `Observation` (read in kernels through `observation` / `obs_offset`), the built-ins `ARC`,
+  `NominalControl`, `PDGravity`;
 - trajectories: `Trajectory`, `JointTrajectory`, `Helix`, `PickAndPlace`, `FixedPoint`,
   `Waypoints`;
 - running: `run` (-> `RunResult` with its `RunLog`), `build_controller`, `build_nominal`,
@@ -49,8 +51,8 @@ _LAZY = {
     "DeltaGeometry": "delta_arc.robot.geometry",
     "Robot": "delta_arc.robot.base",
     "DeltaRobot": "delta_arc.robot.delta",
-    "DeltaPlant": "delta_arc.dynamics.plant",
-    "OdePlant": "delta_arc.dynamics.ode",
+    "DeltaPlant": "delta_arc.dynamics.plants.mujoco",
+    "OdePlant": "delta_arc.dynamics.plants.ode",
     "Uncertainty": "delta_arc.dynamics.uncertainty",
     "NominalModel": "delta_arc.dynamics.nominal",
     "CompiledNominal": "delta_arc.dynamics.nominal",
@@ -61,6 +63,11 @@ _LAZY = {
     "KernelController": "delta_arc.control",
     "CompiledController": "delta_arc.control",
     "BuildContext": "delta_arc.control",
+    "observation": "delta_arc.control",
+    "obs_offset": "delta_arc.control",
+    "Plant": "delta_arc.dynamics.plants.base",
+    "CompiledPlant": "delta_arc.dynamics.plants.base",
+    "MujocoPlant": "delta_arc.dynamics.plants.mujoco",
     "Observation": "delta_arc.control",
     "ARC": "delta_arc.control",
     "ARCParameters": "delta_arc.control",
@@ -93,6 +100,7 @@ __all__ = [
     "BuildContext",
     "CompiledController",
     "CompiledNominal",
+    "CompiledPlant",
     "ConfigError",
     "ConfigurationOutsideWorkspace",
     "Controller",
@@ -108,6 +116,7 @@ __all__ = [
     "KernelController",
     "LumpedNominal",
     "ModelError",
+    "MujocoPlant",
     "NominalControl",
     "NominalModel",
     "Observation",
@@ -116,6 +125,7 @@ __all__ = [
     "PDGravity",
     "PickAndPlace",
     "PinocchioNominal",
+    "Plant",
     "Robot",
     "RunLog",
     "RunResult",
@@ -134,6 +144,8 @@ __all__ = [
     "build_trajectory",
     "build_uncertainty",
     "load_scenario",
+    "obs_offset",
+    "observation",
     "run",
     "scenario_from_dict",
     "simulate_to_directory",
@@ -167,6 +179,8 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
         NominalControl,
         Observation,
         PDGravity,
+        obs_offset,
+        observation,
     )
     from delta_arc.dynamics.nominal import (
         CompiledNominal,
@@ -175,8 +189,9 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
         NominalModel,
         PinocchioNominal,
     )
-    from delta_arc.dynamics.ode import OdePlant
-    from delta_arc.dynamics.plant import DeltaPlant
+    from delta_arc.dynamics.plants.base import CompiledPlant, Plant
+    from delta_arc.dynamics.plants.mujoco import DeltaPlant, MujocoPlant
+    from delta_arc.dynamics.plants.ode import OdePlant
     from delta_arc.dynamics.uncertainty import Uncertainty
     from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
     from delta_arc.robot.base import Robot

@@ -51,16 +51,18 @@ class SlidingModeParameters:
 def sliding_mode_step(obs, mass, cor, grav, params, state, dt, tau, signals):
     """The protocol's compiled step (see `delta_arc.control.base`)."""
     lam, k, phi = params[0], params[1], params[2]
-    acc_ref, vel_ref, s = np.empty(3), np.empty(3), np.empty(3)
-    for i in range(3):
-        r = obs[1 + i] - obs[7 + i]
-        r_dot = obs[4 + i] - obs[10 + i]
-        acc_ref[i] = obs[13 + i] - lam * r_dot
-        vel_ref[i] = obs[10 + i] - lam * r
+    n = tau.shape[0]  # the robot's actuated joints: the law runs on any robot
+    _, q, q_dot, q_d, q_d_dot, q_d_ddot = da.observation(obs, n)
+    acc_ref, vel_ref, s = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        r = q[i] - q_d[i]
+        r_dot = q_dot[i] - q_d_dot[i]
+        acc_ref[i] = q_d_ddot[i] - lam * r_dot
+        vel_ref[i] = q_d_dot[i] - lam * r
         s[i] = r_dot + lam * r
-    for i in range(3):
+    for i in range(n):
         computed = grav[i]
-        for j in range(3):
+        for j in range(n):
             computed += mass[i, j] * acc_ref[j] + cor[i, j] * vel_ref[j]
         x = s[i] / phi
         sat = x if -1.0 <= x <= 1.0 else (1.0 if x > 0.0 else -1.0)

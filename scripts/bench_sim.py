@@ -38,8 +38,10 @@ from sliding_mode import PySlidingMode, SlidingMode  # noqa: E402
 
 @numba.njit(cache=True)
 def noop_step(obs, mass, cor, grav, params, state, dt, tau, signals):
-    for k in range(3):  # a bare PD: a few flops, no model
-        tau[k] = -20.0 * (obs[1 + k] - obs[7 + k]) - (obs[4 + k] - obs[10 + k]) - 0.9
+    n = tau.shape[0]
+    _, q, q_dot, q_d, q_d_dot, _ = da.observation(obs, n)
+    for k in range(n):  # a bare PD: a few flops, no model
+        tau[k] = -20.0 * (q[k] - q_d[k]) - (q_dot[k] - q_d_dot[k]) - 0.9
 
 
 class NoOp(da.KernelController):

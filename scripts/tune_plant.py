@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from delta_arc.dynamics import fidelity
-from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.plants.mujoco import DeltaPlant
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import HOME_DELTA

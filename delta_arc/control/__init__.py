@@ -9,6 +9,9 @@ from delta_arc.control.base import (
     KernelController,
     NoParameters,
     Observation,
+    obs_offset,
+    obs_size,
+    observation,
 )
 from delta_arc.control.nominal import NominalControl, NominalParameters
 from delta_arc.control.pd import PDGravity, PDParameters
@@ -30,4 +33,7 @@ __all__ = [
     "PDGravity",
     "PDParameters",
     "controller_class",
+    "obs_offset",
+    "obs_size",
+    "observation",
 ]

@@ -33,7 +33,7 @@ import numpy as np
 
 from delta_arc import _validate as v
 from delta_arc._jit import kernel
-from delta_arc.control.base import BuildContext, Controller, KernelController
+from delta_arc.control.base import BuildContext, Controller, KernelController, observation
 from delta_arc.dynamics.nominal import NominalModel
 from delta_arc.dynamics.uncertainty import Uncertainty, joint_load
 from delta_arc.errors import ConfigError
@@ -154,6 +154,7 @@ class ARC(KernelController):
 
     name = "arc"
     Parameters = ARCParameters
+    signals = ("rho_hat", "gamma_bound")
     kernel = None  # set below, after the kernels are defined
 
     def __init__(
@@ -195,6 +196,16 @@ class ARC(KernelController):
         return np.array([self.params.rho_hat0])
 
     @property
+    def rho_hat(self) -> float:
+        """The adaptive estimate the last torque used (what the log records; nan before)."""
+        return float(self.signal_values[0])
+
+    @property
+    def gamma_bound(self) -> float:
+        """The bound Gamma the last torque used [N m] (nan before)."""
+        return float(self.signal_values[1])
+
+    @property
     def rho_hat_now(self) -> float:
         """The current estimate (advanced past the last torque)."""
         return float(self._state[0])
@@ -204,10 +215,11 @@ class ARC(KernelController):
         assert self.model is not None  # ARC.__init__ refuses anything but a NominalModel
         mass, cor, grav = self.model.terms(o.delta, o.delta_dot)
         obs = o.as_array()
-        c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
+        n = o.n
+        c1, c2, s = np.empty(n), np.empty(n), np.empty(n)
         prm = self.kernel_params()
-        load = np.empty(3)
-        joint_load(0.0, obs[4:7], prm[_NARC:], load)
+        load = np.empty(n)
+        joint_load(0.0, np.asarray(o.delta_dot, dtype=float), prm[_NARC:], load)
         g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
         return c1.tolist(), c2.tolist(), s.tolist(), float(g)
 
@@ -219,25 +231,36 @@ class ARC(KernelController):
 def arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s):  # pragma: no cover - compiled
     """C1, C2 and s into the given arrays; returns the bound factor g (`ARC.parts`)."""
     a = prm[0]
-    r, r_dot = np.empty(3), np.empty(3)
-    acc_ref, vel_ref = np.empty(3), np.empty(3)
-    for k in range(3):
-        r[k] = obs[1 + k] - obs[7 + k]
-        r_dot[k] = obs[4 + k] - obs[10 + k]
-        acc_ref[k] = obs[13 + k] - a * r_dot[k]  # delta_d_ddot - A r_dot
-        vel_ref[k] = obs[10 + k] - a * r[k]  # delta_d_dot - A r
-    for i in range(3):
+    n = c1.shape[0]
+    _, q, q_dot, q_d, q_d_dot, q_d_ddot = observation(obs, n)
+    r, r_dot = np.empty(n), np.empty(n)
+    acc_ref, vel_ref = np.empty(n), np.empty(n)
+    for k in range(n):
+        r[k] = q[k] - q_d[k]
+        r_dot[k] = q_dot[k] - q_d_dot[k]
+        acc_ref[k] = q_d_ddot[k] - a * r_dot[k]  # delta_d_ddot - A r_dot
+        vel_ref[k] = q_d_dot[k] - a * r[k]  # delta_d_dot - A r
+    for i in range(n):
         acc = 0.0
-        for j in range(3):
+        for j in range(n):
             acc += mass[i, j] * acc_ref[j] + cor[i, j] * vel_ref[j]
         c1[i] = acc + grav[i] + load[i]
         c2[i] = -prm[1] * r[i] - prm[2] * r_dot[i]
         s[i] = r_dot[i] + a * r[i]
-    norm_vel = math.sqrt(vel_ref[0] ** 2 + vel_ref[1] ** 2 + vel_ref[2] ** 2)
-    g = math.sqrt(acc_ref[0] ** 2 + acc_ref[1] ** 2 + acc_ref[2] ** 2) + norm_vel + 1.0
+    norm_vel = _norm(vel_ref)
+    g = _norm(acc_ref) + norm_vel + 1.0
     if prm[10] != 0.0:
         g += norm_vel * norm_vel
     return g
+
+
+@kernel
+def _norm(x):  # pragma: no cover - compiled
+    """The Euclidean norm, summed in index order."""
+    total = x[0] ** 2
+    for k in range(1, x.shape[0]):
+        total += x[k] ** 2
+    return math.sqrt(total)
 
 
 @kernel
@@ -257,28 +280,35 @@ def adapt(rho, s_norm, g, dt, prm):  # pragma: no cover - compiled
 @kernel
 def arc_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no cover - compiled
     """C1 + C2 + C3, then rho_hat (``state[0]``) advanced over ``dt``; signals = (rho, Gamma)."""
-    load = np.empty(3)
-    joint_load(0.0, obs[4:7], prm[_NARC:], load)  # the nominal friction and disturbance
-    c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
+    n = tau.shape[0]
+    _, _, q_dot, _, _, _ = observation(obs, n)
+    load = np.empty(n)
+    joint_load(0.0, q_dot, prm[_NARC:], load)  # the nominal friction and disturbance
+    c1, c2, s = np.empty(n), np.empty(n), np.empty(n)
     g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
     rho = state[0]
     gamma_bound = rho * g
     signals[0], signals[1] = rho, gamma_bound
     gain = -prm[3] * gamma_bound * gamma_bound
-    s_norm = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+    s_sq = s[0] * s[0]
+    for k in range(1, n):
+        s_sq += s[k] * s[k]
+    s_norm = math.sqrt(s_sq)
     state[0] = adapt(rho, s_norm, g, dt, prm)
-    for k in range(3):
+    for k in range(n):
         tau[k] = c1[k] + c2[k] + gain * s[k]
 
 
 @kernel
 def nominal_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no cover
     """C1 + C2 only (`NominalControl`); same parameter array as `arc_step`."""
-    load = np.empty(3)
-    joint_load(0.0, obs[4:7], prm[_NARC:], load)
-    c1, c2, s = np.empty(3), np.empty(3), np.empty(3)
+    n = tau.shape[0]
+    _, _, q_dot, _, _, _ = observation(obs, n)
+    load = np.empty(n)
+    joint_load(0.0, q_dot, prm[_NARC:], load)
+    c1, c2, s = np.empty(n), np.empty(n), np.empty(n)
     arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
-    for k in range(3):
+    for k in range(n):
         tau[k] = c1[k] + c2[k]
 
 

@@ -10,16 +10,20 @@ divergence detection, recordings, videos and sweeps:
 
       step(obs, mass, coriolis, gravity, params, state, dt, tau, signals) -> None
 
-  ``obs`` is the (16,) observation array (`OBS_FIELDS`: t, delta, delta_dot, delta_d,
-  delta_d_dot, delta_d_ddot), ``mass`` (3, 3), ``coriolis`` (3, 3) and ``gravity`` (3,) the
-  nominal model's terms at the measured state, ``params`` the controller's read-only float64
+  With n the robot's number of actuated joints (``n = tau.shape[0]``): ``obs`` is the
+  (1 + 5 n,) observation array (`OBS_FIELDS`: t, delta, delta_dot, delta_d, delta_d_dot,
+  delta_d_ddot, each vector n long), ``mass`` (n, n), ``coriolis`` (n, n) and ``gravity`` (n,)
+  the nominal model's terms at the measured state, ``params`` the controller's read-only float64
   array (`KernelController.kernel_params`), ``state`` its float64 state (kept from tick to tick;
   `KernelController.initial_state`), ``dt`` the control period [s]; the step writes the torque
-  into ``tau`` (3,) [N m] and may write ``signals`` (2,): the adaptive estimate rho_hat and the
-  bound Gamma it used (both nan on entry; the log records them). The compiled loop calls the
-  kernel directly, with no Python in between; the Python loop calls the same kernel through
-  `KernelController.compute`, so both loops give the same torques. The built-in `ARC`,
-  `NominalControl` and `PDGravity` are written exactly this way.
+  into ``tau`` (n,) [N m] and may write ``signals``: one value per name of the class's
+  `Controller.signals` (nan on entry; the log records them under those names, e.g. ARC's
+  ``rho_hat`` and ``gamma_bound``). Kernels read the observation through `observation`
+  (``t, q, q_dot, q_d, q_d_dot, q_d_ddot = observation(obs, n)``, views of ``obs``), never by
+  literal offsets. The compiled loop calls the kernel directly, with no Python in between; the
+  Python loop calls the same kernel through `KernelController.compute`, so both loops give the
+  same torques. The built-in `ARC`, `NominalControl` and `PDGravity` are written exactly this
+  way, and run on any robot.
 
 Controllers never touch MuJoCo or a clock: the runner hands them the time, the measured state and
 the reference, and the period ``dt`` they hold the torque over. Saturation and motor dynamics
@@ -41,15 +45,42 @@ from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 import numpy as np
 
 from delta_arc import _validate as v
+from delta_arc._jit import kernel
 from delta_arc.errors import ConfigError, ShapeError
 
 if TYPE_CHECKING:
     from delta_arc.dynamics.nominal import NominalModel
     from delta_arc.dynamics.uncertainty import Uncertainty
 
-#: Layout of the compiled observation array.
+#: Layout of the compiled observation array: the time, then five vectors of n (`obs_offset`).
 OBS_FIELDS = ("t", "delta", "delta_dot", "delta_d", "delta_d_dot", "delta_d_ddot")
+#: Field numbers of `OBS_FIELDS`, for `obs_offset`.
+OBS_T, OBS_Q, OBS_Q_DOT, OBS_Q_D, OBS_Q_D_DOT, OBS_Q_D_DDOT = range(6)
+#: The Delta's observation size (n = 3).
 OBS_SIZE = 16
+
+
+@kernel
+def obs_size(n):  # pragma: no cover - compiled
+    """Length of the observation array for n actuated joints."""
+    return 1 + 5 * n
+
+
+@kernel
+def obs_offset(field, n):  # pragma: no cover - compiled
+    """Where field number ``field`` (``OBS_*``) starts in the observation of n joints."""
+    return 0 if field == OBS_T else 1 + (field - 1) * n
+
+
+@kernel
+def observation(obs, n):  # pragma: no cover - compiled
+    """``(t, q, q_dot, q_d, q_d_dot, q_d_ddot)`` of an observation of n joints (views)."""
+    q, qd = obs_offset(OBS_Q, n), obs_offset(OBS_Q_DOT, n)
+    qr, qrd, qrdd = obs_offset(OBS_Q_D, n), obs_offset(OBS_Q_D_DOT, n), obs_offset(OBS_Q_D_DDOT, n)
+    return (
+        obs[0], obs[q : q + n], obs[qd : qd + n], obs[qr : qr + n], obs[qrd : qrd + n],
+        obs[qrdd : qrdd + n],
+    )  # fmt: skip
 
 
 class Observation(NamedTuple):
@@ -57,11 +88,11 @@ class Observation(NamedTuple):
 
     Attributes:
         t: Time [s].
-        delta: (3,) measured joint angles [rad].
-        delta_dot: (3,) measured joint rates [rad/s].
-        delta_d: (3,) desired angles [rad].
-        delta_d_dot: (3,) desired rates [rad/s].
-        delta_d_ddot: (3,) desired accelerations [rad/s^2].
+        delta: (n,) measured actuated joint positions [rad].
+        delta_dot: (n,) measured rates [rad/s].
+        delta_d: (n,) desired positions [rad].
+        delta_d_dot: (n,) desired rates [rad/s].
+        delta_d_ddot: (n,) desired accelerations [rad/s^2].
     """
 
     t: float
@@ -71,19 +102,26 @@ class Observation(NamedTuple):
     delta_d_dot: np.ndarray
     delta_d_ddot: np.ndarray
 
+    @property
+    def n(self) -> int:
+        """Number of actuated joints."""
+        return int(np.size(self.delta))
+
     def as_array(self) -> np.ndarray:
-        """The (16,) observation array of the compiled protocol (`OBS_FIELDS`).
+        """The (1 + 5 n,) observation array of the compiled protocol (`OBS_FIELDS`).
 
         Raises:
-            ShapeError: For a vector field not of shape (3,).
+            ShapeError: For a vector field not of shape (n,).
         """
-        out = np.empty(OBS_SIZE)
+        n = self.n
+        out = np.empty(obs_size(n))
         out[0] = float(self.t)
         for k, (name, x) in enumerate(zip(self._fields[1:], self[1:], strict=True)):
             arr = np.asarray(x, dtype=float)
-            if arr.shape != (3,):
-                raise ShapeError(f"observation.{name}", arr.shape, (3,))
-            out[1 + 3 * k : 4 + 3 * k] = arr
+            if arr.shape != (n,):
+                raise ShapeError(f"observation.{name}", arr.shape, (n,))
+            start = 1 + k * n
+            out[start : start + n] = arr
         return out
 
 
@@ -113,14 +151,18 @@ class Controller(ABC):
     Args:
         model: The nominal model the controller believes in (may be ``None`` if unused).
 
+    Class attributes:
+        signals: Names of the values the controller reports each tick besides its torque (the
+            log records each under its name; ARC: ``("rho_hat", "gamma_bound")``). None here.
+
     Attributes:
-        rho_hat: The adaptive estimate used in the last torque (nan when not adaptive).
-        gamma_bound: The uncertainty bound Gamma used in the last torque (nan when unused).
+        signal_values: (len(signals),) the values reported with the last torque (nan before).
         info: Extra run metadata (e.g. where a gain came from), merged into the run's summary.
     """
 
     name: ClassVar[str] = "controller"
     Parameters: ClassVar[type] = NoParameters
+    signals: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, model: NominalModel | None = None) -> None:
         from delta_arc.dynamics.nominal import NominalModel
@@ -130,8 +172,7 @@ class Controller(ABC):
                 f"{type(self).__name__}(model)", model, "a NominalModel (e.g. LumpedNominal())"
             )
         self.model = model
-        self.rho_hat = math.nan
-        self.gamma_bound = math.nan
+        self.signal_values = np.full(len(self.signals), math.nan)
         self.info: dict[str, Any] = {}
 
     @classmethod
@@ -143,10 +184,14 @@ class Controller(ABC):
         fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
         return cls(context.model, **fields)  # type: ignore[call-arg]
 
+    @property
+    def n_actuated(self) -> int | None:
+        """The number of joints it controls: its model's (None without a model)."""
+        return None if self.model is None else model_size(self.model)
+
     def reset(self) -> None:
         """Restores the initial internal state (adaptive estimates, ...)."""
-        self.rho_hat = math.nan
-        self.gamma_bound = math.nan
+        self.signal_values = np.full(len(self.signals), math.nan)
 
     def step(self, observation: Observation, dt: float) -> np.ndarray:
         """The torque to hold over the next control period.
@@ -156,22 +201,23 @@ class Controller(ABC):
             dt: The control period the torque is held for [s], > 0.
 
         Returns:
-            (3,) motor torques [N m] (possibly non-finite: the runner reports that as a
+            (n,) motor torques [N m] (possibly non-finite: the runner reports that as a
             divergence).
 
         Raises:
             ConfigError: For ``dt`` not > 0.
-            ShapeError: If `compute` returns anything but three numbers.
+            ShapeError: If `compute` returns anything but one number per joint.
         """
         v.positive("dt", dt)
         tau = np.asarray(self.compute(observation, float(dt)), dtype=float)
-        if tau.shape != (3,):
-            raise ShapeError(f"{type(self).__name__}.compute() result", tau.shape, (3,))
+        n = observation.n
+        if tau.shape != (n,):
+            raise ShapeError(f"{type(self).__name__}.compute() result", tau.shape, (n,))
         return tau
 
     @abstractmethod
     def compute(self, observation: Observation, dt: float) -> np.ndarray:
-        """The torque (see `step`), (3,) [N m]."""
+        """The torque (see `step`), (n,) [N m]."""
 
     def compiled(self) -> CompiledController | None:
         """This controller's compiled form, or ``None`` (then runs use the Python loop)."""
@@ -221,7 +267,7 @@ class KernelController(Controller):
 
     def __init__(self, model: NominalModel | None = None) -> None:
         super().__init__(model)
-        self._signals = np.full(2, math.nan)
+        self._signals = np.full(max(1, len(self.signals)), math.nan)
         self._tau = np.empty(3)
         self._state = np.zeros(1)
 
@@ -250,9 +296,14 @@ class KernelController(Controller):
         )
 
     def sync_state(self, state: np.ndarray, signals: np.ndarray) -> None:
-        """Takes over the state a compiled run left (called by the runner after the run)."""
+        """Takes over the state a compiled run left (called by the runner after the run).
+
+        Args:
+            state: The kernel's state array.
+            signals: (len(signals),) the values reported with the last torque.
+        """
         self._state = np.array(state, dtype=float)
-        self.rho_hat, self.gamma_bound = float(signals[0]), float(signals[1])
+        self.signal_values = np.array(signals[: len(self.signals)], dtype=float)
 
     def compute(self, observation: Observation, dt: float) -> np.ndarray:
         """The nominal terms at the measured state, then the kernel (see the module docstring).
@@ -263,11 +314,14 @@ class KernelController(Controller):
         if not hasattr(self, "_form"):
             self.reset()
         obs = observation.as_array()
+        n = observation.n
+        if self._tau.shape != (n,):
+            self._tau = np.empty(n)
         if self.model is not None:
-            terms = self.model.terms(obs[1:4], obs[4:7])
+            terms = self.model.terms(observation.delta, observation.delta_dot)
             mass, cor, grav = terms.mass_matrix, terms.coriolis, terms.gravity
         else:
-            mass, cor, grav = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3)
+            mass, cor, grav = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
         self._signals[:] = math.nan
         type(self).kernel(
             obs,
@@ -280,5 +334,11 @@ class KernelController(Controller):
             self._tau,
             self._signals,
         )
-        self.rho_hat, self.gamma_bound = float(self._signals[0]), float(self._signals[1])
+        self.signal_values = self._signals[: len(self.signals)].copy()
         return self._tau.copy()
+
+
+def model_size(model: Any) -> int:
+    """The number of actuated joints a nominal model describes (3 for the Delta's models)."""
+    size = getattr(model, "n_actuated", None)
+    return int(size) if size is not None else 3

@@ -8,7 +8,7 @@ import numpy as np
 
 from delta_arc import _validate as v
 from delta_arc._jit import kernel
-from delta_arc.control.base import KernelController
+from delta_arc.control.base import KernelController, observation
 from delta_arc.dynamics.nominal import NominalModel
 from delta_arc.errors import ConfigError
 
@@ -33,8 +33,10 @@ class PDParameters:
 @kernel
 def pd_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no cover - compiled
     """Tau = G - kp r - kd r_dot."""
-    for k in range(3):
-        tau[k] = grav[k] - prm[0] * (obs[1 + k] - obs[7 + k]) - prm[1] * (obs[4 + k] - obs[10 + k])
+    n = tau.shape[0]
+    _, q, q_dot, q_d, q_d_dot, _ = observation(obs, n)
+    for k in range(n):
+        tau[k] = grav[k] - prm[0] * (q[k] - q_d[k]) - prm[1] * (q_dot[k] - q_d_dot[k])
 
 
 class PDGravity(KernelController):

@@ -27,7 +27,7 @@ import numpy as np
 
 from delta_arc import _validate as v
 from delta_arc.dynamics.nominal import PinocchioNominal
-from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.plants.mujoco import DeltaPlant
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import HOME_DELTA

@@ -1,15 +1,20 @@
-"""The paper's uncertainty (section 5.2): varying platform mass, Stribeck friction, disturbance.
+"""The plant's uncertainty (the paper's section 5.2): a varying payload, friction, a disturbance.
 
 Each uncertain quantity is a nominal part (what the controller knows) times ``1 + D * wave(t)``:
 
-- platform mass   ``mo(t)   = mo_bar (1 + Dm  sin(t + phase_m))``
+- payload mass    ``mo(t)   = mo_bar (1 + Dm  sin(t + phase_m))`` on one body
 - normal force    ``Fn_i(t) = Fn_bar (1 + Dfn sin(t + phase_n))``
-- disturbance     ``Fe_i(t) = Fe_bar_i (1 + Dfe cos(2 t + phase_e))``
+- disturbance     ``Fe_i(t) = Fe_bar_i (1 + Dfe cos(2 t + phase_e))``, one per actuated joint
 
 The bounds Dm, Dfn, Dfe are the paper's figure 6-8 axes (0.8 in its scenario). With all bounds 0
 the plant is the nominal one: it still has the nominal friction and the nominal disturbance, which
 the controller's C1 cancels. Fe enters eq. 3 as a generalized force on the actuated joints (the
 paper-notes reading); friction (eq. 4) acts on the active joints, sgn(0) = 0.
+
+Any robot: the disturbance has one entry per actuated joint (its length is the robot's
+``n_actuated``), the Stribeck law acts on each actuated joint, and the payload is the body named
+``payload_body`` (``None``: the robot's own choice, the Delta's platform). `Uncertainty.none`
+is a plant without any of it. The defaults are the Delta paper's values.
 """
 
 from __future__ import annotations
@@ -22,7 +27,6 @@ import numpy as np
 from delta_arc import _validate as v
 from delta_arc._jit import kernel
 from delta_arc.errors import ConfigError
-from delta_arc.robot.geometry import vec3
 
 
 @dataclass(frozen=True)
@@ -81,13 +85,15 @@ class Uncertainty:
         dfe: Bound Dfe on the relative disturbance variation [-], >= 0.
         platform_mass: Nominal platform mass mo_bar [kg].
         normal_force: Nominal normal force Fn_bar [N].
-        disturbance: Nominal disturbance Fe_bar per arm [N m].
+        disturbance: Nominal disturbance Fe_bar per actuated joint [N m] (its length is n).
         friction_on: Whether the plant has joint friction at all (nominal part included).
         disturbance_on: Whether the plant has the disturbance at all (nominal part included).
         phase_m: Phase of the mass wave [rad].
         phase_n: Phase of the normal-force wave [rad].
         phase_e: Phase of the disturbance wave [rad].
-        friction: The Stribeck law's constants.
+        friction: The Stribeck law's constants (the same law on every actuated joint).
+        payload_body: The body whose mass varies (``None``: the robot's payload body, the
+            Delta's platform).
     """
 
     dm: float = 0.8
@@ -95,13 +101,14 @@ class Uncertainty:
     dfe: float = 0.8
     platform_mass: float = 0.3
     normal_force: float = 15.0
-    disturbance: tuple[float, float, float] = (2.0, 4.0, 6.0)
+    disturbance: tuple[float, ...] = (2.0, 4.0, 6.0)
     friction_on: bool = True
     disturbance_on: bool = True
     phase_m: float = 0.0
     phase_n: float = 0.0
     phase_e: float = 0.0
     friction: StribeckFriction = StribeckFriction()
+    payload_body: str | None = None
 
     def __post_init__(self) -> None:
         dm = v.non_negative("uncertainty.dm", self.dm)
@@ -111,9 +118,19 @@ class Uncertainty:
         v.non_negative("uncertainty.dfe", self.dfe)
         v.positive("uncertainty.platform_mass", self.platform_mass)
         v.non_negative("uncertainty.normal_force", self.normal_force)
-        object.__setattr__(
-            self, "disturbance", tuple(v.vector("uncertainty.disturbance", self.disturbance))
-        )
+        fe = np.asarray(self.disturbance, dtype=float)
+        if fe.ndim != 1 or fe.size < 1:
+            raise ConfigError(
+                "uncertainty.disturbance", self.disturbance, "one number per actuated joint"
+            )
+        fe = v.vector("uncertainty.disturbance", fe, fe.size)
+        object.__setattr__(self, "disturbance", tuple(float(x) for x in fe))
+        if self.payload_body is not None and not (
+            isinstance(self.payload_body, str) and self.payload_body
+        ):
+            raise ConfigError(
+                "uncertainty.payload_body", self.payload_body, "the name of a body of the model"
+            )
         for name in ("phase_m", "phase_n", "phase_e"):
             v.finite(f"uncertainty.{name}", getattr(self, name))
 
@@ -121,6 +138,22 @@ class Uncertainty:
     def off(cls, **overrides) -> Uncertainty:
         """The nominal plant: every bound 0 (nominal friction and disturbance still present)."""
         return cls(**{"dm": 0.0, "dfn": 0.0, "dfe": 0.0, **overrides})
+
+    @classmethod
+    def none(cls, n: int) -> Uncertainty:
+        """No uncertainty at all on a robot of ``n`` actuated joints.
+
+        No payload variation, no friction, no disturbance.
+        """
+        return cls(
+            dm=0.0, dfn=0.0, dfe=0.0, disturbance=(0.0,) * int(n), friction_on=False,
+            disturbance_on=False,
+        )  # fmt: skip
+
+    @property
+    def n(self) -> int:
+        """Number of actuated joints the disturbance is given for."""
+        return len(self.disturbance)
 
     # --- time signals ----------------------------------------------------------------------------
 
@@ -139,13 +172,13 @@ class Uncertainty:
         return self.normal_force * (1.0 + self.dfn * math.sin(t + self.phase_n))
 
     def disturbance_at(self, t: float) -> np.ndarray:
-        """Fe(t) (3,) [N m]; zeros when the disturbance is off."""
+        """Fe(t) (n,) [N m]; zeros when the disturbance is off."""
         if not self.disturbance_on:
-            return np.zeros(3)
+            return np.zeros(self.n)
         return np.asarray(self.disturbance) * (1.0 + self.dfe * math.cos(2.0 * t + self.phase_e))
 
     def joint_load(self, t: float, delta_dot: np.ndarray) -> np.ndarray:
-        """Fe(t) + Mf(delta_dot, t): what eq. 3 adds to the left-hand side [N m], (3,)."""
+        """Fe(t) + Mf(delta_dot, t): what eq. 3 adds to the left-hand side [N m], (n,)."""
         load = self.disturbance_at(t)
         if self.friction_on:
             load = load + self.friction.torque(delta_dot, self.normal_force_at(t))
@@ -153,9 +186,15 @@ class Uncertainty:
 
     def joint_load_floats(self, t: float, rates) -> list[float]:
         """`joint_load` for one state in plain floats (the compiled kernel `joint_load`)."""
-        out = np.empty(3)
-        joint_load(float(t), vec3("rates", rates), self.params, out)
+        out = np.empty(self.n)
+        joint_load(float(t), v.vector("rates", rates, self.n), self.params, out)
         return out.tolist()
+
+    def signals(self, t: float) -> tuple[float, float, np.ndarray]:
+        """``(mo(t), Fn(t), Fe(t))`` through the compiled kernel the plants log them with."""
+        out = np.empty(3 + self.n)
+        uncertainty_signals(float(t), self.params, out[0:1], out[1:2], out[3:])
+        return float(out[0]), float(out[1]), out[3:]
 
     @property
     def params(self) -> np.ndarray:
@@ -179,86 +218,114 @@ class Uncertainty:
             friction_on=self.friction_on,
             disturbance_on=self.disturbance_on,
             friction=self.friction,
+            payload_body=self.payload_body,
         )
 
 
 # --- compiled kernels -----------------------------------------------------------------------------
 
-#: Layout of the uncertainty array (`uncertainty_params`).
-UNCERTAINTY_FIELDS = (
-    "disturbance_on", "dfe", "phase_e", "fe0", "fe1", "fe2",
+#: Layout of the uncertainty array (`uncertainty_params`): these scalars, then Fe_bar (n,).
+UNCERTAINTY_SCALARS = (
+    "disturbance_on", "dfe", "phase_e",
     "friction_on", "normal_force", "dfn", "phase_n",
     "mu_d", "mu_s", "mu_v", "stribeck_velocity", "friction_arm",
     "dm", "platform_mass", "phase_m",
 )  # fmt: skip
+# Named offsets of the layout, for the kernels.
+U_DISTURBANCE_ON, U_DFE, U_PHASE_E = 0, 1, 2
+U_FRICTION_ON, U_NORMAL_FORCE, U_DFN, U_PHASE_N = 3, 4, 5, 6
+U_MU_D, U_MU_S, U_MU_V, U_STRIBECK_VELOCITY, U_FRICTION_ARM = 7, 8, 9, 10, 11
+U_DM, U_PLATFORM_MASS, U_PHASE_M = 12, 13, 14
+U_FE = len(UNCERTAINTY_SCALARS)  # Fe_bar_0 .. Fe_bar_{n-1}
+
+
+def uncertainty_fields(n: int) -> tuple[str, ...]:
+    """The names of the array's entries for ``n`` actuated joints."""
+    return UNCERTAINTY_SCALARS + tuple(f"fe{k}" for k in range(n))
+
+
+#: The Delta's layout (three actuated joints).
+UNCERTAINTY_FIELDS = uncertainty_fields(3)
 
 
 def uncertainty_params(u) -> np.ndarray:
-    """The `UNCERTAINTY_FIELDS` array of an `Uncertainty`."""
+    """The `uncertainty_fields` array of an `Uncertainty`."""
     f = u.friction
-    return np.array(
-        [
-            float(u.disturbance_on),
-            u.dfe,
-            u.phase_e,
-            *u.disturbance,
-            float(u.friction_on),
-            u.normal_force,
-            u.dfn,
-            u.phase_n,
-            f.mu_d,
-            f.mu_s,
-            f.mu_v,
-            f.stribeck_velocity,
-            f.friction_arm,
-            u.dm,
-            u.platform_mass,
-            u.phase_m,
-        ],
-        dtype=float,
-    )
+    values = {
+        "disturbance_on": float(u.disturbance_on), "dfe": u.dfe, "phase_e": u.phase_e,
+        "friction_on": float(u.friction_on), "normal_force": u.normal_force, "dfn": u.dfn,
+        "phase_n": u.phase_n, "mu_d": f.mu_d, "mu_s": f.mu_s, "mu_v": f.mu_v,
+        "stribeck_velocity": f.stribeck_velocity, "friction_arm": f.friction_arm, "dm": u.dm,
+        "platform_mass": u.platform_mass, "phase_m": u.phase_m,
+    }  # fmt: skip
+    return np.array([values[k] for k in UNCERTAINTY_SCALARS] + list(u.disturbance), dtype=float)
 
 
 @kernel
 def joint_load(t, rates, u, out):  # pragma: no cover - compiled
-    """Fe(t) + Mf(delta_dot, t) on the active joints into ``out`` (3,) [N m]."""
-    if u[0] != 0.0:
-        scale = 1.0 + u[1] * math.cos(2.0 * t + u[2])
-        for k in range(3):
-            out[k] = u[3 + k] * scale
+    """Fe(t) + Mf(delta_dot, t) on the n actuated joints into ``out`` (n,) [N m]."""
+    n = out.shape[0]
+    if u[U_DISTURBANCE_ON] != 0.0:
+        scale = 1.0 + u[U_DFE] * math.cos(2.0 * t + u[U_PHASE_E])
+        for k in range(n):
+            out[k] = u[U_FE + k] * scale
     else:
-        for k in range(3):
+        for k in range(n):
             out[k] = 0.0
-    if u[6] != 0.0:
-        fn = u[7] * (1.0 + u[8] * math.sin(t + u[9]))
-        coulomb, static = u[10] * fn, u[11] * fn
-        inv_vs = 1.0 / u[13]
-        for k in range(3):
+    if u[U_FRICTION_ON] != 0.0:
+        fn = u[U_NORMAL_FORCE] * (1.0 + u[U_DFN] * math.sin(t + u[U_PHASE_N]))
+        coulomb, static = u[U_MU_D] * fn, u[U_MU_S] * fn
+        inv_vs = 1.0 / u[U_STRIBECK_VELOCITY]
+        for k in range(n):
             rate = rates[k]
             if rate != 0.0:
                 x = rate * inv_vs
                 level = coulomb + (static - coulomb) * math.exp(-x * x)
-                out[k] += (math.copysign(level, rate) + u[12] * rate) * u[14]
+                out[k] += (math.copysign(level, rate) + u[U_MU_V] * rate) * u[U_FRICTION_ARM]
+
+
+@kernel
+def uncertainty_signals(t, u, mass, normal_force, disturbance):  # pragma: no cover - compiled
+    """The log's signals mo(t), Fn(t) and Fe(t).
+
+    Into ``mass[0]``, ``normal_force[0]`` and ``disturbance`` (n,): the values
+    `Uncertainty.platform_mass_at`, ``normal_force_at`` and ``disturbance_at`` give.
+    """
+    mass[0] = u[U_PLATFORM_MASS] * (1.0 + u[U_DM] * math.sin(t + u[U_PHASE_M]))
+    if u[U_FRICTION_ON] != 0.0:
+        normal_force[0] = u[U_NORMAL_FORCE] * (1.0 + u[U_DFN] * math.sin(t + u[U_PHASE_N]))
+    else:
+        normal_force[0] = 0.0
+    n = disturbance.shape[0]
+    if u[U_DISTURBANCE_ON] != 0.0:
+        scale = 1.0 + u[U_DFE] * math.cos(2.0 * t + u[U_PHASE_E])
+        for k in range(n):
+            disturbance[k] = u[U_FE + k] * scale
+    else:
+        for k in range(n):
+            disturbance[k] = 0.0
 
 
 @kernel
 def apply_uncertainty(
-    t, qvel, dadr, u, platform, mass0, inertia0, body_mass, body_inertia, qfrc_applied
+    t, qvel, dadr, u, payload, mass0, inertia0, body_mass, body_inertia, qfrc_applied
 ):  # pragma: no cover - compiled
     """One physics step's uncertainty on a MuJoCo model/data: mo(t) and -(Fe + Mf) on the joints.
 
-    The platform body's mass becomes ``mass0 + mo_bar (1 + Dm sin(t + phase_m) - 1)`` with its
-    inertia scaled alike (only when Dm != 0); ``qfrc_applied`` at the active dofs gets the load.
+    The payload body's mass becomes ``mass0 + mo_bar (1 + Dm sin(t + phase_m) - 1)`` with its
+    inertia scaled alike (only when Dm != 0); ``qfrc_applied`` at the actuated dofs ``dadr``
+    (n,) gets the load.
     """
-    if u[15] != 0.0:
-        mass = mass0 + u[16] * ((1.0 + u[15] * math.sin(t + u[17])) - 1.0)
-        body_mass[platform] = mass
+    if u[U_DM] != 0.0:
+        mass = mass0 + u[U_PLATFORM_MASS] * ((1.0 + u[U_DM] * math.sin(t + u[U_PHASE_M])) - 1.0)
+        body_mass[payload] = mass
         for j in range(3):
-            body_inertia[platform, j] = inertia0[j] * (mass / mass0)
-    rates = np.empty(3)
-    for k in range(3):
+            body_inertia[payload, j] = inertia0[j] * (mass / mass0)
+    n = dadr.shape[0]
+    rates = np.empty(n)
+    for k in range(n):
         rates[k] = qvel[dadr[k]]
-    load = np.empty(3)
+    load = np.empty(n)
     joint_load(t, rates, u, load)
-    for k in range(3):
+    for k in range(n):
         qfrc_applied[dadr[k]] = -load[k]

@@ -11,7 +11,7 @@ compiled kernel `actuate`, after the saturation at ``torque_limit`` (the logged 
    `Actuation.draw` from ``run.seed``, so both loops apply the same numbers).
 
 The result is the logged ``tau_applied``. With both off (the default) it is the command, bit for
-bit.
+bit. Each of the robot's n actuated joints has its own motor with these settings.
 """
 
 from __future__ import annotations
@@ -32,21 +32,22 @@ def actuate(tau, noise, ap, state, applied):  # pragma: no cover - compiled
     """One tick of the motors: the torque held over the period for the command.
 
     Args:
-        tau: (3,) commanded (saturated) torque [N m].
-        noise: (3,) standard normal draws for this tick.
+        tau: (n,) commanded (saturated) torque [N m].
+        noise: (n,) standard normal draws for this tick.
         ap: The parameter array (`ACTUATE_PARAM_FIELDS`).
-        state: (4,) the motor torques at the end of the last period [N m] and a started flag,
-            updated.
-        applied: (3,) out: the torque held over the period [N m].
+        state: (n + 1,) the motor torques at the end of the last period [N m] and a started
+            flag, updated.
+        applied: (n,) out: the torque held over the period [N m].
     """
+    n = tau.shape[0]
     if ap[0] == 0.0:  # the ideal motor
-        for j in range(3):
+        for j in range(n):
             applied[j] = tau[j]
         return
     decay, mean_factor, std = ap[1], ap[2], ap[3]
     lag = decay < 1.0
-    started = state[3] != 0.0
-    for j in range(3):
+    started = state[n] != 0.0
+    for j in range(n):
         u = tau[j]
         y = u
         if lag:
@@ -59,7 +60,7 @@ def actuate(tau, noise, ap, state, applied):  # pragma: no cover - compiled
         if std > 0.0:
             y += std * noise[j]
         applied[j] = y
-    state[3] = 1.0
+    state[n] = 1.0
 
 
 class Actuation:
@@ -69,10 +70,14 @@ class Actuation:
         settings: The ``[actuation]`` section.
         control_dt: The control period [s].
         seed: ``run.seed`` (the noise stream is its own).
+        n: Number of actuated joints (motors).
     """
 
-    def __init__(self, settings: ActuationSettings, control_dt: float, seed: int) -> None:
+    def __init__(
+        self, settings: ActuationSettings, control_dt: float, seed: int, n: int = 3
+    ) -> None:
         self.settings = settings
+        self.n = int(n)
         self.control_dt = float(control_dt)
         self.seed = int(seed)
         self.limit = settings.torque_limit or math.inf
@@ -86,7 +91,7 @@ class Actuation:
         )
         params.setflags(write=False)
         self.params = params
-        self._noise = np.zeros((0, 3))
+        self._noise = np.zeros((0, self.n))
         self.reset()
 
     @property
@@ -96,20 +101,20 @@ class Actuation:
 
     def reset(self) -> None:
         """Restores the motors' initial state and restarts the noise stream."""
-        self.state = np.zeros(4)
+        self.state = np.zeros(self.n + 1)
         self._rng = np.random.default_rng([self.seed, 2])
 
-    def draw(self, n: int) -> np.ndarray:
-        """(n, 3) standard normal draws for the next n ticks (zeros, undrawn, without noise)."""
+    def draw(self, ticks: int) -> np.ndarray:
+        """(ticks, n) standard normal draws for the next ticks (zeros, undrawn, without noise)."""
         if self.settings.torque_noise_std > 0:
-            return self._rng.standard_normal((n, 3))
-        if self._noise.shape[0] < n:
-            self._noise = np.zeros((n, 3))
-        return self._noise[:n]
+            return self._rng.standard_normal((ticks, self.n))
+        if self._noise.shape[0] < ticks:
+            self._noise = np.zeros((ticks, self.n))
+        return self._noise[:ticks]
 
     def apply(self, tau: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        """One tick in Python (the same kernel the compiled loop calls): (3,) applied [N m]."""
-        applied = np.empty(3)
+        """One tick in Python (the same kernel the compiled loop calls): (n,) applied [N m]."""
+        applied = np.empty(self.n)
         actuate(tau, noise, self.params, self.state, applied)
         return applied
 

@@ -1,30 +1,34 @@
 """The log of one closed-loop run: arrays at the control rate, saved as ``log.npz``.
 
-Every channel has one row per control tick. Shapes (T ticks, nq MuJoCo position coordinates):
+Every channel has one row per control tick. Shapes (T ticks, n actuated joints, nq MuJoCo
+position coordinates; the Delta's n is 3):
 
 =====================  ========  ====================================================
 channel                shape     meaning [unit]
 =====================  ========  ====================================================
 t                      (T,)      tick time [s]
-delta                  (T, 3)    active joint angles [rad] (the true ones)
-delta_dot              (T, 3)    active joint rates [rad/s] (the true ones)
-delta_meas             (T, 3)    angles the controller saw (``[sensing]``) [rad]
-delta_dot_meas         (T, 3)    rates the controller saw [rad/s]
-delta_d                (T, 3)    desired angles [rad]
-delta_d_dot            (T, 3)    desired rates [rad/s]
-delta_d_ddot           (T, 3)    desired accelerations [rad/s^2]
-tau                    (T, 3)    commanded torques (after ``actuation.torque_limit``) [N m]
-tau_applied            (T, 3)    torques the motors held over the next period [N m]
-rho_hat                (T,)      adaptive estimate rho_hat [-]
-gamma_bound            (T,)      uncertainty bound Gamma(rho_hat, ...) [N m]
-platform_pos           (T, 3)    platform centre [m]
-platform_pos_d         (T, 3)    desired platform centre [m]
+delta                  (T, n)    active joint angles [rad] (the true ones)
+delta_dot              (T, n)    active joint rates [rad/s] (the true ones)
+delta_meas             (T, n)    angles the controller saw (``[sensing]``) [rad]
+delta_dot_meas         (T, n)    rates the controller saw [rad/s]
+delta_d                (T, n)    desired angles [rad]
+delta_d_dot            (T, n)    desired rates [rad/s]
+delta_d_ddot           (T, n)    desired accelerations [rad/s^2]
+tau                    (T, n)    commanded torques (after ``actuation.torque_limit``) [N m]
+tau_applied            (T, n)    torques the motors held over the next period [N m]
+rho_hat                (T,)      ARC's adaptive estimate rho_hat [-] (nan for other controllers)
+gamma_bound            (T,)      ARC's uncertainty bound Gamma(rho_hat, ...) [N m] (nan likewise)
+platform_pos           (T, 3)    end effector (the Delta's platform centre) [m]
+platform_pos_d         (T, 3)    desired end effector [m]
 loop_closure_error     (T,)      largest rod-end / anchor distance [m] (0 for ``ode``)
 platform_mass          (T,)      payload mo(t) in the plant [kg]
 normal_force           (T,)      friction normal force Fn(t) [N]
-disturbance            (T, 3)    disturbance Fe(t) [N m]
+disturbance            (T, n)    disturbance Fe(t) [N m]
 qpos                   (T, nq)   MuJoCo qpos of the robot (closed-form for ``ode``)
 =====================  ========  ====================================================
+
+A controller's other signals (`delta_arc.Controller.signals`) add one (T,) channel each, under
+their names.
 
 ``meta`` holds the run's parameters (JSON-serialisable) and is saved alongside. A log written
 before the sensing and actuation stages existed (no ``delta_meas``, ``delta_dot_meas``,
@@ -56,15 +60,15 @@ import numpy as np
 
 from delta_arc.errors import DeltaArcError, InputFileError, OutputError
 
-#: channel -> trailing shape (``"nq"`` for the MuJoCo qpos width).
+#: channel -> trailing shape (``"n"`` for the actuated joints, ``"nq"`` for the qpos width).
 CHANNELS: dict[str, tuple] = {
     "t": (),
-    "delta": (3,),
-    "delta_dot": (3,),
-    "delta_d": (3,),
-    "delta_d_dot": (3,),
-    "delta_d_ddot": (3,),
-    "tau": (3,),
+    "delta": ("n",),
+    "delta_dot": ("n",),
+    "delta_d": ("n",),
+    "delta_d_dot": ("n",),
+    "delta_d_ddot": ("n",),
+    "tau": ("n",),
     "rho_hat": (),
     "gamma_bound": (),
     "platform_pos": (3,),
@@ -72,12 +76,22 @@ CHANNELS: dict[str, tuple] = {
     "loop_closure_error": (),
     "platform_mass": (),
     "normal_force": (),
-    "disturbance": (3,),
+    "disturbance": ("n",),
     "qpos": ("nq",),
-    "delta_meas": (3,),
-    "delta_dot_meas": (3,),
-    "tau_applied": (3,),
+    "delta_meas": ("n",),
+    "delta_dot_meas": ("n",),
+    "tau_applied": ("n",),
 }
+
+
+def channel_shapes(nq: int, n: int = 3, signals: tuple[str, ...] = ()) -> dict[str, tuple]:
+    """Channel -> trailing shape of a log: `CHANNELS` sized, plus a channel per extra signal."""
+    sizes = {"nq": nq, "n": n}
+    shapes = {name: tuple(sizes.get(s, s) for s in shape) for name, shape in CHANNELS.items()}
+    shapes.update({name: () for name in signals if name not in shapes})
+    return shapes
+
+
 #: Channels a log from before the sensing / actuation stages lacks -> the ideal stage's value.
 IDEAL_STAGE_CHANNELS = {"delta_meas": "delta", "delta_dot_meas": "delta_dot", "tau_applied": "tau"}
 
@@ -97,12 +111,15 @@ class RunLog:
     meta: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def allocate(cls, capacity: int, nq: int, meta: dict[str, Any] | None = None) -> RunLog:
-        """An empty log for up to ``capacity`` ticks."""
-        arrays = {}
-        for name, shape in CHANNELS.items():
-            trailing = tuple(nq if s == "nq" else s for s in shape)
-            arrays[name] = np.full((capacity, *trailing), np.nan)
+    def allocate(
+        cls, capacity: int, nq: int, meta: dict[str, Any] | None = None, n: int = 3,
+        signals: tuple[str, ...] = (),
+    ) -> RunLog:  # fmt: skip
+        """An empty log for up to ``capacity`` ticks (`channel_shapes`)."""
+        arrays = {
+            name: np.full((capacity, *trailing), np.nan)
+            for name, trailing in channel_shapes(nq, n, signals).items()
+        }
         return cls(arrays=arrays, meta=dict(meta or {}))
 
     @classmethod
@@ -112,7 +129,7 @@ class RunLog:
         """One log of consecutive blocks (an empty one for no blocks)."""
         if not blocks:
             return cls.allocate(0, nq, meta)
-        arrays = {name: np.concatenate([b[name] for b in blocks]) for name in CHANNELS}
+        arrays = {name: np.concatenate([b[name] for b in blocks]) for name in blocks[0].arrays}
         return cls(arrays=arrays, size=len(arrays["t"]), meta=dict(meta or {}))
 
     def every(self, n: int, offset: int = 0) -> RunLog:
@@ -207,7 +224,7 @@ class RunLog:
                         f"not a delta_arc run log (missing {', '.join(missing) or 'meta'})",
                         "give a log.npz written by delta-arc simulate",
                     )
-                arrays = {name: npz[name] for name in CHANNELS if name in npz.files}
+                arrays = {name: npz[name] for name in npz.files if name != "meta_json"}
                 meta = json.loads(str(npz["meta_json"]))
                 _fill_ideal_stages(arrays)
         except DeltaArcError:
@@ -245,15 +262,20 @@ class LogBuffer:
         capacity: The most rows it will take.
         nq: Width of ``qpos``.
         meta: The log's ``meta``.
+        n: Number of actuated joints.
+        signals: The controller's signals (a channel for each not in `CHANNELS`).
     """
 
-    def __init__(self, capacity: int, nq: int, meta: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, capacity: int, nq: int, meta: dict[str, Any] | None = None, n: int = 3,
+        signals: tuple[str, ...] = (),
+    ) -> None:  # fmt: skip
         self.capacity = int(capacity)
         self.size = 0
         self.meta = dict(meta or {})
         self._arrays = {
-            name: np.empty((self.capacity, *(nq if s == "nq" else s for s in shape)))
-            for name, shape in CHANNELS.items()
+            name: np.empty((self.capacity, *shape))
+            for name, shape in channel_shapes(nq, n, signals).items()
         }
 
     def append(self, block: RunLog) -> None:
@@ -291,9 +313,9 @@ def stream_path(log_path: str | Path) -> Path:
     return log_path.with_name(log_path.name.removesuffix(".npz") + ".stream")
 
 
-def bytes_per_tick(nq: int) -> int:
+def bytes_per_tick(nq: int, n: int = 3) -> int:
     """Bytes one logged tick takes in the stream (and uncompressed in the npz)."""
-    width = sum(math.prod(nq if s == "nq" else s for s in shape) for shape in CHANNELS.values())
+    width = sum(math.prod(shape) for shape in channel_shapes(nq, n).values())
     return width * _DTYPE.itemsize
 
 
@@ -369,7 +391,7 @@ class LogWriter:
         missing = [c for c in CHANNELS if c not in block.arrays]
         if missing:
             raise DeltaArcError(f"{self.path}: block lacks channels {', '.join(missing)}")
-        self._trailing = {name: tuple(block.arrays[name].shape[1:]) for name in CHANNELS}
+        self._trailing = {name: tuple(a.shape[1:]) for name, a in block.arrays.items()}
         header = {"dtype": _DTYPE.str, "channels": {k: list(v) for k, v in self._trailing.items()}}
         self.meta.update({k: v for k, v in block.meta.items() if k != "summary"})  # the run's
         try:
@@ -377,7 +399,7 @@ class LogWriter:
             _write_json(self.stream / _STREAM_HEADER, header)
             self._files = {
                 name: open(self.stream / f"{name}.f8", "ab", buffering=0)  # noqa: SIM115
-                for name in CHANNELS
+                for name in self._trailing
             }
         except OSError as exc:
             raise OutputError(self.stream, f"cannot write the log ({_os_reason(exc)})") from None
@@ -401,9 +423,7 @@ class LogWriter:
             f.close()
         if summary is not None:
             self.meta["summary"] = summary
-        trailing = self._trailing or {
-            name: tuple(0 if s == "nq" else s for s in shape) for name, shape in CHANNELS.items()
-        }
+        trailing = self._trailing or channel_shapes(0)
         tmp = _unique_tmp(self.path)
         try:
             with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
@@ -450,13 +470,13 @@ def _load_stream(stream: Path) -> RunLog:
         header_path = stream / _STREAM_HEADER
         if header_path.is_file():
             header = json.loads(header_path.read_text())
-            trailing = {name: tuple(header["channels"][name]) for name in CHANNELS}
+            trailing = {name: tuple(shape) for name, shape in header["channels"].items()}
             dtype = np.dtype(header["dtype"])
         else:  # killed before the first block
-            trailing = {n: tuple(0 if s == "nq" else s for s in sh) for n, sh in CHANNELS.items()}
+            trailing = channel_shapes(0)
             dtype = _DTYPE
         widths = {name: math.prod(shape) for name, shape in trailing.items()}
-        files = {name: stream / f"{name}.f8" for name in CHANNELS}
+        files = {name: stream / f"{name}.f8" for name in trailing}
         rows = (
             min(
                 (files[n].stat().st_size // (w * dtype.itemsize) if files[n].is_file() else 0)

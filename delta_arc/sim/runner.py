@@ -6,20 +6,24 @@ for a torque, saturates it and passes it through the actuation stage (`delta_arc
 motor lag, torque noise), and holds the applied torque (zero-order hold) over
 ``n_substeps = control_dt / physics_dt`` physics steps, a whole number or the scenario is
 refused. Both stages are ideal by default (the exact state, the exact torque); their noise is
-drawn per block from ``run.seed``. The MuJoCo plant applies the
-uncertainty at every physics step. A run goes in blocks of ticks: the trajectory is sampled for
-the block, the block runs, its rows go to the sinks (the streamed log, the recording, a viewer)
-and to the running metrics, so memory does not grow with the duration.
+drawn per block from ``run.seed``. The plant (`delta_arc.dynamics.plants.Plant`: MuJoCo, or the
+rigid ``ode`` reference) applies the uncertainty at every physics step; the runner drives every
+plant through that protocol alone. Everything is sized by the plant's ``n_actuated``. A run
+goes in blocks of ticks: the trajectory is sampled for the block, the block runs, its rows go
+to the sinks (the streamed log, the recording, a viewer) and to the running metrics, so memory
+does not grow with the duration.
 
 Two loops, chosen by ``run.loop``:
 
 - ``compiled``: each block is one compiled call (`delta_arc.sim.compiled_loop`) composed from the
-  components' compiled forms: the controller's ``step``, the nominal model's ``terms``, the
-  plant's arrays and MuJoCo's ``mj_step``. No Python runs between ticks. ``auto`` (the default)
-  picks it whenever every component has a compiled form, built-in or the user's.
+  components' compiled forms: the controller's ``step``, the nominal model's ``terms`` and the
+  plant's kernels (for MuJoCo: its arrays and ``mj_step``). No Python runs between ticks.
+  ``auto`` (the default) picks it whenever every component has a compiled form, built-in or the
+  user's.
 - ``python``: the runner's own loop calling the Python objects: any controller (a user's pure
-  Python one), Pinocchio itself, and the ``ode`` plant. It is the reference the compiled loop is
-  tested against (same log, bit for bit, for the kernels both execute).
+  Python one), Pinocchio itself, and a plant without a compiled form (the ``ode`` plant). It is
+  the reference the compiled loop is tested against (same log, bit for bit, for the kernels both
+  execute).
 
 A run that diverges (non-finite state, joint speed or loop-closure error past its limit, a torque
 past ``run.max_torque``, the state leaving the workspace) stops with `SimulationDiverged` naming
@@ -38,10 +42,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from delta_arc import status
 from delta_arc.control import BuildContext, Controller, Observation
+from delta_arc.control.base import model_size
 from delta_arc.dynamics.nominal import LumpedNominal, NominalModel, PinocchioNominal
-from delta_arc.dynamics.ode import OdePlant
-from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.plants import base as plants
+from delta_arc.dynamics.plants.base import Plant
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.errors import (
     ConfigError,
@@ -50,7 +56,6 @@ from delta_arc.errors import (
     ModelError,
     SimulationDiverged,
 )
-from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import DeltaGeometry
 from delta_arc.sim import compiled_loop as cl
 from delta_arc.sim.actuation import Actuation
@@ -110,18 +115,39 @@ def build_controller(
     return controller
 
 
+def _mujoco_plant(variant: str):
+    def build(scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry) -> Plant:
+        from delta_arc.dynamics.plants.mujoco import DeltaPlant
+
+        plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
+        plant.physics_dt = scenario.run.physics_dt
+        return plant
+
+    return build
+
+
+def _ode_plant(scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry) -> Plant:
+    from delta_arc.dynamics.plants.ode import OdePlant
+
+    run = scenario.run
+    return OdePlant(
+        uncertainty, geometry, rtol=run.ode_rtol, model=run.ode_model, period=run.control_dt
+    )
+
+
+#: ``run.plant`` -> how to build it: ``build(scenario, uncertainty, geometry) -> Plant``.
+PLANTS: dict[str, Callable[[Scenario, Uncertainty, DeltaGeometry], Plant]] = {
+    "mujoco": _mujoco_plant("distributed"),
+    "mujoco-lumped": _mujoco_plant("lumped"),
+    "ode": _ode_plant,
+}
+
+
 def build_plant(
     scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry | None = None
-) -> DeltaPlant | OdePlant:
-    """The plant named by ``run.plant``, its physics timestep set from the scenario."""
-    geometry = geometry or scenario.robot()
-    run = scenario.run
-    if run.plant == "ode":
-        return OdePlant(uncertainty, geometry, rtol=run.ode_rtol, model=run.ode_model)
-    variant = "lumped" if run.plant == "mujoco-lumped" else "distributed"
-    plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
-    plant.model.opt.timestep = run.physics_dt
-    return plant
+) -> Plant:
+    """The plant named by ``run.plant`` (`PLANTS`), its physics timestep set from the scenario."""
+    return PLANTS[scenario.run.plant](scenario, uncertainty, geometry or scenario.robot())
 
 
 # --- results -------------------------------------------------------------------------------------
@@ -361,8 +387,6 @@ class _Run:
         self.record_qpos = record_qpos
         rs = self.rs = scenario.run
         self.geometry = scenario.robot()
-        self.ode = rs.plant == "ode"
-        self.substeps = 1 if self.ode else rs.substeps()
         self.dt = rs.control_dt
         self.ticks = int(math.floor(rs.duration / self.dt + 1e-9))
         self.log_every = rs.log_every()
@@ -380,30 +404,60 @@ class _Run:
                 "a nominal model of the scenario's robot",
                 f"it describes {self.model.geometry}, the plant {self.geometry}",
             )
-        self.plant: Any = build_plant(scenario, self.uncertainty, self.geometry)
-        self.nq = self.plant.model.nq if not self.ode else _robot_nq(self.geometry)
-        self.sensing = Sensing(scenario.sensing, self.dt, rs.seed)
-        self.actuation = Actuation(scenario.actuation, self.dt, rs.seed)
+        self.plant: Plant = build_plant(scenario, self.uncertainty, self.geometry)
+        self.n = self.plant.n_actuated
+        self._check_sizes()
+        self.substeps = self.plant.steps_per_period(self.dt)
+        self.nq = self.plant.nq
+        self.signals = tuple(controller.signals)
+        self.layout = cl.row_layout(self.n, len(self.signals))
+        self.limits = plants.limits_array(rs.max_joint_speed, rs.max_loop_closure_error)
+        self.sensing = Sensing(scenario.sensing, self.dt, rs.seed, self.n)
+        self.actuation = Actuation(scenario.actuation, self.dt, rs.seed, self.n)
         self.limit = self.actuation.limit
         self.loop = resolve_loop(rs.loop, self.plant, controller)
         gamma = controller.info.get("gamma", getattr(controller, "gamma", math.nan))
+        info = self.plant.info
         self.meta = {
             "scenario": scenario.to_dict(),
             "controller": controller.name,
             "controller_class": f"{type(controller).__module__}.{type(controller).__qualname__}",
             "nominal_model": self.model.name if self.model is not None else None,
             "plant": rs.plant,
-            "variant": "lumped" if rs.plant != "mujoco" else "distributed",
-            "model_path": str(getattr(self.plant, "path", "")) or None,
+            "variant": info.get("variant"),
+            "model_path": info.get("model_path"),
             **controller.info,
             "gamma": gamma,
+            "n_actuated": self.n,
+            "signals": list(self.signals),
             "control_rate_hz": rs.control_rate_hz,
             "control_dt_s": self.dt,
-            "physics_dt_s": None if self.ode else rs.physics_dt,
+            "physics_dt_s": self.plant.physics_dt,
             "n_substeps": self.substeps,
             "log_rate_hz": rs.control_rate_hz / self.log_every,
             "loop": self.loop,
         }
+
+    def _check_sizes(self) -> None:
+        """Refuses a controller, model or initial state built for another number of joints."""
+        n = self.n
+        initial = self.scenario.initial.delta
+        if len(initial) != n:
+            raise ConfigError(
+                "initial.delta", list(initial), f"{n} numbers, one per actuated joint"
+            )
+        if self.model is not None and model_size(self.model) != n:
+            raise ConfigError(
+                "controller.model", type(self.model).__name__,
+                f"a nominal model of {n} actuated joints (the plant's)",
+                f"it describes {model_size(self.model)}",
+            )  # fmt: skip
+        wanted = getattr(self.controller, "n_actuated", None)
+        if wanted is not None and wanted != n:
+            raise ConfigError(
+                "controller", self.controller.name, f"a controller of {n} actuated joints",
+                f"it was built for {wanted}",
+            )  # fmt: skip
 
     def _precheck_path(self) -> None:
         """Samples the whole path coarsely before running: refuse it early if it leaves."""
@@ -419,14 +473,16 @@ class _Run:
         controller.reset()
         self.sensing.reset()
         self.actuation.reset()
-        plant.reset(
-            delta=np.array(scenario.initial.delta), delta_dot=np.array(scenario.initial.delta_dot)
-        )
+        plant.reset(q=np.array(scenario.initial.delta), q_dot=np.array(scenario.initial.delta_dot))
         engine = _CompiledEngine(self) if self.loop == "compiled" else _PythonEngine(self)
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
         metrics = Metrics(1.0, self.dt)
         stride = self.log_every * keep_every  # ticks per kept row
-        kept = LogBuffer(-(-self.ticks // stride), self.nq, self.meta) if keep_log else None
+        kept = (
+            LogBuffer(-(-self.ticks // stride), self.nq, self.meta, self.n, self.signals)
+            if keep_log
+            else None
+        )
         divergence: SimulationDiverged | None = None
         interrupted = False
         done = 0
@@ -473,7 +529,7 @@ class _Run:
             "diverged_at_s": divergence.time if divergence else None,
             "divergence_reason": divergence.reason if divergence else None,
             "interrupted": interrupted,
-            "mujoco_warnings": plant.warnings() if not self.ode else {},
+            "mujoco_warnings": plant.warnings(),
             "provenance": _provenance(scenario),
         }
         for sink in self.sinks:  # every sink closes, whatever another one does
@@ -481,7 +537,7 @@ class _Run:
                 sink.close(summary)
             except DeltaArcError as exc:
                 summary.setdefault("output_errors", []).append(str(exc))
-        log = kept.log() if kept is not None else RunLog.allocate(0, self.nq, self.meta)
+        log = kept.log() if kept is not None else self._allocate(0)
         if kept is not None and keep_every > 1:
             log.meta["kept_every"] = keep_every
         log.meta["summary"] = summary
@@ -506,24 +562,30 @@ class _Run:
                 kept.append(stored if keep_every == 1 else block.every(every, (-k0) % every))
         return k0 + rows
 
+    def _allocate(self, capacity: int) -> RunLog:
+        return RunLog.allocate(capacity, self.nq, self.meta, self.n, self.signals)
+
     def _block_log(self, rows: np.ndarray, ref: JointReference, n: int) -> RunLog:
-        log = RunLog.allocate(n, self.nq, self.meta)
+        """The block's rows as a log: the channels out of the row layout, then the reference."""
+        log = self._allocate(n)
         a = log.arrays
-        for name, (lo, hi) in cl.ROW_FIELDS.items():
-            a[name][:] = rows[:, lo] if hi == lo + 1 else rows[:, lo:hi]
+        lay = self.layout
+        for name in ("delta", "delta_dot", "tau", "delta_meas", "delta_dot_meas", "tau_applied"):
+            lo, hi = lay[name]
+            a[name][:] = rows[:, lo:hi]
+        lo = lay["signals"][0]
+        for k, name in enumerate(self.signals):
+            a[name][:] = rows[:, lo + k]
+        plant_lo = lay["plant"][0]
+        for name, (lo, hi) in plants.log_layout(self.n).items():
+            a[name][:] = (
+                rows[:, plant_lo + lo] if hi == lo + 1 else rows[:, plant_lo + lo : plant_lo + hi]
+            )
         if self.record_qpos:
-            if self.ode:
-                a["qpos"][:] = closed_chain_qpos(self.geometry, a["delta"])
-            else:
-                a["qpos"][:] = rows[:, cl.ROW_QPOS :]
+            a["qpos"][:] = rows[:, lay["qpos"][0] :]
         a["t"][:] = ref.t[:n]
         a["delta_d"][:], a["delta_d_dot"][:] = ref.delta[:n], ref.delta_dot[:n]
         a["delta_d_ddot"][:], a["platform_pos_d"][:] = ref.delta_ddot[:n], ref.p[:n]
-        unc = self.uncertainty
-        times = ref.t[:n].tolist()
-        a["platform_mass"][:] = [unc.platform_mass_at(t) for t in times]
-        a["normal_force"][:] = [unc.normal_force_at(t) for t in times]
-        a["disturbance"][:] = [unc.disturbance_at(t) for t in times]
         log.size = n
         return log
 
@@ -531,8 +593,8 @@ class _Run:
 # --- choosing the loop ---------------------------------------------------------------------------
 
 
-def resolve_loop(requested: str, plant, controller: Controller) -> str:
-    """The loop a run uses: ``"compiled"`` or ``"python"`` (``"python"`` for the ode plant).
+def resolve_loop(requested: str, plant: Plant, controller: Controller) -> str:
+    """The loop a run uses: ``"compiled"`` or ``"python"``.
 
     Raises:
         ConfigError: For ``"compiled"`` where it does not apply (says why).
@@ -545,9 +607,9 @@ def resolve_loop(requested: str, plant, controller: Controller) -> str:
     return requested
 
 
-def compiled_unsupported(plant, controller: Controller) -> str | None:
+def compiled_unsupported(plant: Plant, controller: Controller) -> str | None:
     """Why the compiled loop cannot run these components, or ``None`` if it can."""
-    if not hasattr(plant, "compiled_arrays"):
+    if plant.compiled() is None:
         return f"the {type(plant).__name__} plant has no compiled form"
     try:
         form = controller.compiled()
@@ -569,11 +631,11 @@ def compiled_unsupported(plant, controller: Controller) -> str | None:
 
 
 class _Engine(ABC):
-    """Runs blocks of ticks into ``rows`` (the `compiled_loop.ROW_FIELDS` layout)."""
+    """Runs blocks of ticks into ``rows`` (the `compiled_loop.row_layout` of the run)."""
 
     def __init__(self, run: _Run) -> None:
         self.r = run
-        width = cl.ROW_QPOS + (run.plant.model.nq if not run.ode else 0)
+        width = cl.row_width(run.n, len(run.signals), run.nq)
         self.rows = np.full((BLOCK_TICKS, width), np.nan)
         self.rows_written = 0
 
@@ -587,12 +649,19 @@ class _Engine(ABC):
     ) -> None:
         """Runs ticks k0 .. k0 + len(ref.t) - 1; raises `_Divergence` (rows kept).
 
-        ``sense_noise`` and ``torque_noise`` are the stages' (n, 3) draws for the block.
+        ``sense_noise`` and ``torque_noise`` are the stages' (ticks, n) draws for the block.
         """
 
-    @abstractmethod
     def final_check(self, ticks: int) -> None:
         """Checks the state the last period left."""
+        if ticks:
+            self._check(ticks * self.r.dt)
+
+    def _check(self, t: float) -> None:
+        r = self.r
+        code, value = r.plant.check_divergence(r.limits)
+        if code:
+            raise _Divergence(t, plants.divergence_reason(code, value, r.limits))
 
     def finish(self) -> None:  # noqa: B027  (only the compiled loop has objects to sync)
         """Syncs the Python objects after the run."""
@@ -606,19 +675,19 @@ class _PythonEngine(_Engine):
         if not r.ticks:
             return
         ref = r.trajectory.reference(np.zeros(1), r.geometry)
-        obs = self._observe(ref, 0, r.plant.delta, r.plant.delta_dot)
+        obs = self._observe(ref, 0, r.plant.q, r.plant.q_dot)
         try:  # warms up the kernels the objects call; the run itself reports any failure
             r.controller.step(obs, r.dt)
         except ConfigurationOutsideWorkspace:
             pass
         r.controller.reset()
-        noise = np.zeros(3)
+        noise = np.zeros(r.n)
         r.sensing.measure(obs.delta, obs.delta_dot, noise)
         r.actuation.apply(noise, noise)
         r.sensing.reset()
         r.actuation.reset()
-        r.plant.uncertainty.joint_load_floats(0.0, obs.delta_dot)
-        r.plant.last_loop_closure_error()
+        r.plant.record(0.0, np.empty(plants.log_width(r.n)))
+        r.plant.check_divergence(r.limits)
 
     def _observe(
         self, ref: JointReference, i: int, delta: np.ndarray, delta_dot: np.ndarray
@@ -631,13 +700,16 @@ class _PythonEngine(_Engine):
         self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
     ) -> None:
         r, plant, controller = self.r, self.r.plant, self.r.controller
-        rows = self.rows
+        rows, lay, n_signals = self.rows, r.layout, len(r.signals)
+        plant_lo, plant_hi = lay["plant"]
+        signals_lo = lay["signals"][0]
+        qpos_lo = lay["qpos"][0]
         self.rows_written = 0
         for i in range(len(ref.t)):
             k = k0 + i
             if k > 0:
                 self._check(k * r.dt)
-            delta, delta_dot = plant.delta, plant.delta_dot
+            delta, delta_dot = plant.q, plant.q_dot
             measured = r.sensing.measure(delta, delta_dot, sense_noise[i])
             obs = self._observe(ref, i, *measured)
             try:
@@ -650,42 +722,28 @@ class _PythonEngine(_Engine):
                 raise _Divergence(obs.t, reason) from None
             tau = np.clip(tau, -r.limit, r.limit)
             row = rows[i]
-            row[0:3], row[3:6], row[6:9] = delta, delta_dot, tau
-            row[9], row[10] = controller.rho_hat, controller.gamma_bound
-            row[11:14] = plant.platform_pos
-            row[14] = plant.last_loop_closure_error()
-            row[15:18], row[18:21] = measured
+            for name, value in (("delta", delta), ("delta_dot", delta_dot), ("tau", tau)):
+                lo, hi = lay[name]
+                row[lo:hi] = value
+            row[signals_lo : signals_lo + n_signals] = controller.signal_values
+            plant.record(obs.t, row[plant_lo:plant_hi])
+            for name, value in zip(("delta_meas", "delta_dot_meas"), measured, strict=True):
+                lo, hi = lay[name]
+                row[lo:hi] = value
             applied = r.actuation.apply(tau, torque_noise[i])
-            row[21:24] = applied
-            if r.record_qpos and not r.ode:
-                row[cl.ROW_QPOS :] = plant.data.qpos
+            lo, hi = lay["tau_applied"]
+            row[lo:hi] = applied
+            if r.record_qpos:
+                row[qpos_lo:] = plant.qpos()
             self.rows_written = i + 1
             peak = float(np.max(np.abs(tau)))  # nan if any is nan
             if not peak <= r.rs.max_torque:
                 raise _Divergence(obs.t, _torque_reason(peak, r.rs))
-            plant.set_torque(applied)
+            plant.set_control(applied)
             try:
-                if r.ode:
-                    plant.advance(r.dt)
-                else:
-                    plant.step(r.substeps)
-            except ConfigurationOutsideWorkspace as exc:  # the ode plant's model left its domain
+                plant.step(r.substeps)
+            except ConfigurationOutsideWorkspace as exc:  # a reduced model left its domain
                 raise _Divergence((k + 1) * r.dt, f"left the workspace: {exc.reason}") from None
-
-    def _check(self, t: float) -> None:
-        r, plant = self.r, self.r.plant
-        if not plant.is_finite():
-            raise _Divergence(t, "non-finite state")
-        speed = max(abs(x) for x in plant.delta_dot.tolist())
-        if speed > r.rs.max_joint_speed:
-            raise _Divergence(t, _speed_reason(speed, r.rs))
-        closure = plant.last_loop_closure_error()
-        if closure > r.rs.max_loop_closure_error:
-            raise _Divergence(t, _closure_reason(closure, r.rs))
-
-    def final_check(self, ticks: int) -> None:
-        if ticks:
-            self._check(ticks * self.r.dt)
 
 
 class _CompiledEngine(_Engine):
@@ -693,13 +751,7 @@ class _CompiledEngine(_Engine):
 
     def __init__(self, run: _Run) -> None:
         super().__init__(run)
-        plant, controller = run.plant, run.controller
-        rs = run.rs
-        self.pi, self.pf, self.loop_rows = plant.compiled_arrays(
-            record_qpos=run.record_qpos, max_torque=rs.max_torque,
-            max_joint_speed=rs.max_joint_speed, max_loop_closure_error=rs.max_loop_closure_error,
-            torque_limit=run.limit,
-        )  # fmt: skip
+        controller = run.controller
         form = controller.compiled()
         if form is None:  # resolve_loop picks this engine only for a compiled controller
             raise ConfigError("run.loop", "compiled", "a controller with a compiled form")
@@ -710,27 +762,31 @@ class _CompiledEngine(_Engine):
 
             model_form = CompiledNominal(cl.zero_terms, np.zeros(1), np.zeros(1, np.int64))
         self.model_form = model_form
+        plant_form = run.plant.compiled()
+        if plant_form is None:  # likewise, only for a plant with a compiled form
+            raise ConfigError("run.loop", "compiled", "a plant with a compiled form")
         self.state = self.form.state.copy()
-        self.signals = np.full(2, math.nan)
-        self.ref10 = np.zeros((BLOCK_TICKS, cl.REF_WIDTH))
-        self.out = np.zeros(3)
-        self.zero_noise = np.zeros((BLOCK_TICKS, 3))
-        self.fn = cl.block_runner(self.form.step, model_form.terms)
+        self.signals = np.full(max(1, len(run.signals)), math.nan)
+        self.ref = np.zeros((BLOCK_TICKS, cl.ref_width(run.n)))
+        self.out = np.zeros(2)
+        self.loop_params = np.array([run.limit, run.rs.max_torque])
+        self.zero_noise = np.zeros((BLOCK_TICKS, run.n))
+        self.fn = cl.block_runner(self.form.step, model_form.terms, plant_form.kernels)
 
     def _args(
         self, k0: int, n: int, sense_noise: np.ndarray | None = None,
         torque_noise: np.ndarray | None = None,
     ) -> tuple:  # fmt: skip
         r = self.r
-        m, d = r.plant.model, r.plant.data
+        p = r.plant.compiled()  # MuJoCo may have moved its constraint arrays
+        assert p is not None  # checked in __init__
         sn = self.zero_noise[:n] if sense_noise is None else sense_noise
         tn = self.zero_noise[:n] if torque_noise is None else torque_noise
         return (
-            k0, n, m._address, d._address, d.qpos, d.qvel, d.efc_pos, d.ctrl, d.qfrc_applied,
-            m.body_mass, m.body_inertia, self.pi, self.pf, self.loop_rows,
-            r.plant.uncertainty.params, self.ref10[:n], self.model_form.fparams,
-            self.model_form.iparams, self.form.params, self.state, r.sensing.params,
-            r.sensing.state, sn, r.actuation.params, r.actuation.state, tn, r.dt, r.substeps,
+            k0, n, p.arrays, p.ints, p.floats, r.limits, self.ref[:n], self.model_form.fparams,
+            self.model_form.iparams, self.form.params, self.state, self.signals,
+            len(r.signals), r.sensing.params, r.sensing.state, sn, r.actuation.params,
+            r.actuation.state, tn, r.dt, r.substeps, self.loop_params, r.record_qpos,
             self.rows[:n], self.out,
         )  # fmt: skip
 
@@ -756,66 +812,51 @@ class _CompiledEngine(_Engine):
                 "that compile together",
                 f"numba: {detail[:200]}",
             ) from None
-        cl.check_state.compile(tuple(numba.typeof(a) for a in self._check_args()))
+        self.r.plant.check_divergence(self.r.limits)  # its kernel, for the final check
         if first:
             marker.touch()
             if progress is not None:
                 progress("compile", 1, 1)
 
-    def _check_args(self) -> tuple:
-        d = self.r.plant.data
-        return (d.qpos, d.qvel, d.efc_pos, self.loop_rows, self.pi, self.pf, self.out)
-
     def block(
         self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
     ) -> None:
         n = len(ref.t)
-        ref10 = self.ref10
-        ref10[:n, 0] = ref.t
-        ref10[:n, 1:4], ref10[:n, 4:7], ref10[:n, 7:10] = ref.delta, ref.delta_dot, ref.delta_ddot
+        m = self.r.n
+        table = self.ref
+        table[:n, 0] = ref.t
+        table[:n, 1 : 1 + m] = ref.delta
+        table[:n, 1 + m : 1 + 2 * m] = ref.delta_dot
+        table[:n, 1 + 2 * m : 1 + 3 * m] = ref.delta_ddot
         self.rows_written = 0
-        self.out[:] = (0.0, 0.0, self.r.plant.data.time)
+        self.out[:] = 0.0
         try:
-            status = int(self.fn(*self._args(k0, n, sense_noise, torque_noise)))
+            code = int(self.fn(*self._args(k0, n, sense_noise, torque_noise)))
         finally:  # also when Ctrl-C lands as the call returns
             self.rows_written = int(self.out[1])
-        if status:
-            self._raise(status, k0)
+        if code:
+            self._raise(code, k0)
 
-    def _raise(self, status: int, k0: int) -> None:
+    def _raise(self, code: int, k0: int) -> None:
         r, value = self.r, float(self.out[0])
         k = k0 + self.rows_written  # the tick that stopped
-        if status in cl.CHECK_STATUSES:  # the state the last period left, at k dt
-            t = k * r.dt
-            if status == cl.STATUS_NONFINITE:
-                raise _Divergence(t, "non-finite state")
-            if status == cl.STATUS_SPEED:
-                raise _Divergence(t, _speed_reason(value, r.rs))
-            raise _Divergence(t, _closure_reason(value, r.rs))
-        if status == cl.STATUS_TORQUE:
+        if code in status.PLANT:  # the state the last period left, at k dt
+            raise _Divergence(k * r.dt, plants.divergence_reason(code, value, r.limits))
+        if code == cl.STATUS_TORQUE:
             t = (k - 1) * r.dt  # the row is written, as in the python loop
             raise _Divergence(t, _torque_reason(value, r.rs))
         model = r.controller.model
-        delta = r.plant.delta
-        reason = model.status_error(status, delta).reason if model is not None else str(status)
+        reason = model.status_error(code, r.plant.q).reason if model is not None else str(code)
         raise _Divergence(k * r.dt, f"left the workspace: {reason}")
 
-    def final_check(self, ticks: int) -> None:
-        if not ticks:
-            return
-        status = int(cl.check_state(*self._check_args()))
-        if status:
-            self.rows_written = 0
-            self._raise(status, ticks)
-
     def finish(self) -> None:
-        r = self.r
         owner = self.form.owner
         if owner is not None and hasattr(owner, "sync_state"):
             last = self.rows_written
-            signals = self.rows[last - 1, 9:11] if last else self.signals
+            lo = self.r.layout["signals"][0]
+            count = len(self.r.signals)
+            signals = self.rows[last - 1, lo : lo + count] if last else self.signals[:count]
             owner.sync_state(self.state, signals)
-        r.plant._torque[:] = r.plant.data.ctrl[r.plant._ctrl]
 
 
 def _provenance(scenario: Scenario) -> dict[str, Any]:
@@ -834,45 +875,10 @@ def _torque_reason(peak: float, rs) -> str:
     return f"torque {peak:.3g} N m > run.max_torque={rs.max_torque:g}"
 
 
-def _speed_reason(speed: float, rs) -> str:
-    return f"joint speed {speed:.3g} rad/s > run.max_joint_speed={rs.max_joint_speed:g}"
-
-
-def _closure_reason(closure: float, rs) -> str:
-    return (
-        f"loop-closure error {closure:.3g} m > "
-        f"run.max_loop_closure_error={rs.max_loop_closure_error:g}"
-    )
-
-
-# --- qpos for the ode plant ----------------------------------------------------------------------
-
-
-def _robot_nq(geometry: DeltaGeometry) -> int:
-    import mujoco
-
-    path = mjcf.model_path("lumped", scene=False, geometry=geometry)
-    return mujoco.MjModel.from_xml_path(str(path)).nq
-
-
-def closed_chain_qpos(geometry: DeltaGeometry, delta: np.ndarray) -> np.ndarray:
-    """(T, nq) MuJoCo qpos of the closed chain for (T, 3) active angles (closed form)."""
-    import mujoco
-
-    path = mjcf.model_path("lumped", scene=False, geometry=geometry)
-    model = mujoco.MjModel.from_xml_path(str(path))
-    config = mjcf.closed_chain_configuration(geometry, delta)
-    qpos = np.tile(model.qpos0, (len(delta), 1))
-    for name, values in config.joint_values().items():
-        qpos[:, model.joint(name).qposadr[0]] = values
-    ball = model.joint(mjcf.PLATFORM_BALL).qposadr[0]
-    qpos[:, ball : ball + 4] = (1.0, 0.0, 0.0, 0.0)
-    return qpos
-
-
 __all__ = [
     "BLOCK_TICKS",
     "CHANNELS",
+    "PLANTS",
     "SUMMARY_KEYS",
     "Metrics",
     "RunResult",

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_arc import _validate as v
-from delta_arc.dynamics.ode import ODE_MODELS
+from delta_arc.dynamics.plants.ode import ODE_MODELS
 from delta_arc.dynamics.uncertainty import StribeckFriction, Uncertainty
 from delta_arc.errors import ConfigError, InputFileError, UnknownNameError
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
@@ -137,19 +137,9 @@ class RunSettings:
         Raises:
             ConfigError: If the control period is not a whole number of physics steps.
         """
-        ratio = self.control_dt / self.physics_dt
-        n = round(ratio)
-        if n < 1 or abs(ratio - n) > 1e-9 * ratio:
-            base = 1.0 / self.physics_dt
-            choices = ", ".join(f"{base / k:g}" for k in (1, 2, 4, 5, 10) if base / k >= 1)
-            raise ConfigError(
-                "run.control_rate_hz",
-                self.control_rate_hz,
-                f"a rate whose period is a whole number of {self.physics_dt * 1e3:g} ms physics "
-                f"steps (the ratio is {ratio:.4g})",
-                f"e.g. {choices} Hz, or change run.physics_dt",
-            )
-        return n
+        from delta_arc.dynamics.plants.base import whole_steps
+
+        return whole_steps(self.control_dt, self.physics_dt, self.control_rate_hz)
 
 
 CONTROLLER_COMMON = ("kind", "nominal_model")
@@ -459,7 +449,7 @@ class UncertaintySettings:
     dfe: float = 0.8
     platform_mass: float = 0.3
     normal_force: float = 15.0
-    disturbance: tuple[float, float, float] = (2.0, 4.0, 6.0)
+    disturbance: tuple[float, ...] = (2.0, 4.0, 6.0)
     friction_on: bool = True
     disturbance_on: bool = True
     phase_m: float = 0.0
@@ -470,14 +460,19 @@ class UncertaintySettings:
     mu_v: float = 2.0
     stribeck_velocity: float = 0.1
     friction_arm: float = 0.04
+    payload_body: str = ""
 
     def __post_init__(self) -> None:
         self.build()  # validates every field through the Uncertainty it describes
 
     def build(self) -> Uncertainty:
-        """The plant's `Uncertainty` with these values (the field names are the same)."""
+        """The plant's `Uncertainty` with these values (the field names are the same).
+
+        ``payload_body = ""`` is the robot's own payload body.
+        """
         values = dataclasses.asdict(self)
         friction = {f.name: values.pop(f.name) for f in dataclasses.fields(StribeckFriction)}
+        values["payload_body"] = values["payload_body"] or None
         return Uncertainty(**values, friction=StribeckFriction(**friction))
 
 
@@ -486,16 +481,19 @@ class InitialSettings:
     """The initial state (section 5.1).
 
     Attributes:
-        delta: Joint angles at t0 [rad].
-        delta_dot: Joint rates at t0 [rad/s].
+        delta: Actuated joint positions at t0 [rad or m], one per actuated joint.
+        delta_dot: Their rates at t0 [rad/s or m/s].
     """
 
-    delta: tuple[float, float, float] = (HOME_DELTA,) * 3
-    delta_dot: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    delta: tuple[float, ...] = (HOME_DELTA,) * 3
+    delta_dot: tuple[float, ...] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "delta", tuple(v.vector("initial.delta", self.delta)))
-        object.__setattr__(self, "delta_dot", tuple(v.vector("initial.delta_dot", self.delta_dot)))
+        for name in ("delta", "delta_dot"):
+            value = getattr(self, name)
+            size = len(value) if isinstance(value, tuple | list) else 0
+            arr = v.vector(f"initial.{name}", value, max(size, 1))
+            object.__setattr__(self, name, tuple(float(x) for x in arr))
 
 
 SECTIONS: dict[str, type] = {
@@ -531,7 +529,21 @@ class Scenario:
     geometry: _GeometryBase = field(default_factory=GeometrySettings)
 
     def __post_init__(self) -> None:
-        self.sensing.check_rate(self.run.control_rate_hz)  # the one check across sections
+        self.sensing.check_rate(self.run.control_rate_hz)  # the checks across sections
+        n = self.n_actuated
+        for key, value in (
+            ("initial.delta", self.initial.delta), ("initial.delta_dot", self.initial.delta_dot),
+            ("uncertainty.disturbance", self.uncertainty.disturbance),
+        ):  # fmt: skip
+            if len(value) != n:
+                raise ConfigError(
+                    key, list(value), f"a list of {n} numbers, one per actuated joint"
+                )
+
+    @property
+    def n_actuated(self) -> int:
+        """The number of actuated joints of the scenario's robot (the Delta's 3)."""
+        return 3
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (TOML/JSON-ready) of every section."""
@@ -614,6 +626,10 @@ _WHOLE_NUMBER_KEYS = {
 }
 
 
+#: Lists with one entry per actuated joint (their length is checked against the robot's).
+_PER_JOINT_KEYS = {"uncertainty.disturbance", "initial.delta", "initial.delta_dot"}
+
+
 def _coerce(key: str, value: Any, default: Any) -> Any:
     """Checks ``value`` against the type of the field's default; ints are accepted as floats."""
     if isinstance(default, bool):
@@ -635,10 +651,17 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
             raise ConfigError(key, value, 'a string (quote it in TOML: key="...")')
         return value
     if isinstance(default, tuple | list):
-        if not isinstance(value, list | tuple) or len(value) != len(default):
-            raise ConfigError(key, value, f"a list of {len(default)} numbers")
+        wanted = (
+            "a list of numbers, one per actuated joint"
+            if key in _PER_JOINT_KEYS
+            else f"a list of {len(default)} numbers"
+        )
+        if not isinstance(value, list | tuple) or not value:
+            raise ConfigError(key, value, wanted)
+        if key not in _PER_JOINT_KEYS and len(value) != len(default):
+            raise ConfigError(key, value, wanted)
         if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in value):
-            raise ConfigError(key, value, f"a list of {len(default)} numbers")
+            raise ConfigError(key, value, wanted)
         return tuple(float(x) for x in value)
     raise ConfigError(key, value, f"a value like {default!r}")
 

@@ -13,7 +13,8 @@ compiled kernel `sense`:
 4. delayed by ``delay_ticks`` whole control periods: at tick k the controller sees the
    measurement of tick k - D (before the first D measurements exist, the first one).
 
-With every setting off (the default) the measurement is the true state, bit for bit.
+With every setting off (the default) the measurement is the true state, bit for bit. Each of the
+robot's n actuated joints has its own sensor with these settings.
 """
 
 from __future__ import annotations
@@ -28,8 +29,14 @@ from delta_arc.sim.scenario import SensingSettings
 #: Layout of the parameter array.
 SENSE_PARAM_FIELDS = ("active", "noise_std", "quantum", "velocity", "alpha", "delay", "dt")
 VELOCITY_CODES = {"measured": 0, "finite_difference": 1, "filtered": 2}
-#: State before the delay ring: previous measured angles (3), filtered rates (3), ticks seen.
-_RING = 7
+#: State: previous measured angles (n), filtered rates (n), ticks seen, then the delay ring of
+#: D slots of (angles, rates) (2 n each). Named offsets for n joints: `state_offsets`.
+
+
+@kernel
+def state_offsets(n):  # pragma: no cover - compiled
+    """``(previous angles, filtered rates, ticks seen, ring)`` offsets in the state array."""
+    return 0, n, 2 * n, 2 * n + 1
 
 
 @kernel
@@ -37,22 +44,24 @@ def sense(delta, rate, noise, sp, ss, delta_m, rate_m):  # pragma: no cover - co
     """One tick of the sensor: the measured angles and rates the controller sees.
 
     Args:
-        delta: (3,) true joint angles [rad].
-        rate: (3,) true joint rates [rad/s].
-        noise: (3,) standard normal draws for this tick.
+        delta: (n,) true joint angles [rad].
+        rate: (n,) true joint rates [rad/s].
+        noise: (n,) standard normal draws for this tick.
         sp: The parameter array (`SENSE_PARAM_FIELDS`).
         ss: The state array (`Sensing.initial_state`), updated.
-        delta_m: (3,) out: the measured angles [rad].
-        rate_m: (3,) out: the measured rates [rad/s].
+        delta_m: (n,) out: the measured angles [rad].
+        rate_m: (n,) out: the measured rates [rad/s].
     """
+    n = delta.shape[0]
     if sp[0] == 0.0:  # the ideal sensor: the exact state, bit for bit
-        for j in range(3):
+        for j in range(n):
             delta_m[j], rate_m[j] = delta[j], rate[j]
         return
     std, quantum, velocity, alpha, dt = sp[1], sp[2], sp[3], sp[4], sp[6]
     delay = int(sp[5])
-    first = ss[6] == 0.0
-    for j in range(3):
+    prev, filt, seen, ring = state_offsets(n)
+    first = ss[seen] == 0.0
+    for j in range(n):
         a = delta[j]
         if std > 0.0:
             a += std * noise[j]
@@ -61,25 +70,25 @@ def sense(delta, rate, noise, sp, ss, delta_m, rate_m):  # pragma: no cover - co
         if velocity == 0.0:
             v = rate[j]
         else:
-            v = 0.0 if first else (a - ss[j]) / dt
+            v = 0.0 if first else (a - ss[prev + j]) / dt
             if velocity == 2.0:
-                v = ss[3 + j] + alpha * (v - ss[3 + j])
-                ss[3 + j] = v
-        ss[j] = a
+                v = ss[filt + j] + alpha * (v - ss[filt + j])
+                ss[filt + j] = v
+        ss[prev + j] = a
         delta_m[j], rate_m[j] = a, v
     if delay > 0:
-        count = int(ss[6])
+        count = int(ss[seen])
         if first:  # until D measurements exist the controller sees the first one
             for s in range(delay):
-                for j in range(3):
-                    ss[_RING + 6 * s + j] = delta_m[j]
-                    ss[_RING + 6 * s + 3 + j] = rate_m[j]
-        slot = _RING + 6 * (count % delay)
-        for j in range(3):
-            a, v = ss[slot + j], ss[slot + 3 + j]
-            ss[slot + j], ss[slot + 3 + j] = delta_m[j], rate_m[j]
+                for j in range(n):
+                    ss[ring + 2 * n * s + j] = delta_m[j]
+                    ss[ring + 2 * n * s + n + j] = rate_m[j]
+        slot = ring + 2 * n * (count % delay)
+        for j in range(n):
+            a, v = ss[slot + j], ss[slot + n + j]
+            ss[slot + j], ss[slot + n + j] = delta_m[j], rate_m[j]
             delta_m[j], rate_m[j] = a, v
-    ss[6] += 1.0
+    ss[seen] += 1.0
 
 
 class Sensing:
@@ -89,10 +98,12 @@ class Sensing:
         settings: The ``[sensing]`` section.
         control_dt: The control period [s].
         seed: ``run.seed`` (the noise stream is its own: other draws of the seed are unchanged).
+        n: Number of actuated joints (sensors).
     """
 
-    def __init__(self, settings: SensingSettings, control_dt: float, seed: int) -> None:
+    def __init__(self, settings: SensingSettings, control_dt: float, seed: int, n: int = 3) -> None:
         self.settings = settings
+        self.n = int(n)
         self.control_dt = float(control_dt)
         self.seed = int(seed)
         fc = settings.velocity_cutoff_hz
@@ -112,7 +123,7 @@ class Sensing:
         params.setflags(write=False)
         self.params = params
         self.state = self.initial_state()
-        self._noise = np.zeros((0, 3))
+        self._noise = np.zeros((0, self.n))
         self.reset()
 
     @property
@@ -121,29 +132,29 @@ class Sensing:
         return self.settings.ideal
 
     def initial_state(self) -> np.ndarray:
-        """The (7 + 6 D,) state array at t0 (nothing measured yet)."""
-        return np.zeros(_RING + 6 * self.settings.delay_ticks)
+        """The (2 n + 1 + 2 n D,) state array at t0 (nothing measured yet)."""
+        return np.zeros(2 * self.n + 1 + 2 * self.n * self.settings.delay_ticks)
 
     def reset(self) -> None:
         """Restores the initial state and restarts the noise stream."""
         self.state = self.initial_state()
         self._rng = np.random.default_rng([self.seed, 1])
 
-    def draw(self, n: int) -> np.ndarray:
-        """(n, 3) standard normal draws for the next n ticks (zeros, undrawn, without noise)."""
+    def draw(self, ticks: int) -> np.ndarray:
+        """(ticks, n) standard normal draws for the next ticks (zeros, undrawn, without noise)."""
         if self.settings.angle_noise_std > 0:
-            return self._rng.standard_normal((n, 3))
-        if self._noise.shape[0] < n:
-            self._noise = np.zeros((n, 3))
-        return self._noise[:n]
+            return self._rng.standard_normal((ticks, self.n))
+        if self._noise.shape[0] < ticks:
+            self._noise = np.zeros((ticks, self.n))
+        return self._noise[:ticks]
 
     def measure(self, delta: np.ndarray, rate: np.ndarray, noise: np.ndarray):
         """One tick in Python (the same kernel the compiled loop calls).
 
         Returns:
-            ((3,) measured angles [rad], (3,) measured rates [rad/s]).
+            ((n,) measured angles [rad], (n,) measured rates [rad/s]).
         """
-        delta_m, rate_m = np.empty(3), np.empty(3)
+        delta_m, rate_m = np.empty(self.n), np.empty(self.n)
         sense(delta, rate, noise, self.params, self.state, delta_m, rate_m)
         return delta_m, rate_m
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from delta_arc.dynamics import fidelity
-from delta_arc.dynamics.ode import OdePlant
+from delta_arc.dynamics.plants.ode import OdePlant
 from delta_arc.errors import ConfigError
 from delta_arc.robot import mjcf
 from delta_arc.sim import runner

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 
 from delta_arc.dynamics.nominal import LumpedNominal, PinocchioNominal
-from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.plants.mujoco import DeltaPlant
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.errors import ConfigurationOutsideWorkspace, ModelError, ShapeError
 from delta_arc.robot import mjcf

@@ -7,7 +7,7 @@ import pytest
 
 from delta_arc.control import ARCParameters
 from delta_arc.control.arc import ARC_FIELDS
-from delta_arc.dynamics.plant import closure_error
+from delta_arc.dynamics.plants.mujoco import closure_error
 from delta_arc.dynamics.uncertainty import UNCERTAINTY_FIELDS, Uncertainty, uncertainty_params
 from delta_arc.robot.geometry import DeltaGeometry
 from delta_arc.robot.kinematics import GEOMETRY_FIELDS, geometry_params

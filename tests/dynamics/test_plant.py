@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.plants.mujoco import DeltaPlant
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.errors import ConfigError, ModelError, ShapeError, UnknownNameError
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
