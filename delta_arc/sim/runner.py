@@ -62,7 +62,14 @@ from delta_arc.sim.actuation import Actuation
 from delta_arc.sim.runlog import CHANNELS, LogBuffer, RunLog
 from delta_arc.sim.scenario import Scenario
 from delta_arc.sim.sensing import Sensing
-from delta_arc.trajectory import TRAJECTORIES, JointReference, Trajectory, Waypoints
+from delta_arc.trajectory import (
+    TRAJECTORIES,
+    JointReference,
+    JointWaypoints,
+    Trajectory,
+    Waypoints,
+    task_waypoints_in_joints,
+)
 
 #: Ticks per block: ~0.5 s simulated at 4 kHz; tens of milliseconds of wall time compiled.
 BLOCK_TICKS = 2000
@@ -71,15 +78,40 @@ BLOCK_TICKS = 2000
 
 
 def build_uncertainty(scenario: Scenario) -> Uncertainty:
-    """The plant's uncertainty from the ``[uncertainty]`` section."""
+    """The plant's uncertainty from the ``[uncertainty]`` section.
+
+    A robot of ``[robot]`` (not the paper's Delta) runs with none when the section is left at
+    the paper's values (a scenario without ``[uncertainty]``).
+    """
+    from delta_arc.sim.scenario import UncertaintySettings
+
+    robot = scenario.mechanism()
+    if robot is not None and scenario.uncertainty == UncertaintySettings():
+        return Uncertainty.none(robot.n_actuated)
     return scenario.uncertainty.build()
 
 
 def build_trajectory(scenario: Scenario) -> Trajectory:
-    """The desired path from the ``[trajectory]`` section."""
+    """The desired path from the ``[trajectory]`` section.
+
+    Raises:
+        ConfigError: For a joint-space CSV whose width is not n + 1, or a closed-form path
+            (helix, pick and place, fixed point) on a robot other than the Delta.
+        UnreachablePath: For a task-space waypoint path the robot's IK cannot follow.
+    """
     t = scenario.trajectory
+    robot = scenario.mechanism()
     if t.kind == "waypoints":
-        return Waypoints.from_csv(t.file)
+        if t.space == "joint":
+            return JointWaypoints.from_csv(t.file, scenario.n_actuated)
+        waypoints = Waypoints.from_csv(t.file)
+        return waypoints if robot is None else task_waypoints_in_joints(waypoints, robot)
+    if robot is not None:
+        raise ConfigError(
+            "trajectory.kind", t.kind, '"waypoints" on this robot',
+            "the closed-form paths use the Delta's inverse kinematics; give waypoints "
+            '(trajectory.space = "task" or "joint")',
+        )  # fmt: skip
     cls = TRAJECTORIES[t.kind]
     if t.kind == "helix":
         return cls(t.radius, t.omega, t.depth, t.descent)
@@ -89,13 +121,26 @@ def build_trajectory(scenario: Scenario) -> Trajectory:
 
 
 def build_nominal(scenario: Scenario, geometry: DeltaGeometry | None = None) -> NominalModel:
-    """The controller's nominal model (payload = the nominal platform mass)."""
-    geometry = geometry or scenario.robot()
+    """The controller's nominal model (payload = the nominal platform mass).
+
+    ``"pinocchio"`` is Pinocchio on the scenario's robot (for the Delta: its true plant's
+    distributed masses); the other names are the Delta's.
+
+    Raises:
+        ConfigError: For a Delta-only model on a robot of ``[robot]``.
+    """
     name = scenario.controller.nominal_model
+    robot = scenario.mechanism()
+    if robot is not None:
+        if name not in ("pinocchio", "pinocchio-lumped"):  # the default reads as "pinocchio"
+            raise ConfigError("controller.nominal_model", name, '"pinocchio" on a robot of [robot]')
+        return PinocchioNominal(robot)
+    geometry = geometry or scenario.robot()
     mass = scenario.uncertainty.platform_mass
     if name == "lumped":
         return LumpedNominal(geometry, platform_mass=mass)
-    return PinocchioNominal(name.removeprefix("pinocchio-"), platform_mass=mass, geometry=geometry)
+    variant = "distributed" if name == "pinocchio" else name.removeprefix("pinocchio-")
+    return PinocchioNominal(variant, platform_mass=mass, geometry=geometry)
 
 
 def build_controller(
@@ -117,9 +162,16 @@ def build_controller(
 
 def _mujoco_plant(variant: str):
     def build(scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry) -> Plant:
-        from delta_arc.dynamics.plants.mujoco import DeltaPlant
+        from delta_arc.dynamics.plants.mujoco import DeltaPlant, robot_plant
 
-        plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
+        robot = scenario.mechanism()
+        plant: Any
+        if robot is None:
+            plant = DeltaPlant(variant, uncertainty=uncertainty, geometry=geometry)
+        elif variant == "distributed":
+            plant = robot_plant(robot, uncertainty)
+        else:
+            raise ConfigError("run.plant", scenario.run.plant, '"mujoco" on a robot of [robot]')
         plant.physics_dt = scenario.run.physics_dt
         return plant
 
@@ -129,6 +181,10 @@ def _mujoco_plant(variant: str):
 def _ode_plant(scenario: Scenario, uncertainty: Uncertainty, geometry: DeltaGeometry) -> Plant:
     from delta_arc.dynamics.plants.ode import OdePlant
 
+    if scenario.mechanism() is not None:
+        raise ConfigError(
+            "run.plant", "ode", '"mujoco" on a robot of [robot] (ode is the Delta\'s)'
+        )
     run = scenario.run
     return OdePlant(
         uncertainty, geometry, rtol=run.ode_rtol, model=run.ode_model, period=run.control_dt
@@ -222,7 +278,7 @@ class Metrics:
         late = t >= self.settle_time - 1e-12
         cart = np.linalg.norm(log["platform_pos"] - log["platform_pos_d"], axis=1)
         if late.any():
-            self._late_n += int(late.sum()) * 3
+            self._late_n += int(late.sum()) * r.shape[1]
             self._late_sq += float(np.sum(r[late] ** 2))
             self._late_max = max(self._late_max, float(np.max(r[late])))
             self._late_cart = max(self._late_cart, float(np.max(cart[late])))
@@ -281,6 +337,7 @@ def summarize(log: RunLog, settle_time: float = 1.0) -> dict[str, Any]:
 
 #: The documented keys of a run's summary.json (more may be present).
 SUMMARY_KEYS = (
+    "robot",
     "controller",
     "plant",
     "nominal_model",
@@ -387,6 +444,9 @@ class _Run:
         self.record_qpos = record_qpos
         rs = self.rs = scenario.run
         self.geometry = scenario.robot()
+        self.robot = scenario.mechanism()  # None: the Delta of [geometry]
+        #: What the trajectory maps through: the Delta's closed forms or the robot's numerics.
+        self.kinematics: Any = self.geometry if self.robot is None else self.robot
         self.dt = rs.control_dt
         self.ticks = int(math.floor(rs.duration / self.dt + 1e-9))
         self.log_every = rs.log_every()
@@ -397,7 +457,7 @@ class _Run:
             controller = build_controller(scenario, build_nominal(scenario, self.geometry))
         self.controller = controller
         self.model = controller.model
-        if self.model is not None and self.model.geometry != self.geometry:
+        if self.robot is None and self.model is not None and self.model.geometry != self.geometry:
             raise ConfigError(
                 "controller.model",
                 type(self.model).__name__,
@@ -424,6 +484,7 @@ class _Run:
             "controller_class": f"{type(controller).__module__}.{type(controller).__qualname__}",
             "nominal_model": self.model.name if self.model is not None else None,
             "plant": rs.plant,
+            "robot": self.robot_name,
             "variant": info.get("variant"),
             "model_path": info.get("model_path"),
             **controller.info,
@@ -438,11 +499,16 @@ class _Run:
             "loop": self.loop,
         }
 
+    @property
+    def robot_name(self) -> str:
+        """The robot's name for the summary (``"delta"``, or the MJCF's model name)."""
+        return "delta" if self.robot is None else str(self.robot.name)
+
     def _check_sizes(self) -> None:
         """Refuses a controller, model or initial state built for another number of joints."""
         n = self.n
         initial = self.scenario.initial.delta
-        if len(initial) != n:
+        if initial and len(initial) != n:
             raise ConfigError(
                 "initial.delta", list(initial), f"{n} numbers, one per actuated joint"
             )
@@ -464,7 +530,7 @@ class _Run:
         n = min(self.ticks, 20001)
         t = np.linspace(0.0, (self.ticks - 1) * self.dt, n) if self.ticks else np.zeros(0)
         if n:
-            self.trajectory.reference(t, self.geometry)
+            self.trajectory.reference(t, self.kinematics)
 
     # --- the clock ------------------------------------------------------------------------------
 
@@ -473,7 +539,9 @@ class _Run:
         controller.reset()
         self.sensing.reset()
         self.actuation.reset()
-        plant.reset(q=np.array(scenario.initial.delta), q_dot=np.array(scenario.initial.delta_dot))
+        initial = scenario.initial  # empty: the keyframe (the Delta's home angles), at rest
+        q0 = np.array(initial.delta) if initial.delta else self._home()
+        plant.reset(q=q0, q_dot=np.array(initial.delta_dot) if initial.delta_dot else None)
         engine = _CompiledEngine(self) if self.loop == "compiled" else _PythonEngine(self)
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
         metrics = Metrics(1.0, self.dt)
@@ -490,7 +558,7 @@ class _Run:
         try:
             for k0 in range(0, self.ticks, BLOCK_TICKS):
                 n = min(BLOCK_TICKS, self.ticks - k0)
-                ref = self.trajectory.reference((k0 + np.arange(n)) * self.dt, self.geometry)
+                ref = self.trajectory.reference((k0 + np.arange(n)) * self.dt, self.kinematics)
                 noise = (self.sensing.draw(n), self.actuation.draw(n))
                 wall0 = _time.perf_counter()
                 try:
@@ -514,6 +582,7 @@ class _Run:
         final_time = done * self.dt if divergence is None else divergence.time
         summary = {
             "scenario": scenario.name,
+            "robot": self.robot_name,
             "controller": controller.name,
             "plant": self.rs.plant,
             "nominal_model": self.meta["nominal_model"],
@@ -561,6 +630,14 @@ class _Run:
                 every = self.log_every * keep_every
                 kept.append(stored if keep_every == 1 else block.every(every, (-k0) % every))
         return k0 + rows
+
+    def _home(self) -> np.ndarray:
+        """The start without ``[initial]``: the robot's keyframe (the Delta's home angles)."""
+        if self.robot is None:
+            from delta_arc.robot.geometry import HOME_DELTA
+
+            return np.full(3, HOME_DELTA)
+        return np.array(self.robot.home)
 
     def _allocate(self, capacity: int) -> RunLog:
         return RunLog.allocate(capacity, self.nq, self.meta, self.n, self.signals)
@@ -674,7 +751,7 @@ class _PythonEngine(_Engine):
         r = self.r
         if not r.ticks:
             return
-        ref = r.trajectory.reference(np.zeros(1), r.geometry)
+        ref = r.trajectory.reference(np.zeros(1), r.kinematics)
         obs = self._observe(ref, 0, r.plant.q, r.plant.q_dot)
         try:  # warms up the kernels the objects call; the run itself reports any failure
             r.controller.step(obs, r.dt)

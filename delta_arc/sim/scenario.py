@@ -15,6 +15,7 @@ bounds 0.8 and gamma from the optimal design for beta = (1, 1, 1) (6.7754, the p
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -22,16 +23,20 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from delta_arc import _validate as v
 from delta_arc.dynamics.plants.ode import ODE_MODELS
 from delta_arc.dynamics.uncertainty import StribeckFriction, Uncertainty
 from delta_arc.errors import ConfigError, InputFileError, UnknownNameError
-from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
+from delta_arc.robot.geometry import DeltaGeometry
 
 PLANTS = ("mujoco", "mujoco-lumped", "ode")
-NOMINAL_MODELS = ("pinocchio-lumped", "pinocchio-distributed", "lumped")
+NOMINAL_MODELS = ("pinocchio-lumped", "pinocchio-distributed", "lumped", "pinocchio")
 LOOPS = ("auto", "compiled", "python")
 TRAJECTORY_KINDS = ("helix", "pick_and_place", "fixed_point", "waypoints")
+#: Spaces of ``trajectory.kind = "waypoints"``: the end effector's (t, x, y, z) or the joints'.
+WAYPOINT_SPACES = ("task", "joint")
 
 
 @dataclass(frozen=True)
@@ -416,7 +421,10 @@ class TrajectorySettings:
         radius, omega, depth, descent: Helix parameters [m, rad/s, m, m/s].
         pick, place, lift, leg_time, dwell: Pick-and-place parameters [m, m, m, s, s].
         point: Fixed point [m].
-        file: Waypoint CSV file (``t, x, y, z`` rows; in a scenario file, relative to that file).
+        file: Waypoint CSV file (in a scenario file, relative to that file).
+        space: ``"task"``: rows ``t, x, y, z`` of the end effector [s, m] (a robot of
+            ``[robot]`` reaches them through its numerical inverse kinematics); ``"joint"``:
+            rows ``t, q1, ..., qn`` of the actuated joints [s, rad].
     """
 
     kind: str = "helix"
@@ -431,9 +439,11 @@ class TrajectorySettings:
     dwell: float = 0.2
     point: tuple[float, float, float] = (0.0, 0.0, -0.4)
     file: str = ""
+    space: str = "task"
 
     def __post_init__(self) -> None:
         v.one_of("trajectory.kind", self.kind, TRAJECTORY_KINDS)
+        v.one_of("trajectory.space", self.space, WAYPOINT_SPACES)
         if self.kind == "waypoints" and not self.file:
             raise ConfigError(
                 "trajectory.file", self.file, "a CSV file of t, x, y, z rows for kind waypoints"
@@ -481,19 +491,69 @@ class InitialSettings:
     """The initial state (section 5.1).
 
     Attributes:
-        delta: Actuated joint positions at t0 [rad or m], one per actuated joint.
-        delta_dot: Their rates at t0 [rad/s or m/s].
+        delta: Actuated joint positions at t0 [rad or m], one per actuated joint; empty: the
+            robot's keyframe (the Delta's home angles).
+        delta_dot: Their rates at t0 [rad/s or m/s]; empty: at rest.
     """
 
-    delta: tuple[float, ...] = (HOME_DELTA,) * 3
-    delta_dot: tuple[float, ...] = (0.0, 0.0, 0.0)
+    delta: tuple[float, ...] = ()
+    delta_dot: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("delta", "delta_dot"):
             value = getattr(self, name)
-            size = len(value) if isinstance(value, tuple | list) else 0
-            arr = v.vector(f"initial.{name}", value, max(size, 1))
+            size = len(value) if isinstance(value, tuple | list) else 1
+            arr = v.vector(f"initial.{name}", value, size) if size else np.zeros(0)
             object.__setattr__(self, name, tuple(float(x) for x in arr))
+
+
+@dataclass(frozen=True)
+class RobotSettings:
+    """The robot (``[robot]``): a closed chain from its MJCF (`delta_arc.Robot.from_mjcf`).
+
+    Without ``mjcf`` the robot is the paper's Delta, generated from ``[geometry]``.
+
+    Attributes:
+        mjcf: The MJCF file (in a scenario file, relative to that file).
+        actuated: The actuated joints (empty: those the MJCF's actuators drive, in order).
+        end_effector: The end-effector site (logged as ``platform_pos``; task-space paths).
+        keyframe: The keyframe a run starts from without ``[initial]``.
+        constraint_settings: ``"tuned"`` (the project's loop settings) or ``"as-written"``.
+    """
+
+    mjcf: str = ""
+    actuated: tuple[str, ...] = ()
+    end_effector: str = ""
+    keyframe: str = "home"
+    constraint_settings: str = "tuned"
+
+    def __post_init__(self) -> None:
+        v.one_of("robot.constraint_settings", self.constraint_settings, ("tuned", "as-written"))
+
+    @property
+    def is_delta(self) -> bool:
+        """Whether the robot is the Delta of ``[geometry]`` (no ``mjcf``)."""
+        return not self.mjcf
+
+    def build(self) -> Any:
+        """The `delta_arc.Robot` of the MJCF (built once per settings; None for the Delta).
+
+        Raises:
+            ModelError, UnknownNameError: As `delta_arc.Robot.from_mjcf`.
+        """
+        if self.is_delta:
+            return None
+        return _robot(self)
+
+
+@functools.cache
+def _robot(settings: RobotSettings) -> Any:
+    from delta_arc.robot.base import Robot
+
+    return Robot.from_mjcf(
+        settings.mjcf, list(settings.actuated) or None, settings.end_effector or None,
+        settings.keyframe or None, settings.constraint_settings,
+    )  # fmt: skip
 
 
 SECTIONS: dict[str, type] = {
@@ -505,7 +565,14 @@ SECTIONS: dict[str, type] = {
     "actuation": ActuationSettings,
     "sensing": SensingSettings,
     "geometry": GeometrySettings,
+    "robot": RobotSettings,
 }
+#: The Scenario attribute of a section, where it is not the section's name.
+_ATTRIBUTES = {"robot": "robot_settings"}
+
+
+def _attribute(section: str) -> str:
+    return _ATTRIBUTES.get(section, section)
 
 
 @dataclass(frozen=True)
@@ -516,6 +583,7 @@ class Scenario:
         name: Scenario name (the shipped file's stem, or the user's file name).
         run, controller, trajectory, uncertainty, initial, actuation, sensing, geometry: The
             sections.
+        robot_settings: The ``[robot]`` section.
     """
 
     name: str = "custom"
@@ -527,15 +595,18 @@ class Scenario:
     actuation: ActuationSettings = field(default_factory=ActuationSettings)
     sensing: SensingSettings = field(default_factory=SensingSettings)
     geometry: _GeometryBase = field(default_factory=GeometrySettings)
+    robot_settings: RobotSettings = field(default_factory=RobotSettings)
 
     def __post_init__(self) -> None:
         self.sensing.check_rate(self.run.control_rate_hz)  # the checks across sections
+        if not self.robot_settings.is_delta:
+            return  # the robot's n is known once it is built (the runner checks)
         n = self.n_actuated
         for key, value in (
             ("initial.delta", self.initial.delta), ("initial.delta_dot", self.initial.delta_dot),
             ("uncertainty.disturbance", self.uncertainty.disturbance),
         ):  # fmt: skip
-            if len(value) != n:
+            if value and len(value) != n:
                 raise ConfigError(
                     key, list(value), f"a list of {n} numbers, one per actuated joint"
                 )
@@ -543,13 +614,20 @@ class Scenario:
     @property
     def n_actuated(self) -> int:
         """The number of actuated joints of the scenario's robot (the Delta's 3)."""
-        return 3
+        robot = self.robot_settings.build()
+        return 3 if robot is None else robot.n_actuated
+
+    def mechanism(self) -> Any:
+        """The `delta_arc.Robot` of ``[robot]``, or None for the Delta of ``[geometry]``."""
+        return self.robot_settings.build()
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (TOML/JSON-ready) of every section."""
         out: dict[str, Any] = {"name": self.name}
         for section in SECTIONS:
-            values = _section_values(getattr(self, section))
+            if section == "robot" and self.robot_settings.is_delta:
+                continue  # the Delta's scenarios read as they always did
+            values = _section_values(getattr(self, _attribute(section)))
             out[section] = {k: list(x) if isinstance(x, tuple) else x for k, x in values.items()}
         return out
 
@@ -566,7 +644,7 @@ class Scenario:
         """
         if not isinstance(overrides, dict):
             raise ConfigError("overrides", overrides, 'a dict {"section.key": value}')
-        sections = {name: _section_values(getattr(self, name)) for name in SECTIONS}
+        sections = {name: _section_values(getattr(self, _attribute(name))) for name in SECTIONS}
         controller: dict[str, Any] = {}
         for key, value in overrides.items():
             if not isinstance(key, str):
@@ -579,7 +657,11 @@ class Scenario:
                 continue
             _check_key(section, name)
             sections[section][name] = _coerce(key, value, sections[section][name])
-        built = {s: SECTIONS[s](**values) for s, values in sections.items() if s != "controller"}
+        built = {
+            _attribute(s): SECTIONS[s](**values)
+            for s, values in sections.items()
+            if s != "controller"
+        }
         return Scenario(name=self.name, controller=self.controller.with_values(controller), **built)
 
     def flat(self) -> dict[str, Any]:
@@ -628,10 +710,16 @@ _WHOLE_NUMBER_KEYS = {
 
 #: Lists with one entry per actuated joint (their length is checked against the robot's).
 _PER_JOINT_KEYS = {"uncertainty.disturbance", "initial.delta", "initial.delta_dot"}
+#: Lists of names.
+_NAME_LIST_KEYS = {"robot.actuated"}
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
     """Checks ``value`` against the type of the field's default; ints are accepted as floats."""
+    if key in _NAME_LIST_KEYS:
+        if not isinstance(value, list | tuple) or not all(isinstance(x, str) for x in value):
+            raise ConfigError(key, value, 'a list of names, e.g. ["shoulder_left", ...]')
+        return tuple(value)
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise ConfigError(key, value, "true or false")
@@ -705,7 +793,7 @@ def from_dict(
 #: that file; on the command line (``--set``) or in Python, to the working directory. Add a key
 #: here when a section gains one; ``controller.kind`` (``"path/to/file.py:Class"``) is the other
 #: kind of value that holds a path.
-PATH_KEYS = ("trajectory.file",)
+PATH_KEYS = ("trajectory.file", "robot.mjcf")
 
 
 def resolve_path(key: str, value: Any, base: str | Path | None = None) -> Any:
@@ -774,7 +862,9 @@ def load(name_or_path: str | Path) -> Scenario:
         if str(name_or_path) not in shipped():
             raise UnknownNameError("scenario", str(name_or_path), shipped())
         name = str(name_or_path)
-        text = (resources.files("delta_arc") / "scenarios" / f"{name}.toml").read_text()
+        shipped_file = resources.files("delta_arc") / "scenarios" / f"{name}.toml"
+        text = shipped_file.read_text()
+        path = Path(str(shipped_file))  # a shipped scenario's paths are relative to it too
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -3,6 +3,7 @@
 from delta_arc.trajectory.base import JointReference, JointTrajectory, Trajectory, UnreachablePath
 from delta_arc.trajectory.fixed_point import FixedPoint
 from delta_arc.trajectory.helix import Helix
+from delta_arc.trajectory.joint_waypoints import JointWaypoints, task_waypoints_in_joints
 from delta_arc.trajectory.pick_and_place import PickAndPlace
 from delta_arc.trajectory.waypoints import Waypoints
 
@@ -20,8 +21,10 @@ __all__ = [
     "Helix",
     "JointReference",
     "JointTrajectory",
+    "JointWaypoints",
     "PickAndPlace",
     "Trajectory",
     "UnreachablePath",
     "Waypoints",
+    "task_waypoints_in_joints",
 ]

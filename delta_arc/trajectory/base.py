@@ -91,7 +91,18 @@ class Trajectory(ABC):
 
 
 class JointTrajectory(Trajectory):
-    """A reference given in joint space: implement `joint_reference`; p_d follows by FK."""
+    """A reference given in joint space: implement `joint_reference`; p_d follows by FK.
+
+    On a generic robot (a `delta_arc.Robot`), p_d comes from `end_effector_path`.
+    """
+
+    def end_effector_path(self, robot, t: np.ndarray) -> np.ndarray:
+        """(T, 3) p_d on a generic robot: its forward kinematics at every sample.
+
+        Override it with a cheaper path (`JointWaypoints` interpolates samples).
+        """
+        q = self.joint_reference(np.asarray(t, dtype=float))[0]
+        return np.array([robot.fk(x) for x in q])
 
     @abstractmethod
     def joint_reference(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -116,10 +127,17 @@ class JointTrajectory(Trajectory):
         geometry = geometry or DeltaGeometry()
         t = np.atleast_1d(np.asarray(t, dtype=float))
         arrays = [np.asarray(x, dtype=float) for x in self.joint_reference(t)]
+        n = 3 if isinstance(geometry, DeltaGeometry) else int(geometry.n_actuated)
         for name, x in zip(("delta_d", "delta_d_dot", "delta_d_ddot"), arrays, strict=True):
-            if x.shape != (len(t), 3):
-                raise ShapeError(f"{type(self).__name__}.joint_reference {name}", x.shape, "(T, 3)")
+            if x.shape != (len(t), n):
+                raise ShapeError(
+                    f"{type(self).__name__}.joint_reference {name}", x.shape, f"(T, {n})"
+                )
         delta, delta_dot, delta_ddot = arrays
+        if not isinstance(geometry, DeltaGeometry):  # a generic robot: its numerical FK
+            return JointReference(
+                t, self.end_effector_path(geometry, t), delta, delta_dot, delta_ddot
+            )
         try:
             p = geometry.forward_kinematics(delta)
         except ConfigurationOutsideWorkspace as exc:

@@ -209,6 +209,9 @@ class MujocoPlant(Plant):
             the actuated joints at ``q`` (``None``: a start only from the keyframe).
         platform_slides: Slide joints whose positions plus the first carriage's offset give the
             end effector exactly (the Delta's platform); ``None``: the site.
+        model: The compiled model to drive (``None``: ``path`` loaded with its own settings).
+        home: The actuated positions `reset` starts from without ``q`` (instead of the
+            keyframe's raw qpos; completed by ``complete``).
 
     Raises:
         ModelError: For a model MuJoCo cannot load or a name it does not have.
@@ -227,9 +230,15 @@ class MujocoPlant(Plant):
         keyframe: str | None = None,
         complete: Callable[[mujoco.MjModel, np.ndarray], np.ndarray] | None = None,
         platform_slides: tuple[Sequence[str], str] | None = None,
+        model: mujoco.MjModel | None = None,
+        home: np.ndarray | None = None,
     ) -> None:
         self.path = Path(path)
-        self.model, self.invweight_scale = load_model(self.path)
+        if model is None:
+            self.model, self.invweight_scale = load_model(self.path)
+        else:
+            self.model, self.invweight_scale = model, math.nan
+        self._home = None if home is None else np.array(home, dtype=float)
         self.data = mujoco.MjData(self.model)
         m, p = self.model, self.path
         n = len(actuated_joints)
@@ -356,6 +365,8 @@ class MujocoPlant(Plant):
         """
         m, d = self.model, self.data
         n = self.n_actuated
+        if q is None and keyframe is None and self._home is not None:
+            q = self._home
         if q is None:
             key = keyframe or self._keyframe
             if key is None:
@@ -555,6 +566,44 @@ class MujocoPlant(Plant):
         return base.is_finite(self.data.qpos, self.data.qvel)
 
 
+def robot_plant(robot, uncertainty: Uncertainty | None = None) -> MujocoPlant:
+    """The MuJoCo plant of a `delta_arc.Robot` (any closed chain from its MJCF).
+
+    The model comes from the robot's loader (its constraint settings applied); the actuators are
+    those that drive the actuated joints; the payload is ``uncertainty.payload_body`` (default:
+    the end effector's body); a run starts from the keyframe's actuated positions, the chain
+    completed by the robot's Newton.
+
+    Raises:
+        ConfigError: For an actuated joint no actuator drives, or a robot without an end effector.
+    """
+    model = robot.load_model()
+    jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in robot.actuated_joints]
+    actuators = []
+    for name, jid in zip(robot.actuated_joints, jids, strict=True):
+        driving = [
+            a for a in range(model.nu)
+            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+            and int(model.actuator_trnid[a, 0]) == jid
+        ]  # fmt: skip
+        if not driving:
+            raise ConfigError("robot.actuated", name, "joints an <actuator> drives")
+        actuators.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, driving[0]))
+    if robot.end_effector is None:
+        raise ConfigError("robot.end_effector", None, "the end-effector site of the robot")
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, robot.end_effector)
+    body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.site_bodyid[site]))
+
+    def complete(_model: mujoco.MjModel, q: np.ndarray) -> np.ndarray:
+        return robot.complete(q)
+
+    return MujocoPlant(
+        robot.path, robot.actuated_joints, actuators, body, robot.end_effector,
+        loops=robot.loops, uncertainty=uncertainty, keyframe=robot.keyframe, complete=complete,
+        model=model, home=robot.home,
+    )  # fmt: skip
+
+
 class DeltaPlant(MujocoPlant):
     """The paper's Delta robot in MuJoCo (see `MujocoPlant`), with its closed forms.
 
@@ -672,4 +721,4 @@ class DeltaPlant(MujocoPlant):
         return self.data.site_xpos[self._platform_site].copy()
 
 
-__all__ = ["DeltaPlant", "MujocoPlant", "closure_error", "load_model"]
+__all__ = ["DeltaPlant", "MujocoPlant", "closure_error", "load_model", "robot_plant"]
