@@ -13,13 +13,21 @@ wall second (realtime factor), as the ratio to bare physics, and per tick:
 
 Each case is run ``--repeats`` times and the best is kept (this machine is shared).
 
+Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
+of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
+compiled loop) as the marginal wall time per simulated second (a long run minus a short one, so
+the compile and setup cancel), against bare ``mj_step`` on the same plant model stepped for the
+same simulated time in the same process; the ratio is bare / loop (1 = the loop costs nothing
+beyond physics).
+
 Usage:
-    python scripts/bench_sim.py [--duration 2] [--repeats 3]
+    python scripts/bench_sim.py [--duration 2] [--repeats 3] [--five-bar | --five-bar-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -68,11 +76,61 @@ def bare_physics_steps_per_second(physics_dt: float, seconds: float = 2.0) -> fl
     return best
 
 
+def five_bar_whole_loop(
+    repeats: int, short: float = 2.0, long: float = 12.0, rate_hz: float | None = None
+) -> None:
+    """Prints the five-bar's whole-loop figures (see the module docstring)."""
+    scenario = da.load_scenario("five_bar")
+    if rate_hz is not None:
+        scenario = scenario.with_overrides({"run.control_rate_hz": rate_hz})
+    da.run(scenario.with_overrides({"run.duration": 0.01}))  # compile (or load) outside timing
+    walls = {}
+    for duration in (short, long):
+        s = scenario.with_overrides({"run.duration": duration})
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            summary = da.run(s, keep_log=False).summary
+            best = min(best, time.perf_counter() - t0)
+            if summary["diverged"]:
+                raise SystemExit(f"five-bar: diverged: {summary['divergence_reason']}")
+        walls[duration] = best
+    loop_per_s = (walls[long] - walls[short]) / (long - short)
+    plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
+    model, data = plant.model, plant.data
+    n = int(round((long - short) / model.opt.timestep))
+    bare = math.inf
+    for _ in range(repeats):
+        plant.reset()
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, n)
+        bare = min(bare, time.perf_counter() - t0)
+    bare_per_s = bare / (long - short)
+    rs = scenario.run
+    print(
+        f"\nfive-bar ({scenario.n_actuated} actuated joints), {rs.control_rate_hz:g} Hz control, "
+        f"{rs.physics_dt * 1e3:g} ms physics, controller {scenario.controller.kind!r} on "
+        f"{scenario.controller.nominal_model!r}, whole loop of da.run ({long:g} s minus "
+        f"{short:g} s runs, best of {repeats}):"
+    )
+    print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
+    print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s")
+    print(f"  whole loop / bare physics = {bare_per_s / loop_per_s:.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
     parser.add_argument("--repeats", type=int, default=3, help="runs per case (best kept)")
+    parser.add_argument("--five-bar", action="store_true", help="also the five-bar's figures")
+    parser.add_argument("--five-bar-only", action="store_true", help="only the five-bar's")
+    parser.add_argument(
+        "--five-bar-rate", type=float, default=None, help="the five-bar's control rate [Hz]"
+    )
     args = parser.parse_args()
+    if args.five_bar_only:
+        five_bar_whole_loop(args.repeats, rate_hz=args.five_bar_rate)
+        return
     base = da.load_scenario("paper").with_overrides({"run.duration": args.duration})
     rs = base.run
     geometry = base.robot()
@@ -116,6 +174,8 @@ def main() -> None:
             used = summary["loop"]
         per_tick = 1e6 / (best * rs.control_rate_hz)
         print(f"{name:>38} {used:>9} {best:16.2f} {best / bare_rtf:16.3f} {per_tick:12.1f}")
+    if args.five_bar:
+        five_bar_whole_loop(args.repeats, rate_hz=args.five_bar_rate)
 
 
 if __name__ == "__main__":

@@ -98,8 +98,20 @@ class NominalModel(ABC):
         return None
 
     def status_error(self, status: int, delta) -> ConfigurationOutsideWorkspace:
-        """The exception for a non-zero status of the compiled ``terms`` at ``delta``."""
-        return self.geometry.scalar().error(status, delta)
+        """The exception for a non-zero status of the compiled ``terms`` at ``delta``.
+
+        Codes of the kinematics range (`delta_arc.status`) are the Delta's closed forms'; any
+        other code (a user's model returns codes of ``status.USER_MODEL``) is reported as this
+        model's, never as a kinematics failure.
+        """
+        from delta_arc import status as codes
+
+        if status in codes.KINEMATICS and getattr(self, "geometry", None) is not None:
+            return self.geometry.scalar().error(status, delta)
+        return ConfigurationOutsideWorkspace(
+            delta, f"nominal model {self.name!r} returned status {status} "
+            f"(the {codes.component(status)} range of delta_arc.status)",
+        )  # fmt: skip
 
     def terms(self, delta, delta_dot) -> DynamicsTerms:
         """M, C and G at one configuration.
