@@ -32,7 +32,8 @@ def main() -> None:
             raise SystemExit(f"{name} {label}: diverged: {s['divergence_reason']}")
         print(
             f"| {s['robot']} (`{name}`) | {scenario.n_actuated} | {label} | "
-            f"{s['max_joint_error_rad_after_1s']:.2e} | {s['max_cartesian_error_m_after_1s']:.2e} | "
+            f"{s['max_joint_error_rad_after_1s']:.2e} | "
+            f"{s['max_cartesian_error_m_after_1s']:.2e} | "
             f"{s['max_abs_torque_nm']:.3f} | {s['max_loop_closure_error_m']:.1e} | {s['loop']} |"
         )
 

@@ -34,9 +34,7 @@ def test_five_bar_tracks_its_joint_path_in_the_compiled_loop(overrides, bound):
     assert math.isnan(s["max_rho_hat"])  # neither controller reports ARC's signals
     # The end effector the plant logs is where the robot's forward kinematics puts it.
     k = 1500
-    fk = da.Robot.from_mjcf("models/five_bar.xml", end_effector="end_effector").fk(
-        log["delta"][k]
-    )
+    fk = da.Robot.from_mjcf("models/five_bar.xml", end_effector="end_effector").fk(log["delta"][k])
     assert np.linalg.norm(log["platform_pos"][k] - fk) < 1e-4
     assert s["max_loop_closure_error_m"] < 1e-6
 
@@ -52,8 +50,17 @@ def test_five_bar_without_uncertainty_or_initial_starts_at_its_keyframe_at_rest(
 
 
 def test_arc_with_a_given_gamma_runs_on_the_five_bar_and_logs_its_signals():
-    result = da.run(five_bar(**{"controller.kind": "arc", "controller.gamma": 1.0,
-                                "controller.a": 20.0, "controller.b": 2.0, "controller.d": 0.1}))
+    result = da.run(
+        five_bar(
+            **{
+                "controller.kind": "arc",
+                "controller.gamma": 1.0,
+                "controller.a": 20.0,
+                "controller.b": 2.0,
+                "controller.d": 0.1,
+            }
+        )
+    )
     s = result.summary
     assert not s["diverged"] and s["max_joint_error_rad_after_1s"] < 1e-3
     assert np.isfinite(result.log["rho_hat"]).all() and s["max_rho_hat"] > 0.0
