@@ -15,6 +15,7 @@ from collections.abc import Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from delta_arc.cli import (  # noqa: E402
+    check_model,
     design,
     inspect,
     render,
@@ -31,7 +32,7 @@ from delta_arc.errors import DeltaArcError  # noqa: E402
 __all__ = ["EXIT_BROKEN_PIPE", "EXIT_DIVERGED", "get_argument_parser", "main", "scenario_from_args"]
 
 #: The subcommands, in the order ``--help`` lists them.
-COMMANDS = (simulate, sweep, reproduce, design, inspect, render, view, study)
+COMMANDS = (simulate, sweep, reproduce, design, inspect, render, view, study, check_model)
 
 #: Exit status of a command whose output pipe was closed (128 + SIGPIPE, as a shell reports it).
 EXIT_BROKEN_PIPE = 141

@@ -29,6 +29,7 @@ from delta_arc import _validate as v
 from delta_arc.dynamics.nominal import PinocchioNominal
 from delta_arc.dynamics.plants.mujoco import DeltaPlant
 from delta_arc.dynamics.uncertainty import Uncertainty
+from delta_arc.errors import ModelError, UnassemblableConfiguration
 from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import HOME_DELTA
 
@@ -384,3 +385,183 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+# --- any robot: the soft loops against the rigid chain --------------------------------------------
+
+#: Spread of the sampled actuated positions about the keyframe: hinges [rad], slides [m].
+SAMPLE_SPREAD = {"hinge": 0.3, "slide": 0.02}
+#: Spread of the sampled actuated rates: hinges [rad/s], slides [m/s].
+SAMPLE_RATE = {"hinge": 1.0, "slide": 0.05}
+
+
+@dataclass(frozen=True)
+class ModelCheck:
+    """What `check_model` measured on a robot's MJCF.
+
+    Attributes:
+        path: The file.
+        mobility: Degrees of freedom of the closed chain at the keyframe (= actuated joints).
+        actuated_joints: The actuated joints.
+        loops: The connects closing the loops.
+        keyframe_gap_m: Largest loop gap of the keyframe as written [m].
+        loop_closure_error_m: Largest loop gap after completion at the keyframe [m].
+        samples: Number of loop-consistent states sampled.
+        as_written: Relative active-joint acceleration errors (samples,) with the file's
+            connect settings, against the rigid chain.
+        tuned: The same with the project's tuning rule (`delta_arc.robot.loading`).
+    """
+
+    path: str
+    mobility: int
+    actuated_joints: tuple[str, ...]
+    loops: tuple[str, ...]
+    keyframe_gap_m: float
+    loop_closure_error_m: float
+    samples: int
+    as_written: np.ndarray
+    tuned: np.ndarray
+
+    def to_dict(self) -> dict:
+        """The JSON form (`delta-arc check-model --json`)."""
+
+        def errors(a: np.ndarray) -> dict[str, float]:
+            return {
+                "acceleration_error_worst": float(np.max(a)),
+                "acceleration_error_median": float(np.median(a)),
+            }
+
+        return {
+            "path": self.path,
+            "loop_closure_error_m": self.loop_closure_error_m,
+            "keyframe_gap_m": self.keyframe_gap_m,
+            "mobility": self.mobility,
+            "actuated_joints": list(self.actuated_joints),
+            "loops": list(self.loops),
+            "samples": self.samples,
+            "as_written": errors(self.as_written),
+            "tuned": errors(self.tuned),
+        }
+
+
+def _loop_gap(residual: np.ndarray) -> float:
+    return float(np.linalg.norm(residual.reshape(-1, 3), axis=1).max())
+
+
+def loop_consistent_states(robot, samples: int, seed: int = 0):
+    """``samples`` loop-consistent states ``(qpos, qvel)`` about the keyframe, and the draws.
+
+    Actuated positions uniform within `SAMPLE_SPREAD` of the keyframe (a draw the loops cannot
+    close at is drawn again), rates within `SAMPLE_RATE`, the passive ones by the velocity map.
+    """
+    m = robot.model
+    kinds = [
+        "slide" if int(m.jnt_type[m.dof_jntid[d]]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "hinge"
+        for d in robot.dof_adr
+    ]
+    spread = np.array([SAMPLE_SPREAD[k] for k in kinds])
+    rate = np.array([SAMPLE_RATE[k] for k in kinds])
+    rng = np.random.default_rng(seed)
+    states: list[tuple[np.ndarray, np.ndarray]] = []
+    for _ in range(20 * samples):
+        if len(states) == samples:
+            break
+        q_act = robot.home + rng.uniform(-1.0, 1.0, robot.n_actuated) * spread
+        qa_dot = rng.uniform(-1.0, 1.0, robot.n_actuated) * rate
+        try:
+            qpos = robot.complete(q_act)
+        except UnassemblableConfiguration:
+            continue
+        states.append((qpos, robot.velocity_map(qpos) @ qa_dot))
+    if len(states) < samples:
+        raise ModelError(robot.path, f"only {len(states)} of {samples} sampled states assemble")
+    return states
+
+
+def acceleration_errors(robot, model, states, seed: int = 0) -> np.ndarray:
+    """(samples,) |a_soft - a_rigid| / |a_rigid| of the actuated joints at each state.
+
+    Random generalized forces on the actuated joints (uniform, up to twice the keyframe's
+    gravity load, at least 0.1 N m or N) drive each state; the soft accelerations are
+    MuJoCo's (``mj_forward`` of ``model``), the rigid ones `rigid_acceleration`'s.
+    """
+    data = mujoco.MjData(model)
+    data.qpos[:] = robot.home_qpos
+    mujoco.mj_forward(model, data)
+    hold = np.abs(rigid_reduction(robot, robot.home_qpos, np.zeros(robot.n_actuated))[2])
+    scale = 2.0 * max(float(hold.max()), 0.1)
+    rng = np.random.default_rng(seed)
+    act = robot.dof_adr
+    out = []
+    for qpos, qvel in states:
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        data.ctrl[:] = 0.0
+        data.qfrc_applied[:] = 0.0
+        data.qfrc_applied[act] = rng.uniform(-scale, scale, robot.n_actuated)
+        rigid = rigid_acceleration(robot, model, data)[act]
+        soft = data.qacc[act]
+        out.append(_relative(soft, rigid))
+    return np.array(out)
+
+
+def check_model(
+    path: str | Path,
+    actuated: list[str] | None = None,
+    end_effector: str | None = None,
+    keyframe: str | None = "home",
+    samples: int = 50,
+    seed: int = 0,
+) -> ModelCheck:
+    """Loop closure, mobility and the soft loops' acceleration error of any robot's MJCF.
+
+    Args:
+        path: The MJCF.
+        actuated: The actuated joints (by default those the actuators drive).
+        end_effector: The end-effector site (checked to exist).
+        keyframe: The keyframe the loops are closed at.
+        samples: Loop-consistent states sampled (at least 50 for the figures).
+        seed: Seed of the states and forces.
+
+    Raises:
+        ModelError, UnknownNameError: As `Robot.from_mjcf` does (one line each).
+    """
+    from delta_arc.robot import Robot, loading
+
+    v.positive("samples", samples)
+    robot = Robot.from_mjcf(path, actuated, end_effector, keyframe, "tuned")
+    written = robot._keyframe_qpos(keyframe)
+    states = loop_consistent_states(robot, int(samples), seed)
+    errors = {}
+    for settings in loading.CONSTRAINT_SETTINGS:
+        model = loading.load_model(path, settings)
+        errors[settings] = acceleration_errors(robot, model, states, seed)
+    return ModelCheck(
+        path=str(path),
+        mobility=robot.mobility,
+        actuated_joints=robot.actuated_joints,
+        loops=robot.loops,
+        keyframe_gap_m=_loop_gap(robot.closure_residual(written)),
+        loop_closure_error_m=_loop_gap(robot.closure_residual(robot.home_qpos)),
+        samples=len(states),
+        as_written=errors["as-written"],
+        tuned=errors["tuned"],
+    )
+
+
+def format_check(check: ModelCheck) -> str:
+    """The human-readable report of `check_model`."""
+    d = check.to_dict()
+    lines = [
+        f"{check.path}: {len(check.loops)} loop(s) ({', '.join(check.loops)}), mobility "
+        f"{check.mobility}, actuated {', '.join(check.actuated_joints)}",
+        f"loop closure at the keyframe: {d['keyframe_gap_m']:.2e} m as written, "
+        f"{d['loop_closure_error_m']:.2e} m after completion",
+        f"active-joint acceleration error vs the rigid chain ({check.samples} states):",
+    ]
+    for name in ("as_written", "tuned"):
+        e = d[name]
+        lines.append(
+            f"  {name.replace('_', ' '):>10}: worst {e['acceleration_error_worst']:.2e}, "
+            f"median {e['acceleration_error_median']:.2e}"
+        )
+    return "\n".join(lines)

@@ -134,7 +134,6 @@ class Robot:
                 self.path,
                 "no loop: a closed chain needs <equality><connect> constraints closing its loops",
             )
-        self._check_joint_types()
         self.actuated_joints = self._actuated(actuated)
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.actuated_joints]
         self.qpos_adr = _readonly(np.array([m.jnt_qposadr[j] for j in jids], np.int64))
@@ -177,17 +176,6 @@ class Robot:
         return cls(path, actuated, end_effector, keyframe, constraint_settings)
 
     # --- checks at the door ----------------------------------------------------------------------
-
-    def _check_joint_types(self) -> None:
-        mj, m = self._mj, self.model
-        for j in range(m.njnt):
-            if int(m.jnt_type[j]) == int(mj.mjtJoint.mjJNT_FREE):
-                name = mj.mj_id2name(m, mj.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
-                raise ModelError(
-                    self.path,
-                    f"joint {name!r} is a free joint: give the floating body three slide "
-                    "joints and a ball joint instead (docs/robots.md)",
-                )
 
     def _actuated(self, actuated) -> tuple[str, ...]:
         mj, m = self._mj, self.model
@@ -260,7 +248,7 @@ class Robot:
             raise ModelError(
                 self.path,
                 f"the closed chain has mobility {mobility} at keyframe {self.keyframe!r} but "
-                f"{n} actuated joints ({', '.join(self.actuated_joints)}): actuate "
+                f"{n} actuated joint(s) ({', '.join(self.actuated_joints)}): actuate "
                 f"{mobility} joints, or check the loops and joints",
             )
         if _rank(jac[:, self.passive_dofs]) != nv - n:

@@ -139,7 +139,7 @@ def write_tuned(source: str | Path, target: str | Path) -> Path:
     if target.exists():
         raise OutputError(target, "exists", "choose a new file name or remove it first")
     try:
-        tree = ET.parse(source)
+        tree = ET.parse(source, ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
     except (ET.ParseError, OSError) as exc:
         raise ModelError(source, f"cannot read it as XML: {exc}") from None
     root = tree.getroot()

@@ -75,3 +75,52 @@ def test_mujoco_plant_tracks_its_rigid_counterpart(variant):
     # After 1 s: measured 5.6e-4 N m and 7.3e-6 rad on both.
     assert a["late_torque"] < 2e-3
     assert a["late_joint"] < 2e-5
+
+
+# --- any robot: check_model -----------------------------------------------------------------------
+
+MODELS = mjcf.models_dir()
+
+
+@pytest.fixture(scope="module", params=["five_bar.xml", "stewart.xml"])
+def model_check(request):
+    return fidelity.check_model(MODELS / request.param)
+
+
+def test_check_model_reports_the_closure_the_mobility_and_both_settings(model_check):
+    d = model_check.to_dict()
+    assert d["mobility"] == len(d["actuated_joints"])
+    assert d["loop_closure_error_m"] < 1e-12
+    assert d["samples"] >= 50
+    for key in ("as_written", "tuned"):
+        assert set(d[key]) == {"acceleration_error_worst", "acceleration_error_median"}
+
+
+def test_tuned_loops_follow_the_rigid_chain_within_1e_3(model_check):
+    # Measured (50 states, seed 0): five-bar worst 7.2e-6 tuned vs 7.8e-2 as written; Stewart
+    # worst 1.1e-4 tuned vs 1.15 as written (MuJoCo's default solref / solimp).
+    tuned, written = model_check.to_dict()["tuned"], model_check.to_dict()["as_written"]
+    assert tuned["acceleration_error_worst"] < 1e-3
+    assert written["acceleration_error_worst"] > 10 * tuned["acceleration_error_worst"]
+    assert tuned["acceleration_error_median"] <= tuned["acceleration_error_worst"]
+
+
+def test_rigid_acceleration_solves_the_closed_chain_exactly():
+    """The reference itself: K qacc = -K_dot qvel and the reduced dynamics hold."""
+    from delta_arc.dynamics.nominal import PinocchioNominal
+    from delta_arc.robot import Robot
+
+    robot = Robot.from_mjcf(MODELS / "five_bar.xml")
+    model = robot.load_model()
+    import mujoco
+
+    data = mujoco.MjData(model)
+    q_act, rate = robot.home + np.array([0.1, -0.2]), np.array([0.5, -1.0])
+    data.qpos[:] = robot.complete(q_act)
+    data.qvel[:] = robot.velocity_map(data.qpos) @ rate
+    tau = np.array([0.3, -0.1])
+    data.qfrc_applied[robot.dof_adr] = tau
+    qacc = fidelity.rigid_acceleration(robot, model, data)
+    t = PinocchioNominal(robot).terms(q_act, rate)
+    expected = np.linalg.solve(t.mass_matrix, tau - t.coriolis @ rate - t.gravity)
+    np.testing.assert_allclose(qacc[robot.dof_adr], expected, rtol=1e-8)

@@ -12,6 +12,7 @@ from delta_arc.robot import DeltaRobot, Robot, mjcf
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 ROBOTS = {
+    "stewart": (MODELS / "stewart.xml", 0.02),
     "five_bar": (MODELS / "five_bar.xml", 0.3),
     "delta": (MODELS / "delta.xml", 0.3),
 }

@@ -162,7 +162,7 @@ def test_an_actuated_joint_not_in_the_model_lists_the_joints():
 def test_a_mobility_other_than_the_actuated_count_is_refused():
     with pytest.raises(ModelError) as raised:
         Robot.from_mjcf(FIVE_BAR, actuated=["shoulder_left"])
-    assert "mobility 2" in _one_line(raised) and "1 actuated" in str(raised.value)
+    assert "mobility 2" in _one_line(raised) and "1 actuated joint" in str(raised.value)
 
 
 def test_an_end_effector_site_that_does_not_exist_lists_the_sites():

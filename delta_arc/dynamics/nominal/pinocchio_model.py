@@ -12,7 +12,10 @@ anchor whose z is the joint's axis (``JointModelRZ``), a slide moves along it
 (``JointModelPZ``), a ball turns about its anchor (``JointModelSpherical``). Where a body carries
 several joints, the ones before the last move massless frames, as MuJoCo composes them. MuJoCo's
 hinge and slide positions count from the joint's ``ref`` (``qpos0``), Pinocchio's from zero; the
-ball's quaternion is w, x, y, z in MuJoCo and x, y, z, w in Pinocchio. Velocities are the same.
+ball's quaternion is w, x, y, z in MuJoCo and x, y, z, w in Pinocchio. A free joint becomes
+three world-aligned slides and a ball (``JointModelPX/PY/PZ``, ``JointModelSpherical``), which
+has MuJoCo's free-joint velocities: linear in the world frame, angular in the body's. Velocities
+are the same throughout.
 """
 
 from __future__ import annotations
@@ -72,11 +75,16 @@ class PinocchioConfigurationMap:
         return qpos
 
 
+def _check_layout(model, joint: int, m, j: int, name: str, path) -> None:
+    if int(m.jnt_qposadr[j]) != model.idx_qs[joint] or int(m.jnt_dofadr[j]) != model.idx_vs[joint]:
+        raise ModelError(path, f"joint {name!r}: MuJoCo and Pinocchio layouts differ")
+
+
 def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
     """The Pinocchio model of a compiled MuJoCo model, and frames at the loops' points.
 
     Args:
-        mj_model: ``mujoco.MjModel`` (hinge, slide and ball joints).
+        mj_model: ``mujoco.MjModel`` (hinge, slide, ball and free joints).
         loop_points: Pairs of `delta_arc.robot.base.LoopPoint`; each point becomes an
             operational frame named ``loop<k>_<side>`` (side 1 or 2).
         path: The file, for error messages.
@@ -86,7 +94,7 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
         (first, second).
 
     Raises:
-        ModelError: For a free joint.
+        ModelError: If the layouts of q and v would differ from MuJoCo's.
     """
     import mujoco
     import pinocchio as pin
@@ -95,10 +103,11 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
     model = pin.Model()
     model.gravity.linear = np.array(m.opt.gravity, dtype=float)
     # Per MuJoCo body: the Pinocchio joint it moves with, and its frame in that joint's frame.
-    attach: dict[int, tuple[int, pin.SE3]] = {0: (0, pin.SE3.Identity())}
-    hinge, slide, ball = (int(t) for t in (mujoco.mjtJoint.mjJNT_HINGE,
-                                            mujoco.mjtJoint.mjJNT_SLIDE,
-                                            mujoco.mjtJoint.mjJNT_BALL))  # fmt: skip
+    attach = {0: (0, pin.SE3.Identity())}
+    hinge, slide, ball, free = (int(t) for t in (mujoco.mjtJoint.mjJNT_HINGE,
+                                                  mujoco.mjtJoint.mjJNT_SLIDE,
+                                                  mujoco.mjtJoint.mjJNT_BALL,
+                                                  mujoco.mjtJoint.mjJNT_FREE))  # fmt: skip
     offset_q, offset, ball_q = [], [], []
     for b in range(1, m.nbody):
         joint, frame = attach[int(m.body_parentid[b])]
@@ -106,6 +115,20 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
         for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
             kind = int(m.jnt_type[j])
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint_{j}"
+            if kind == free:
+                # World-aligned slides, then a ball at the body's origin: MuJoCo's free joint,
+                # with its velocities (linear in the world frame, angular in the body's). The
+                # body is top-level and MuJoCo places it by qpos alone (not body_pos).
+                joint = 0
+                for k, jmodel in enumerate((pin.JointModelPX(), pin.JointModelPY(),
+                                            pin.JointModelPZ())):  # fmt: skip
+                    joint = model.addJoint(joint, jmodel, pin.SE3.Identity(), f"{name}_{'xyz'[k]}")
+                    if k == 0:
+                        _check_layout(model, joint, m, j, name, path)
+                joint = model.addJoint(joint, pin.JointModelSpherical(), pin.SE3.Identity(), name)
+                ball_q.append(int(m.jnt_qposadr[j]) + 3)
+                frame = pin.SE3.Identity()
+                continue
             if kind == ball:
                 jmodel, align = pin.JointModelSpherical(), np.eye(3)
                 ball_q.append(int(m.jnt_qposadr[j]))

@@ -29,7 +29,7 @@ from delta_arc.dynamics.plants.base import CompiledPlant, Plant
 from delta_arc.dynamics.plants.mujoco_c import mj_step
 from delta_arc.dynamics.uncertainty import Uncertainty, apply_uncertainty, uncertainty_signals
 from delta_arc.errors import ConfigError, ModelError, UnknownNameError
-from delta_arc.robot import mjcf
+from delta_arc.robot import loading, mjcf
 from delta_arc.robot.geometry import DeltaGeometry
 
 
@@ -41,17 +41,12 @@ def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, path: Path | str)
 
 
 def _apply_invweight_scale(model: mujoco.MjModel) -> float:
-    """Scales ``body_invweight0`` by the model's custom numeric (see `mjcf.PhysicsSettings`).
+    """The file's own loop settings and invweight0 factor (`loading.apply_constraint_settings`).
 
     MuJoCo's regularisation of the loop constraints follows these weights and MJCF cannot set
     them; the factor travels in the model file. Returns the factor (1 when the file has none).
     """
-    idx = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, mjcf.INVWEIGHT_SCALE_NUMERIC)
-    if idx < 0:
-        return 1.0
-    scale = float(model.numeric_data[model.numeric_adr[idx]])
-    model.body_invweight0[:] *= scale
-    return scale
+    return loading.apply_constraint_settings(model, "as-written")
 
 
 def load_model(path: str | Path) -> tuple[mujoco.MjModel, float]:
