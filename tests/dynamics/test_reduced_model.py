@@ -99,3 +99,29 @@ def test_inputs_of_another_size_are_refused(case):
     robot, model, _ = case
     with pytest.raises(ShapeError):
         model.terms(np.zeros(robot.n_actuated + 1), np.zeros(robot.n_actuated + 1))
+
+
+def test_a_payload_on_a_body_equals_that_body_made_heavier_in_mujoco(tmp_path):
+    """A payload on the Stewart platform against MuJoCo's own model with the heavier body."""
+    import mujoco
+
+    robot = Robot.from_mjcf(MODELS / "stewart.xml")
+    model = PinocchioNominal(robot, payload_body="platform", payload_mass=1.5)
+    heavy = robot.load_model()
+    b = mujoco.mj_name2id(heavy, mujoco.mjtObj.mjOBJ_BODY, "platform")
+    ratio = (heavy.body_mass[b] + 1.5) / heavy.body_mass[b]
+    heavy.body_mass[b] *= ratio
+    heavy.body_inertia[b] *= ratio
+    # A free joint's block of MuJoCo's mass matrix reads body_subtreemass, a derived constant.
+    mujoco.mj_setConst(heavy, mujoco.MjData(heavy))
+    for q, rate in _states(robot, 0.02, 3, seed=5):
+        t = model.terms(q, rate)
+        ref = fidelity.rigid_reduction(robot, robot.complete(q), rate, model=heavy)
+        np.testing.assert_allclose(t.mass_matrix, ref[0], atol=1e-6 * np.abs(ref[0]).max())
+        np.testing.assert_allclose(t.gravity, ref[2], atol=1e-6 * np.abs(ref[2]).max())
+        twin = model.terms_compiled(q, rate)
+        np.testing.assert_allclose(twin.mass_matrix, t.mass_matrix, atol=1e-10)
+    model.set_payload("platform", 0.0)
+    plain = PinocchioNominal(robot)
+    q = robot.home
+    np.testing.assert_allclose(model.terms(q, q).gravity, plain.terms(q, q).gravity, rtol=1e-14)

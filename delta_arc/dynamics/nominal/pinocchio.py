@@ -40,6 +40,7 @@ from delta_arc.errors import (
     ModelError,
     ShapeError,
     UnassemblableConfiguration,
+    UnknownNameError,
 )
 from delta_arc.robot import mjcf
 from delta_arc.robot.base import Robot
@@ -116,6 +117,11 @@ class PinocchioNominal(NominalModel):
 
     Args:
         robot: The robot (a `Robot`), or the Delta's mass variant (see `DeltaPinocchioNominal`).
+        platform_mass: The Delta's forms only.
+        geometry: The Delta's forms only.
+        path: The Delta's forms only.
+        payload_body: A body that carries a payload (`set_payload`).
+        payload_mass: The payload [kg].
 
     Raises:
         ModelError: If the robot's model has a joint the reduction cannot take.
@@ -135,6 +141,8 @@ class PinocchioNominal(NominalModel):
         platform_mass: float | None = None,
         geometry: DeltaGeometry | None = None,
         path: str | Path | None = None,
+        payload_body: str | None = None,
+        payload_mass: float = 0.0,
     ) -> None:
         import pinocchio as pin
 
@@ -149,20 +157,48 @@ class PinocchioNominal(NominalModel):
         self.path = robot.path
         self.geometry = None
         self.platform_mass = 0.0
-        self.model, frames, self.map = build_from_mujoco(
+        self.model, frames, self.map, self._bodies = build_from_mujoco(
             robot.model, robot._loop_points, robot.path
         )
+        self._inertias0 = [y.copy() for y in self.model.inertias]
+        self.payload_body: str | None = None
         self.data = self.model.createData()
         self._frame_list = list(frames)
         self._nrows = 3 * (len(frames) // 2)
         self._active_v = np.asarray(robot.dof_adr)
         self._passive_v = np.asarray(robot.passive_dofs)
         self._compiled: tuple[np.ndarray, np.ndarray] | None = None
+        if payload_body is not None:
+            self.set_payload(payload_body, payload_mass)
 
     @property
     def name(self) -> str:
         """``"pinocchio-<robot name>"``."""
         return f"pinocchio-{self.robot.name}"
+
+    def set_payload(self, body: str, mass: float) -> None:
+        """Puts a payload of ``mass`` [kg] on ``body`` (replacing any earlier payload).
+
+        The payload shares the body's centre of mass and its inertia scales with the mass, as
+        the Delta's platform mass does (`DeltaPinocchioNominal.set_platform_mass`).
+
+        Raises:
+            UnknownNameError: For a body the robot does not have.
+            ConfigError: For a negative mass.
+        """
+        pin = self._pin
+        if body not in self._bodies:
+            raise UnknownNameError("payload body", body, sorted(self._bodies))
+        if not mass >= 0.0:
+            raise ConfigError("payload_mass", mass, ">= 0 [kg]")
+        for k, y in enumerate(self._inertias0):
+            self.model.inertias[k] = y.copy()
+        joint, placement, own = self._bodies[body]
+        ratio = mass / own.mass if own.mass > 0.0 else 0.0
+        extra = pin.Inertia(float(mass), own.lever, own.inertia * ratio)
+        self.model.inertias[joint] = self.model.inertias[joint] + placement.act(extra)
+        self.payload_body, self.platform_mass = body, float(mass)
+        self._compiled = None  # the exported model carries the inertias
 
     @property
     def n_actuated(self) -> int:

@@ -90,8 +90,9 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
         path: The file, for error messages.
 
     Returns:
-        ``(model, frames, configuration_map)`` with ``frames`` the frame ids, two per loop
-        (first, second).
+        ``(model, frames, configuration_map, bodies)`` with ``frames`` the frame ids, two per
+        loop (first, second), and ``bodies`` MuJoCo body name -> (Pinocchio joint, placement of
+        the body's inertial frame in it, the body's ``pin.Inertia`` in that frame).
 
     Raises:
         ModelError: If the layouts of q and v would differ from MuJoCo's.
@@ -109,6 +110,7 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
                                                   mujoco.mjtJoint.mjJNT_BALL,
                                                   mujoco.mjtJoint.mjJNT_FREE))  # fmt: skip
     offset_q, offset, ball_q = [], [], []
+    bodies = {}
     for b in range(1, m.nbody):
         joint, frame = attach[int(m.body_parentid[b])]
         frame = frame * pin.SE3(_quat_matrix(m.body_quat[b]), np.array(m.body_pos[b]))
@@ -154,6 +156,7 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
         )
         model.appendBodyToJoint(joint, body, inertial)
         name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body_{b}"
+        bodies[name] = (joint, inertial, body)
         model.addFrame(pin.Frame(name, joint, frame, pin.FrameType.BODY))
     model.armature = np.array(m.dof_armature, dtype=float)
     frames = []
@@ -169,4 +172,4 @@ def build_from_mujoco(mj_model, loop_points=(), path="<model>"):
     cmap = PinocchioConfigurationMap(
         np.array(offset_q, np.int64), np.array(offset, dtype=float), np.array(ball_q, np.int64)
     )
-    return model, frames, cmap
+    return model, frames, cmap, bodies
