@@ -14,6 +14,7 @@ nav:
   - Model and physics: model.md
   - Python API: api.md
   - Writing your own controller: controllers.md
+  - Bring your own closed chain: robots.md
   - Real-robot effects and robustness: robustness.md
   - Architecture: architecture.md
   - Benchmarks: benchmarks.md
