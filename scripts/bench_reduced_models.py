@@ -63,7 +63,7 @@ def main() -> None:
         n = robot.n_actuated
         qs = robot.home + rng.uniform(-spread, spread, (50, n))
         rates = rng.uniform(-1.0, 1.0, (50, n))
-        py = _best(lambda: [model.terms(q, r) for q, r in zip(qs, rates, strict=True)], 3)
+        py = _best(lambda: [model.terms(q, r) for q, r in zip(qs, rates, strict=True)], 3)  # noqa: B023
         form = model.compiled()
         out = np.empty((n, n)), np.empty((n, n)), np.empty(n)
         args_ = (form.terms, qs, rates, form.fparams, form.iparams, *out)
