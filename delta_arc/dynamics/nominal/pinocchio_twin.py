@@ -463,20 +463,27 @@ def reduce(q, rate, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
     ``S = [I; -K_p^-1 K_a]`` and ``S_dot = [0; -K_p^-1 K_dot S]`` on the independent rows of K
     (``rows``), then the sums over bodies (module docstring). `STATUS_SINGULAR` where K_p is.
     """
-    nj, nv, nf, na = pi[0], pi[1], pi[3], pi[4]
-    width = pi[5]
-    npas = nv - na
+    nj, nv, nf = pi[0], pi[1], pi[3]
     orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
     jac = np.empty((6, nv))
     kinematics(q, pi, pf, orot, opos, jac)
+    points = np.empty((nf, 3))
+    kmat = np.empty((3 * (nf // 2), nv))
+    _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+    return _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav)
+
+
+@kernel
+def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  # pragma: no cover
+    """`reduce` from the kinematics and loop Jacobian already evaluated at q."""
+    nj, nv, nf, na = pi[0], pi[1], pi[3], pi[4]
+    width = pi[5]
+    npas = nv - na
     support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
     frame_joint = _ints(pi, _FRAME_JOINT, nf)
     active, passive = _ints(pi, _ACTIVE_V, na), _ints(pi, _PASSIVE_V, npas)
     rows = _ints(pi, _ROWS, npas)
     nrows = 3 * (nf // 2)
-    points = np.empty((nf, 3))
-    kmat = np.empty((nrows, nv))
-    _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
     kp, sp = np.empty((npas, npas)), np.empty((npas, na))
     for r in range(npas):
         for c in range(npas):
@@ -739,14 +746,16 @@ def _integrate(q, dv, pi):  # pragma: no cover - compiled
 
 
 @kernel
-def complete(delta, pi, pf, q):  # pragma: no cover - compiled
+def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cover - compiled
     """Closes the loops at actuated positions ``delta`` (MuJoCo qpos values) into q; a status.
 
     Newton on the independent rows of the loops' residual, from the keyframe moved to first
     order along its velocity map (``q_home + S_home (delta - qa_home)``), as
-    `delta_arc.robot.base.Robot.complete` does: the same assembly branch.
+    `delta_arc.robot.base.Robot.complete` does: the same assembly branch. On success the
+    kinematics and loop Jacobian at q are left in the other arrays (see `kinematics`,
+    `_loop_jacobian`).
     """
-    nj, nv, nq, nf, na = pi[0], pi[1], pi[2], pi[3], pi[4]
+    nv, nq, na = pi[1], pi[2], pi[4]
     npas = nv - na
     passive = _ints(pi, _PASSIVE_V, npas)
     rows, iq_active = _ints(pi, _ROWS, npas), _ints(pi, _IQ_ACTIVE, na)
@@ -764,11 +773,6 @@ def complete(delta, pi, pf, q):  # pragma: no cover - compiled
     _integrate(q, dv, pi)
     for k in range(na):
         q[iq_active[k]] = delta[k] - qa_offset[k]
-    orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
-    jac = np.empty((6, nv))
-    nrows = 3 * (nf // 2)
-    points = np.empty((nf, 3))
-    kmat = np.empty((nrows, nv))
     kp, rhs = np.empty((npas, npas)), np.empty((npas, 1))
     piv = np.empty(npas, np.int64)
     gap = math.inf
@@ -794,6 +798,13 @@ def complete(delta, pi, pf, q):  # pragma: no cover - compiled
         for r in range(npas):
             dv[passive[r]] = rhs[r, 0]
         _integrate(q, dv, pi)
+    # Out of iterations: the kinematics at the last q, and its gap.
+    kinematics(q, pi, pf, orot, opos, jac)
+    _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+    gap = 0.0
+    for r in range(npas):
+        loop, axis = rows[r] // 3, rows[r] % 3
+        gap = max(gap, abs(points[2 * loop + 1, axis] - points[2 * loop, axis]))
     return STATUS_OK if gap <= CLOSURE_TOLERANCE else STATUS_NOT_CLOSED
 
 
@@ -804,11 +815,14 @@ def robot_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no c
     ``fparams`` / ``iparams`` are `export_robot`'s floats and ints; a status code
     (`STATUS_NOT_CLOSED`, `STATUS_SINGULAR` or `STATUS_OK`).
     """
-    q = np.empty(iparams[2])
-    status = complete(delta, iparams, fparams, q)
+    nj, nv, nq, nf = iparams[0], iparams[1], iparams[2], iparams[3]
+    q = np.empty(nq)
+    orot, opos, jac = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((6, nv))
+    points, kmat = np.empty((nf, 3)), np.empty((3 * (nf // 2), nv))
+    status = complete(delta, iparams, fparams, q, orot, opos, jac, points, kmat)
     if status != STATUS_OK:
         return status
-    return reduce(q, rate, iparams, fparams, mass, cor, grav)
+    return _reduce_at(rate, iparams, fparams, orot, opos, jac, points, kmat, mass, cor, grav)
 
 
 _NGEO = len(GEOMETRY_FIELDS)
