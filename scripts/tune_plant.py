@@ -16,10 +16,16 @@ them, the one chosen departs least from MuJoCo's own softness: the largest ``bod
 factor, then the largest solref time constant (valid for timesteps up to half of it), then the
 largest damping ratio.
 
+With ``--robot FILE`` the rule is checked on any closed chain instead: for each invweight0
+factor and connect impedance of a small grid (the solref time constant the rule's), the worst
+and median acceleration error at 50 loop-consistent states (`fidelity.check_model`'s states and
+forces), MuJoCo's defaults first and the rule's setting marked.
+
 Usage:
     python scripts/tune_plant.py                     # the full grid (a few minutes)
     python scripts/tune_plant.py --quick             # a few settings
     python scripts/tune_plant.py --variant lumped    # the lumped masses
+    python scripts/tune_plant.py --robot models/five_bar.xml   # the rule on another robot
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ import numpy as np
 from delta_arc.dynamics import fidelity
 from delta_arc.dynamics.plants.mujoco import DeltaPlant
 from delta_arc.dynamics.uncertainty import Uncertainty
-from delta_arc.robot import mjcf
+from delta_arc.robot import loading, mjcf
 from delta_arc.robot.geometry import HOME_DELTA
 
 KP, KD = 60.0, 2.0  # [N m/rad], [N m s/rad]: stiff for this 0.01 kg m^2 arm
@@ -144,13 +150,54 @@ def settings_grid(quick: bool) -> list[mjcf.PhysicsSettings]:
     return unique
 
 
+#: MuJoCo's own connect defaults (what a file without solref / solimp gets).
+MUJOCO_DEFAULT = ((0.02, 1.0), (0.9, 0.95, 0.001, 0.5, 2.0), 1.0)
+
+
+def robot_grid() -> list[tuple]:
+    """(solref, solimp, invweight0 factor) settings of `tune_robot`, MuJoCo's defaults first."""
+    grid = [MUJOCO_DEFAULT]
+    for solimp in ((0.99, 0.999, 0.001, 0.5, 2.0), loading.DEFAULT_SOLIMP):
+        for scale in (1.0, 0.3, 0.1, 0.03):
+            grid.append((loading.DEFAULT_SOLREF, solimp, scale))
+    return grid
+
+
+def tune_robot(path: str, samples: int) -> None:
+    """Prints the acceleration error of each `robot_grid` setting on the robot at ``path``."""
+    from delta_arc.robot import Robot
+
+    robot = Robot.from_mjcf(path)
+    states = fidelity.loop_consistent_states(robot, samples)
+    rule = (loading.DEFAULT_SOLREF, loading.DEFAULT_SOLIMP, loading.DEFAULT_INVWEIGHT_SCALE)
+    print(f"{path}: {len(robot.loops)} loop(s), mobility {robot.mobility}, {samples} states")
+    print(f"{'solref':>14} {'solimp (d0,dmax)':>17} {'invw0 x':>7} {'worst':>9} {'median':>9}")
+    for solref, solimp, scale in robot_grid():
+        model = loading.compile_model(path)
+        loading.set_connect_settings(model, solref, solimp, scale)
+        errors = fidelity.acceleration_errors(robot, model, states)
+        mark = (
+            "  <- the rule (delta_arc's tuned settings)" if (solref, solimp, scale) == rule else ""
+        )
+        mark = "  <- MuJoCo's defaults" if (solref, solimp, scale) == MUJOCO_DEFAULT else mark
+        print(
+            f"{f'({solref[0]:g}, {solref[1]:g})':>14} {f'({solimp[0]:g}, {solimp[1]:g})':>17}"
+            f" {scale:7g} {errors.max():9.2e} {np.median(errors):9.2e}{mark}",
+            flush=True,
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few settings only")
     parser.add_argument("--duration", type=float, default=3.0, help="simulated seconds per run")
     parser.add_argument("--variant", default="distributed", choices=mjcf.VARIANTS)
     parser.add_argument("--samples", type=int, default=40, help="states for the accel. error")
+    parser.add_argument("--robot", metavar="FILE.xml", help="check the rule on this MJCF instead")
     args = parser.parse_args()
+    if args.robot:
+        tune_robot(args.robot, max(args.samples, 50))
+        return
     print(f"variant: {args.variant}; speed baseline: the previous default {PREVIOUS}")
     print(
         f"{'dt [ms]':>7} {'integrator':>12} {'solver':>7} {'solref':>14} {'solimp (d0,dmax)':>17}"

@@ -76,16 +76,32 @@ def apply_constraint_settings(model, constraint_settings: str = "tuned") -> floa
     Call it once per compiled model: the factor multiplies ``body_invweight0``.
     """
     check_settings(constraint_settings)
-    scale = file_invweight_scale(model)
     if constraint_settings == "tuned":
-        ids = connect_ids(model)
-        model.eq_solref[ids] = DEFAULT_SOLREF
-        model.eq_solimp[ids] = DEFAULT_SOLIMP
-        scale = DEFAULT_INVWEIGHT_SCALE
+        return set_connect_settings(model, DEFAULT_SOLREF, DEFAULT_SOLIMP, DEFAULT_INVWEIGHT_SCALE)
+    scale = file_invweight_scale(model)
     if scale is None:
         return 1.0
     model.body_invweight0[:] *= scale
     return scale
+
+
+def set_connect_settings(model, solref, solimp, invweight_scale: float) -> float:
+    """Gives every connect ``solref`` / ``solimp`` and scales ``body_invweight0``, in place.
+
+    Args:
+        model: A freshly compiled ``MjModel`` (its invweight0 not yet scaled).
+        solref: (timeconst [s], dampratio).
+        solimp: (dmin, dmax, width [m], midpoint, power).
+        invweight_scale: The factor on ``body_invweight0``.
+
+    Returns:
+        ``invweight_scale``.
+    """
+    ids = connect_ids(model)
+    model.eq_solref[ids] = solref
+    model.eq_solimp[ids] = solimp
+    model.body_invweight0[:] *= invweight_scale
+    return float(invweight_scale)
 
 
 def compile_model(path: str | Path):
