@@ -180,3 +180,34 @@ def test_an_unknown_keyframe_lists_the_keyframes():
 def test_actuated_vectors_of_another_size_are_refused(five_bar):
     with pytest.raises(ShapeError):
         five_bar.complete(np.zeros(3))
+
+
+def test_body_form_connects_close_the_same_loops_as_site_form(tmp_path):
+    """The Delta with every loop written as ``<connect body1 body2 anchor>`` instead of sites."""
+    import re
+
+    from delta_arc.dynamics.nominal import PinocchioNominal
+
+    site_path = mjcf.model_path("distributed", scene=False)
+    text = site_path.read_text()
+    lp = DeltaGeometry().lp
+
+    def body_form(match):
+        arm, side = match.group(2), match.group(3)
+        return (
+            f'<connect name="{match.group(1)}" class="delta" body1="rod_{arm}{side}" '
+            f'body2="platform" anchor="0 0 {-lp:g}" />'
+        )
+
+    pattern = r'<connect name="(loop_(\d)(\w))" class="delta" site1="[^"]+" site2="[^"]+" />'
+    body_text, count = re.subn(pattern, body_form, text)
+    assert count == 6
+    path = tmp_path / "delta_body_form.xml"
+    path.write_text(body_text)
+    body, site = Robot.from_mjcf(path), Robot.from_mjcf(site_path)
+    q = np.array([0.2, 0.45, 0.3])
+    np.testing.assert_allclose(body.complete(q), site.complete(q), atol=1e-9)
+    a = PinocchioNominal(body).terms(q, np.ones(3))
+    b = PinocchioNominal(site).terms(q, np.ones(3))
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * np.abs(y).max())
