@@ -86,6 +86,20 @@ class UnreachablePoint(DeltaArcError, ValueError):
         super().__init__(f"point ({p}) m is outside the workspace: {workspace}")
 
 
+class UnreachablePath(UnreachablePoint):
+    """A desired path that leaves the workspace (the runner checks it before running).
+
+    Attributes:
+        point: (3,) the first unreachable point [m] (nan when the path is given in joint space).
+        workspace: Description of the workspace and where the path leaves it.
+        time: The first sampled time at which the path is unreachable [s].
+    """
+
+    def __init__(self, point: Any, workspace: str, time: float) -> None:
+        self.time = float(time)
+        super().__init__(point, f"the path leaves it at t={self.time:.4f} s; {workspace}")
+
+
 class ConfigurationOutsideWorkspace(DeltaArcError, ValueError):
     """Active joint angles outside the workspace (joint range, singularity margin, assembly).
 
@@ -222,21 +236,29 @@ class SweepMismatch(DeltaArcError):
         self.found = found
         self.given = given
         super().__init__(
-            f"{self.path} holds sweep {found}, not {given}; use another --out, or --overwrite "
-            "to start it over"
+            f"{self.path} holds sweep {found}, not {given}; write it elsewhere, or pass "
+            "`overwrite=True` to start it over"
         )
 
 
 class NotConfirmed(DeltaArcError):
-    """A large piece of work was not confirmed (no terminal to ask, no ``--yes``).
+    """A large piece of work was not confirmed (the command line: no terminal to ask, no ``--yes``).
 
     Attributes:
         what: The work, in words (``"10000 points, about 2.1 h"``).
+        hint: What to do about it.
     """
 
-    def __init__(self, what: str, hint: str = "pass --yes to run it without asking") -> None:
+    def __init__(self, what: str, hint: str = "nothing was run") -> None:
         self.what = what
+        self.hint = hint
         super().__init__(f"not confirmed: {what}; {hint}")
+
+
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its class name when it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _bytes(n: float) -> str:

@@ -24,7 +24,7 @@ from delta_arc.cli import (  # noqa: E402
     sweep,
     view,
 )
-from delta_arc.cli.options import scenario_from_args  # noqa: E402
+from delta_arc.cli.options import in_flags, scenario_from_args  # noqa: E402
 from delta_arc.cli.simulate import EXIT_DIVERGED  # noqa: E402
 from delta_arc.errors import DeltaArcError  # noqa: E402
 
@@ -95,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
         return status
     except DeltaArcError as exc:
-        return _fail(prefix, str(exc), 2)
+        return _fail(prefix, in_flags(exc), 2)
     except KeyboardInterrupt:
         return _fail(prefix, "interrupted", 130, label="")
     except BrokenPipeError:

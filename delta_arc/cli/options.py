@@ -39,8 +39,45 @@ VOCABULARY = {
     "--workers": "processes or local Dask workers",
 }
 
+#: How a library message names an argument -> what the command line calls it. The library
+#: speaks its own words (a scenario key, a function's argument); the CLI adds its flags.
+ARGUMENT_FLAGS = {
+    "`out_dir`": "--out",
+    "`overwrite=True`": "--overwrite",
+    "`resume=True`": "--resume",
+    "`sliding_mode=": "`--sliding-mode ",
+}
+#: ``ConfigError.field`` / ``UnknownNameError.kind`` of a library error -> the flag that set it.
+FIELD_FLAGS = {
+    "fps": "--video-fps",
+    "width": "--video-width",
+    "height": "--video-height",
+    "speed": "--video-speed",
+    "camera": "--camera",
+    "viewer speed": "--viewer-speed",
+    "executor": "--executor",
+    "dask": "--dask",
+    "grid": "--grid",
+    "override": "--set",
+}
+
 EXECUTORS = ("serial", "process", "dask")
 VIDEO_DEFAULTS = {"fps": 30.0, "width": 640, "height": 480, "speed": 1.0, "camera": "overview"}
+
+
+def in_flags(exc: BaseException | str) -> str:
+    """A library error's message in the command line's words: its flags for its arguments.
+
+    ``fps=0.0 is invalid: ...`` becomes ``--video-fps: fps=0.0 is invalid: ...``; "pass
+    `overwrite=True`" becomes "pass --overwrite".
+    """
+    text = str(exc)
+    for argument, flag in ARGUMENT_FLAGS.items():
+        text = text.replace(argument, flag)
+    field = getattr(exc, "field", None) or getattr(exc, "kind", None)
+    if isinstance(field, str) and field in FIELD_FLAGS:
+        text = f"{FIELD_FLAGS[field]}: {text}"
+    return text
 
 
 # --- deprecated spellings ------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from delta_arc.cli.options import (
     add_quiet_option,
     add_scenario_options,
     executor_from_args,
+    in_flags,
     scenario_overrides,
 )
 
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         confirm=announce,
     )
     if not args.quiet:
-        print(sweep.format_result(result))
+        print(in_flags(sweep.format_result(result)))
     if result.interrupted:
         print(
             "delta-arc sweep: interrupted; the finished points are in the table "

@@ -19,7 +19,7 @@ import contextlib
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from typing import Protocol, TextIO
+from typing import TextIO
 
 #: What ``progress(phase, done, total)`` counts in each phase, for the live line.
 UNITS = {"simulate": "ticks", "sweep": "points"}
@@ -27,13 +27,6 @@ UNITS = {"simulate": "ticks", "sweep": "points"}
 COMPILE_NOTICE = (
     "compiling the numba kernels (first run on this machine, about 10 s; cached afterwards)"
 )
-
-
-class ProgressCallback(Protocol):
-    """What a long computation calls to report progress."""
-
-    def __call__(self, phase: str, done: int, total: int) -> None:
-        """Reports ``done`` of ``total`` units of ``phase``."""
 
 
 class Progress:

@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc.errors import ConfigError, RecordingError
+from delta_arc.errors import ConfigError, RecordingError, first_line
 from delta_arc.robot import mjcf
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
 from delta_arc.sim.runlog import RunLog
@@ -831,7 +831,7 @@ class RecordingWriter:
 
     def _streams(self) -> _Streams:
         if self._rec is None:
-            raise RuntimeError("RecordingWriter used before its first append")
+            raise ConfigError("recording", "not started", "a block appended first (append)")
         return self._rec
 
     def _log_desired_path(self) -> None:
@@ -976,7 +976,7 @@ class _Streams:
             try:
                 self.viewer.flush(timeout_sec=VIEWER_TIMEOUT_S)
             except RuntimeError as exc:
-                error = (", ".join(self.urls), _first_line(exc))
+                error = (", ".join(self.urls), first_line(exc))
             self.viewer.disconnect()
         return error
 
@@ -996,11 +996,6 @@ def _spawn_viewer(rr, port: int, stream) -> None:
             "or start a viewer elsewhere and pass connect=HOST:PORT"
         )
     rr.spawn(port=port, connect=False, executable_path=executable, recording=stream)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def write_recording(
@@ -1294,14 +1289,10 @@ def synthetic_log(
     delta_d = HOME_DELTA + amplitude_rad * np.sin(arg)
     delta = HOME_DELTA + amplitude_rad * (1 - 0.1 * np.exp(-t[:, None])) * np.sin(arg - lag)
     model = mujoco.MjModel.from_xml_path(str(mjcf.model_path(variant)))
-    config = mjcf.closed_chain_configuration(geometry, delta)
-    qpos = np.tile(model.qpos0, (n, 1))
-    for name, values in config.joint_values().items():
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        qpos[:, model.jnt_qposadr[jid]] = values
+    qpos = mjcf.qpos_from_configuration(model, mjcf.closed_chain_configuration(geometry, delta))
     summary = {
         "rms_joint_error_rad_after_1s": float(np.sqrt(np.mean((delta - delta_d) ** 2))),
-        "max_abs_tau_Nm": 1.5,
+        "max_abs_torque_nm": 1.5,
         "max_rho_hat": float(1 + 0.5 * (1 - math.exp(-t[-1]))),
         "diverged": False,
     }

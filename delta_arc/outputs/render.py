@@ -46,6 +46,7 @@ from delta_arc.errors import (  # noqa: E402
     ModelError,
     RecordingError,
     UnknownNameError,
+    first_line,
 )
 from delta_arc.robot import mjcf  # noqa: E402
 from delta_arc.sim.runlog import RunLog  # noqa: E402
@@ -248,7 +249,7 @@ def render_video(
             try:
                 renderer = _make_renderer(model, settings)
             except Exception as exc:  # any GL failure: no context, missing library, ...
-                problem = _first_line(exc)
+                problem = first_line(exc)
                 _FAILED_HERE.append(problem)  # MuJoCo aborts the process on a second try
         if renderer is not None:
             with renderer:
@@ -302,11 +303,6 @@ def _in_process_problem() -> str | None:
     if backend in ("glfw", "glx") and sys.platform.startswith("linux") and no_display:
         return f"{backend} needs a display and there is none"
     return None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _loaded_backend() -> str:
@@ -502,7 +498,7 @@ def _worker(argv: list[str]) -> int:
         settings = VideoSettings(**json.loads(settings_json))
         render_video(log, out, settings, model_path=model_path, in_process=True)
     except Exception as exc:  # reported to the parent, which tries the next backend
-        print(f"{type(exc).__name__}: {_first_line(exc)}", file=sys.stderr)
+        print(f"{type(exc).__name__}: {first_line(exc)}", file=sys.stderr)
         return 1
     return 0
 
@@ -550,7 +546,7 @@ def probe_video(path: str | Path) -> VideoInfo:
         reader.close()
         frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(path))
     except (RuntimeError, OSError, StopIteration) as exc:
-        raise RecordingError(path, f"ffmpeg cannot read it ({_first_line(exc)})") from None
+        raise RecordingError(path, f"ffmpeg cannot read it ({first_line(exc)})") from None
     codec = str(meta.get("codec", ""))
     return VideoInfo(
         frames=int(frames),

@@ -106,7 +106,9 @@ class RunDirectory:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputError(
-                self.out, f"cannot create its parent ({_reason(exc)})", "choose a writable --out"
+                self.out,
+                f"cannot create its parent ({_reason(exc)})",
+                "choose a writable `out_dir`",
             ) from None
         self._lock = _Lock(parent / f".{self.out.name}.lock", self.out)
         try:
@@ -115,7 +117,7 @@ class RunDirectory:
         except OSError as exc:
             self._lock.release()
             raise OutputError(
-                self.out, f"cannot write beside it ({_reason(exc)})", "choose a writable --out"
+                self.out, f"cannot write beside it ({_reason(exc)})", "choose a writable `out_dir`"
             ) from None
         self.done = False
 
@@ -169,7 +171,7 @@ class RunDirectory:
 
 def _check_target(out: Path, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
-        raise OutputError(out, "is a file, not a directory", "choose a directory path for --out")
+        raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
     if out.is_dir() and not overwrite:
         try:
             empty = not any(out.iterdir())
@@ -179,7 +181,7 @@ def _check_target(out: Path, overwrite: bool) -> None:
             raise OutputError(
                 out,
                 "exists and is not empty (a previous run?)",
-                "pass --overwrite to replace it whole, or choose another --out",
+                "pass `overwrite=True` to replace it whole, or choose another `out_dir`",
             )
 
 
@@ -195,7 +197,7 @@ class _Lock:
                 fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as exc:
                 raise OutputError(
-                    out, f"cannot write beside it ({_reason(exc)})", "choose a writable --out"
+                    out, f"cannot write beside it ({_reason(exc)})", "choose a writable `out_dir`"
                 ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -204,7 +206,7 @@ class _Lock:
                 raise OutputError(
                     out,
                     "another delta-arc run is writing it now",
-                    "wait for it to finish, or choose another --out",
+                    "wait for it to finish, or choose another `out_dir`",
                 ) from None
             try:  # the holder before us may have removed the file while we opened it
                 same = os.fstat(fd).st_ino == os.stat(path).st_ino
@@ -262,7 +264,7 @@ def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool 
     """
     rs = scenario.run
     row = bytes_per_tick(_robot_nq(scenario))
-    hint = "shorten run.duration or set run.log_rate_hz (e.g. --set run.log_rate_hz=100)"
+    hint = "shorten run.duration or set run.log_rate_hz (e.g. 100)"
     disk_needed = DISK_LOG_FACTOR * row * rs.logged_rows()
     probe = Path(out_dir).absolute()
     while not probe.exists() and probe != probe.parent:

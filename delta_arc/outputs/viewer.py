@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc.errors import ConfigError, DependencyError, ModelError
+from delta_arc.errors import ConfigError, DependencyError, ModelError, first_line
 from delta_arc.robot import mjcf
 from delta_arc.sim.runlog import RunLog
 
@@ -163,7 +163,7 @@ class LiveViewer:
             self._handle = self._launch(self._model, self._data)
         except Exception as exc:  # no display, no GLFW: say how to get one
             raise DependencyError(
-                f"cannot open MuJoCo's viewer ({_first_line(exc)}): it needs a display; "
+                f"cannot open MuJoCo's viewer ({first_line(exc)}): it needs a display; "
                 "headless, run under xvfb-run (Debian: apt-get install xvfb)"
             ) from None
         if self._camera is not None:
@@ -261,16 +261,10 @@ def _qpos(block: RunLog, model) -> np.ndarray:
     qpos = block["qpos"]
     if np.all(np.isfinite(qpos[:1])) or not np.all(np.isfinite(block["delta"][:1])):
         return qpos
-    import mujoco
-
     from delta_arc.robot.geometry import DeltaGeometry
 
     config = mjcf.closed_chain_configuration(DeltaGeometry(), block["delta"])
-    out = np.tile(model.qpos0, (len(block), 1))
-    for name, values in config.joint_values().items():
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        out[:, model.jnt_qposadr[jid]] = values
-    return out
+    return mjcf.qpos_from_configuration(model, config)
 
 
 def replay(log: RunLog, *, speed: float = 1.0, wait: bool = False, **kwargs: Any) -> LiveViewer:
@@ -294,8 +288,3 @@ def replay(log: RunLog, *, speed: float = 1.0, wait: bool = False, **kwargs: Any
             viewer.wait()
         viewer.close(log.meta.get("summary"))
     return viewer
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__

@@ -142,17 +142,6 @@ class DeltaGeometry:
         """
         return self._arm_points(np.asarray(delta, dtype=float), self.rf - self.rm)
 
-    def elbows(self, delta: np.ndarray) -> np.ndarray:
-        """Physical elbow centres e_i (the end of each upper arm).
-
-        Args:
-            delta: (..., 3) active joint angles [rad].
-
-        Returns:
-            (..., 3, 3) elbow positions in the base frame [m], row i for arm i.
-        """
-        return self._arm_points(np.asarray(delta, dtype=float), self.rf)
-
     def _arm_points(self, delta: np.ndarray, radial_offset: float) -> np.ndarray:
         local = np.stack(
             [

@@ -540,26 +540,32 @@ def _home_qpos(xml_text: str, geometry: DeltaGeometry) -> np.ndarray:
 
 
 def qpos_from_configuration(model, config: ClosedChainConfiguration) -> np.ndarray:
-    """MuJoCo qpos (nq,) for one closed-chain configuration, joints found by name.
+    """MuJoCo qpos of a closed-chain configuration (one or a batch), joints found by name.
 
     Args:
         model: ``mujoco.MjModel`` of the robot (or a scene including it).
-        config: Unbatched configuration.
+        config: One configuration, or a batch of T (from (T, 3) active angles).
 
     Returns:
-        (nq,) qpos; the ball joint gets the identity quaternion (MuJoCo order w, x, y, z).
+        (nq,) qpos, or (T, nq) for a batch; the other joints keep ``qpos0``, the ball joint gets
+        the identity quaternion (MuJoCo order w, x, y, z).
+
+    Raises:
+        UnknownNameError: If the model lacks one of the chain's joints.
     """
     import mujoco
 
-    qpos = model.qpos0.copy()
-    for name, value in config.joint_values().items():
+    values = config.joint_values()
+    batch = np.shape(next(iter(values.values())))
+    qpos = np.tile(model.qpos0, (*batch, 1))
+    for name, value in values.items():
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
         if jid < 0:
             raise UnknownNameError("joint", name, _joint_names(model))
-        qpos[model.jnt_qposadr[jid]] = float(value)
+        qpos[..., model.jnt_qposadr[jid]] = value
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, PLATFORM_BALL)
     adr = model.jnt_qposadr[jid]
-    qpos[adr : adr + 4] = (1.0, 0.0, 0.0, 0.0)
+    qpos[..., adr : adr + 4] = (1.0, 0.0, 0.0, 0.0)
     return qpos
 
 

@@ -30,10 +30,7 @@ qpos                   (T, nq)   MuJoCo qpos of the robot (closed-form for ``ode
 A controller's other signals (`delta_arc.Controller.signals`) add one (T,) channel each, under
 their names.
 
-``meta`` holds the run's parameters (JSON-serialisable) and is saved alongside. A log written
-before the sensing and actuation stages existed (no ``delta_meas``, ``delta_dot_meas``,
-``tau_applied``) loads with them equal to the ideal stages' values: ``delta``, ``delta_dot`` and
-``tau``.
+``meta`` holds the run's parameters (JSON-serialisable) and is saved alongside.
 
 A run streams its log to disk as it goes with `LogWriter`: one raw little-endian float64 file
 per channel in ``log.stream/`` beside the final ``log.npz``, appended block by block, packed into
@@ -90,10 +87,6 @@ def channel_shapes(nq: int, n: int = 3, signals: tuple[str, ...] = ()) -> dict[s
     shapes = {name: tuple(sizes.get(s, s) for s in shape) for name, shape in CHANNELS.items()}
     shapes.update({name: () for name in signals if name not in shapes})
     return shapes
-
-
-#: Channels a log from before the sensing / actuation stages lacks -> the ideal stage's value.
-IDEAL_STAGE_CHANNELS = {"delta_meas": "delta", "delta_dot_meas": "delta_dot", "tau_applied": "tau"}
 
 
 @dataclass
@@ -215,9 +208,7 @@ class RunLog:
             raise InputFileError(path, "no such log file", "expected a run's log.npz")
         try:
             with np.load(path, allow_pickle=False) as npz:
-                missing = [
-                    c for c in CHANNELS if c not in npz.files and c not in IDEAL_STAGE_CHANNELS
-                ]
+                missing = [c for c in CHANNELS if c not in npz.files]
                 if missing or "meta_json" not in npz.files:
                     raise InputFileError(
                         path,
@@ -226,7 +217,6 @@ class RunLog:
                     )
                 arrays = {name: npz[name] for name in npz.files if name != "meta_json"}
                 meta = json.loads(str(npz["meta_json"]))
-                _fill_ideal_stages(arrays)
         except DeltaArcError:
             raise
         except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
@@ -237,12 +227,6 @@ class RunLog:
             ) from None
         _check_lengths(path, arrays)
         return cls(arrays=arrays, size=len(arrays["t"]), meta=meta)
-
-
-def _fill_ideal_stages(arrays: dict[str, np.ndarray]) -> None:
-    for name, source in IDEAL_STAGE_CHANNELS.items():
-        if name not in arrays:
-            arrays[name] = arrays[source].copy()
 
 
 def _check_lengths(path: Path, arrays: dict[str, np.ndarray]) -> None:

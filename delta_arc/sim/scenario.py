@@ -783,7 +783,7 @@ def load(name_or_path: str | Path) -> Scenario:
         raise InputFileError(
             path,
             "the scenario file sets nothing (it would run the built-in defaults, not the paper's)",
-            "start from delta_arc/scenarios/paper.toml, or use --scenario paper",
+            "start from delta_arc/scenarios/paper.toml, or load the shipped scenario 'paper'",
         )
     return from_dict(data, name=name, base=path.parent if path.is_file() else None)
 
@@ -816,7 +816,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     """
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
-        raise ConfigError("--set", text, "section.key=value, e.g. controller.gamma=12.54")
+        raise ConfigError("override", text, "section.key=value, e.g. controller.gamma=12.54")
     raw = raw.strip()
     try:
         value = tomllib.loads(f"x = {raw}")["x"]

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from delta_arc import design
+from delta_arc.errors import DeltaArcError
 from delta_arc.outputs import plots, provenance
 from delta_arc.outputs.run_dir import Outputs, jsonable, simulate_to_directory
 from delta_arc.sim import scenario as sc
@@ -35,8 +36,6 @@ from delta_arc.studies import analysis
 
 #: The paper's section 5.2 numbers the claims are checked against.
 PAPER_RHO_HAT_MAX = 1.17
-PAPER_RHO_HAT_DECAY_START_S = 4.0
-PAPER_GAMMA_MAIN = 6.78
 #: Monte Carlo draws: enough for the running mean to settle (the full run), and a token quick one.
 MONTE_CARLO_DRAWS = 64
 MONTE_CARLO_DRAWS_QUICK = 16
@@ -187,7 +186,7 @@ def _failures(summaries: dict[str, dict[str, Any]]) -> dict[str, tuple[float, st
 
 def _kept(log: RunLog | None) -> RunLog:
     if log is None:
-        raise RuntimeError("the sweep did not keep a log it was asked to keep")
+        raise DeltaArcError("the sweep did not keep a log it was asked to keep (a bug: report it)")
     return log
 
 

@@ -116,7 +116,7 @@ def default_cases(sliding_mode: str | Path | None = None) -> list[ControllerCase
     path = path.expanduser().resolve()
     if not path.is_file():
         raise InputFileError(
-            path, "no such sliding-mode controller file", "pass --sliding-mode PATH/sliding_mode.py"
+            path, "no such sliding-mode controller file", "pass `sliding_mode=PATH/sliding_mode.py`"
         )
     cases = [
         ControllerCase(f"ARC gamma={g:g}", {"controller.kind": "arc", "controller.gamma": g}, g)
@@ -210,7 +210,7 @@ class _Pool:
 
             raise UnknownNameError("executor", executor, EXECUTORS)
         if dask is not None and executor != "dask":
-            raise ConfigError("dask", dask, "no address unless executor='dask'", "--executor dask")
+            raise ConfigError("dask", dask, "no address unless executor='dask'")
         self.executor = executor
         workers = workers or sweep.default_workers()
         self._pool = self._client = self._cluster = None
@@ -324,7 +324,7 @@ def robustness(
     cases = list(cases) if cases is not None else default_cases(sliding_mode)
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise OutputError(out, "is a file, not a directory", "choose a directory for --out")
+        raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
     base = sc.load("paper").with_overrides({"run.duration": settings.duration})
     physics_rate = 1.0 / base.run.physics_dt
     t0 = time.perf_counter()

@@ -84,7 +84,7 @@ if TYPE_CHECKING:
     from delta_arc.sim.runlog import RunLog
 
 EXECUTORS = ("serial", "process", "dask")
-STATUSES = ("ok", "diverged", "failed")
+STATUSES = ("ok", "diverged", "failed", "interrupted")
 
 #: Columns that depend on the machine and its load, not on the scenario: they are kept in the
 #: table but differ between otherwise identical executions.
@@ -514,7 +514,7 @@ def parse_grid_option(text: str) -> tuple[str, list[Any]]:
     """
     key, sep, raw = text.partition("=")
     if not sep or not key.strip() or not raw.strip():
-        raise ConfigError("--grid", text, "KEY=V1,V2,...", "e.g. --grid uncertainty.dm=0,0.4,0.8")
+        raise ConfigError("grid", text, "KEY=V1,V2,...", "e.g. uncertainty.dm=0,0.4,0.8")
     pieces, depth, quote, start = [], 0, "", 0
     for k, ch in enumerate(raw):
         if quote:
@@ -531,7 +531,7 @@ def parse_grid_option(text: str) -> tuple[str, list[Any]]:
     pieces.append(raw[start:])
     values = [sc.parse_override(f"x={piece}")[1] for piece in pieces if piece.strip()]
     if not values:
-        raise ConfigError("--grid", text, "KEY=V1,V2,...", "e.g. --grid uncertainty.dm=0,0.4,0.8")
+        raise ConfigError("grid", text, "KEY=V1,V2,...", "e.g. uncertainty.dm=0,0.4,0.8")
     return key.strip(), values
 
 
@@ -743,7 +743,7 @@ def dask_client(address: str | None, workers: int) -> tuple[Any, Any]:
         return None, distributed.Client(address, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise ConfigError(
-            "--dask",
+            "dask",
             address,
             "'local' or the address of a running Dask scheduler (tcp://HOST:PORT)",
             f"cannot connect: {exc}",
@@ -987,7 +987,7 @@ def run_sweep(
     if executor not in EXECUTORS:
         raise UnknownNameError("executor", executor, EXECUTORS)
     if dask is not None and executor != "dask":
-        raise ConfigError("dask", dask, "no address unless executor='dask'", "use --executor dask")
+        raise ConfigError("dask", dask, "no address unless executor='dask'")
     if max_workers is not None and (isinstance(max_workers, bool) or max_workers < 1):
         raise ConfigError("max_workers", max_workers, "an integer >= 1")
     out = Path(out_dir)
@@ -1125,7 +1125,7 @@ def plan_sweep(spec: SweepSpec, max_workers: int | None = None) -> SweepPlan:
     rs = scenario.run
     if rs.plant == "ode":
         cost = _TICK_COST_S["ode"]
-    elif rs.loop in ("python", "callback"):
+    elif rs.loop == "python":
         cost = _TICK_COST_S["python"]
     else:
         cost = _TICK_COST_S["compiled"]
@@ -1152,17 +1152,17 @@ def _check_sweep_dir(
         SweepMismatch: For a directory of another sweep (without ``overwrite``).
     """
     if out.exists() and not out.is_dir():
-        raise OutputError(out, "is a file, not a directory", "choose a directory path for --out")
+        raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
     probe = out.absolute()
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
     if not _writable(probe):
         raise OutputError(
-            out, f"cannot write there ({probe} is not writable)", "choose another --out"
+            out, f"cannot write there ({probe} is not writable)", "choose another `out_dir`"
         )
     if not out.is_dir():
         if resume:
-            raise OutputError(out, "no sweep to resume there", "run it without --resume first")
+            raise OutputError(out, "no sweep to resume there", "run it without `resume=True` first")
         return False
     spec_file = out / "spec.json"
     if not spec_file.is_file():
@@ -1173,24 +1173,19 @@ def _check_sweep_dir(
         raise OutputError(
             out,
             "exists, is not empty and holds no sweep (no spec.json)",
-            "choose another --out, or pass --overwrite to replace it",
+            "choose another `out_dir`, or pass `overwrite=True` to replace it",
         )
     try:
         recorded = json.loads(spec_file.read_text())
         found_name = recorded.get("name", "?")
-        found_hash = recorded.get("spec_hash")
-        if found_hash is None:  # written before sweeps recorded their hash
-            same = {k: v for k, v in recorded.items() if k != "name"} == {
-                k: v
-                for k, v in json.loads(json.dumps(spec.to_dict(), default=str)).items()
-                if k != "name"
-            }
-            found_hash = identity if same else "unrecorded"
+        found_hash = str(recorded.get("spec_hash", "unrecorded"))
     except (OSError, ValueError, AttributeError, TypeError):
         if overwrite:
             return True
         raise OutputError(
-            out, "its spec.json cannot be read", "choose another --out, or pass --overwrite"
+            out,
+            "its spec.json cannot be read",
+            "choose another `out_dir`, or pass `overwrite=True`",
         ) from None
     if found_hash == identity:
         return False
@@ -1249,7 +1244,7 @@ class _DirectoryLock:
             raise OutputError(
                 self.out,
                 "another sweep is running there",
-                "wait for it to finish, or choose another --out",
+                "wait for it to finish, or choose another `out_dir`",
             ) from None
         self._fd, self.held = fd, True
 
@@ -1474,7 +1469,9 @@ def format_result(result: SweepResult) -> str:
         f"in {result.elapsed_s:.1f} s"
     ]
     if result.not_run:
-        lines.append(f"  interrupted: {len(result.not_run)} points not run (rerun with --resume)")
+        lines.append(
+            f"  interrupted: {len(result.not_run)} points not run (rerun with `resume=True`)"
+        )
     failed = [row for row in result.table if row["status"] == "failed"]
     for row in failed[:5]:
         lines.append(f"  failed {row['point_id']}: {row['error']}")

@@ -17,21 +17,9 @@ from delta_arc.errors import (
     ConfigError,
     ConfigurationOutsideWorkspace,
     ShapeError,
-    UnreachablePoint,
+    UnreachablePath,
 )
 from delta_arc.robot.geometry import DeltaGeometry
-
-
-class UnreachablePath(UnreachablePoint):
-    """A desired path that leaves the workspace.
-
-    Attributes:
-        time: The first sampled time at which the path is unreachable [s].
-    """
-
-    def __init__(self, point, workspace: str, time: float) -> None:
-        self.time = float(time)
-        super().__init__(point, f"the path leaves it at t={self.time:.4f} s; {workspace}")
 
 
 class JointReference(NamedTuple):

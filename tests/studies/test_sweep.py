@@ -155,7 +155,7 @@ def test_grid_option_values_split_on_top_level_commas():
     assert sweep.parse_grid_option("controller.kind=arc,pd") == ("controller.kind", ["arc", "pd"])
     key, values = sweep.parse_grid_option("initial.delta=[0.3,0.3,0.3], [0.4,0.4,0.4]")
     assert key == "initial.delta" and values == [[0.3, 0.3, 0.3], [0.4, 0.4, 0.4]]
-    with pytest.raises(ConfigError, match="--grid"):
+    with pytest.raises(ConfigError, match="grid="):
         sweep.parse_grid_option("uncertainty.dm")
 
 
@@ -188,7 +188,7 @@ def test_table_has_the_swept_values_status_and_every_metric(serial_result):
     )
     for metric in ("max_rho_hat", "max_joint_error_rad", "diverged", *sweep.WALL_CLOCK_COLUMNS):
         assert metric in serial_result.columns
-    assert serial_result.counts() == {"ok": 4, "diverged": 0, "failed": 0}
+    assert serial_result.counts() == {"ok": 4, "diverged": 0, "failed": 0, "interrupted": 0}
     np.testing.assert_array_equal(serial_result.column("uncertainty.dm"), [0.0, 0.0, 0.8, 0.8])
     assert np.isnan(serial_result.column("rms_joint_error_rad_after_1s")).all()  # none after 1 s
     for row in serial_result.table:

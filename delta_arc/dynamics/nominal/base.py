@@ -155,7 +155,7 @@ class NominalModel(ABC):
         """kappa0 = max |M(delta)|_2 over the given configurations [kg m^2] (Assumption 2)."""
         norms = [np.linalg.norm(self.mass_matrix(d), 2) for d in configurations]
         if not norms:
-            raise ValueError("inertia_bound needs at least one configuration")
+            raise ConfigError("configurations", "empty", "at least one (3,) delta to bound M over")
         return float(max(norms))
 
 

@@ -98,7 +98,6 @@ class OdePlant(Plant):
         self._x = np.zeros(6)
         self._t = 0.0
         self._torque = np.zeros(3)
-        self.evaluations = 0  # right-hand-side calls so far (integrator cost)
         self._mj_model: Any = None  # the MJCF of the lumped variant, for the logged qpos
 
     @property
@@ -206,7 +205,6 @@ class OdePlant(Plant):
         return DynamicsTerms(*(a + w * (b - a) for a, b in zip(base, heavier, strict=True)))
 
     def _rhs(self, t: float, x: np.ndarray, torque: np.ndarray, friction) -> np.ndarray:
-        self.evaluations += 1
         return np.concatenate([x[3:], self.acceleration(t, x, torque, friction)])
 
     def friction_now(self) -> list[float]:
@@ -295,10 +293,4 @@ def closed_chain_qpos(geometry: DeltaGeometry, delta: np.ndarray, model=None) ->
     if model is None:
         path = mjcf.model_path("lumped", scene=False, geometry=geometry)
         model = mujoco.MjModel.from_xml_path(str(path))
-    config = mjcf.closed_chain_configuration(geometry, delta)
-    qpos = np.tile(model.qpos0, (len(delta), 1))
-    for name, values in config.joint_values().items():
-        qpos[:, model.joint(name).qposadr[0]] = values
-    ball = model.joint(mjcf.PLATFORM_BALL).qposadr[0]
-    qpos[:, ball : ball + 4] = (1.0, 0.0, 0.0, 0.0)
-    return qpos
+    return mjcf.qpos_from_configuration(model, mjcf.closed_chain_configuration(geometry, delta))

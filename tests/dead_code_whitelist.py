@@ -1,0 +1,22 @@
+"""Names vulture cannot see used: protocols of Python, numba and MuJoCo (read by vulture only).
+
+Each line names something used from outside the code vulture reads; anything else it reports is
+dead code to remove (``tests/test_dead_code.py``).
+"""
+
+_: object = None
+
+_ = (
+    _.__getattr__,  # module protocol: delta_arc's lazy public names
+    _.__dir__,  # module protocol: dir(delta_arc) lists them
+    _.mtime_ns,  # _jit._file_digest: part of the functools.cache key, so an edited file is re-read
+    _.get_source_stamp,  # numba's cache locator interface, overridden in _jit
+    _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
+    _._lineno,
+    _._cache_path,
+    _.typingctx,  # numba @intrinsic: (typingctx, *args) and codegen(context, builder, sig, args)
+    _.signature,
+    _.offsamples,  # MuJoCo model.vis.quality field, set for the fast render quality
+    _.fixedcamid,  # MuJoCo MjvCamera field, set to look through a scene camera
+    _.varpi,  # a field of the Theorem 1 result (analysis.UltimateBound), read by users
+)
