@@ -70,6 +70,17 @@ class Outputs:
     viewer_speed: float = 1.0
 
 
+def _open_viewer(scenario: Scenario, speed: float):
+    """The live viewer, its window opening now (beside the run's set-up) with the robot at rest."""
+    from delta_arc.outputs.viewer import LiveViewer
+    from delta_arc.robot import mjcf
+
+    viewer = LiveViewer(speed=speed)  # paced as the blocks arrive
+    meta = {"scenario": scenario.to_dict(), "variant": mjcf.plant_variant(scenario.run.plant)}
+    viewer.open(meta, scenario.initial.delta, background=True)
+    return viewer
+
+
 def jsonable(x: Any) -> Any:
     """Floats that are nan/inf become None so the JSON is standard."""
     if isinstance(x, float) and not math.isfinite(x):
@@ -348,8 +359,11 @@ def simulate_to_directory(
 
     keep = keeps_log(outputs)
     run_dir = RunDirectory(out_dir, overwrite=overwrite)
+    viewer = None
     try:
         check_resources(scenario, run_dir.out, streaming=not keep)
+        # The window opens first, so that it shows the robot while the rest is set up.
+        viewer = _open_viewer(scenario, outputs.viewer_speed) if outputs.viewer else None
         tmp = run_dir.path
         writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
         sinks: list = [writer]
@@ -363,10 +377,8 @@ def simulate_to_directory(
         recorder = _recorder(tmp, outputs)
         if recorder is not None:
             sinks.append(recorder)
-        if outputs.viewer:
-            from delta_arc.outputs.viewer import LiveViewer
-
-            sinks.append(LiveViewer(speed=outputs.viewer_speed))  # paced as the blocks arrive
+        if viewer is not None:
+            sinks.append(viewer)
         keep_rows = kept_rows(scenario)
         every = runner.kept_every(scenario, keep_rows)
         if keep and every > 1:
@@ -386,6 +398,8 @@ def simulate_to_directory(
                 keep_rows=keep_rows,
             )
     except BaseException:
+        if viewer is not None:  # refused before the run: the window goes too
+            viewer.close()
         run_dir.abort()
         raise
     written: dict[str, Path] = {"log": writer.path}  # packed by the runner's close

@@ -6,6 +6,10 @@ shows them at ``speed`` x real time; ``close(summary)`` ends the view. The runne
 run into it as it computes; ``delta-arc view RUN_DIR`` replays a finished log through the same
 calls.
 
+Start-up: a live run opens the window before it builds and compiles anything (`LiveViewer.open`,
+on a thread beside the run's set-up) and shows the robot at rest in its initial configuration
+until the first block arrives; see ``scripts/bench_viewer_start.py``.
+
 Pacing: the first tick shown fixes the clock; tick time ``t`` is shown at wall time
 ``wall0 + (t - t0) / speed``. Frames are taken at about `FRAME_RATE_HZ` of wall time. When the
 producer is slower than that (a live run slower than ``speed`` x real time), frames are shown as
@@ -18,6 +22,7 @@ draw through GLFW whatever ``MUJOCO_GL`` says for offscreen rendering.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -32,6 +37,9 @@ from delta_arc.sim.runlog import RunLog
 FRAME_RATE_HZ = 60.0  # [Hz] of wall time
 DEFAULT_CAMERA = "overview"
 MAX_PATH_SEGMENTS = 240  # per drawn path
+#: Shadow map of the window [px]: the scene's 4096 makes every frame of a CPU-rendered (Mesa)
+#: window, and the window's start, several times slower, and the window renders beside the run.
+SHADOW_SIZE = 1024
 _DESIRED_RGBA = np.array([0.2, 0.85, 0.35, 1.0], dtype=np.float32)
 _ACTUAL_RGBA = np.array([0.95, 0.45, 0.2, 1.0], dtype=np.float32)
 
@@ -127,6 +135,8 @@ class LiveViewer:
         self._trail: list[np.ndarray] = []
         self._shown = 0
         self._closed = False
+        self._opening: threading.Thread | None = None
+        self._open_error: BaseException | None = None
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -145,18 +155,68 @@ class LiveViewer:
         """Whether the window is open (False before the first block and after closing)."""
         return self._handle is not None and not self._closed and bool(self._handle.is_running())
 
-    def _start(self, block: RunLog) -> None:
+    def open(self, meta: Mapping[str, Any], delta: Any = None, *, background: bool = False) -> None:
+        """Opens the window now, before the first block, with the robot at rest at ``delta``.
+
+        A live run calls it before it builds and compiles anything, so that the window shows
+        the robot in its initial configuration at once instead of nothing until the first
+        block is computed. The blocks then take over as they arrive.
+
+        Args:
+            meta: The run's parameters as far as known (``scenario``, ``variant``): the scene.
+            delta: (3,) arm angles to show [rad]; None shows the scene's ``qpos0``.
+            background: Open it on a thread and return at once (the caller goes on setting
+                up the run); `append` and `close` wait for it, and raise what it raised.
+
+        Raises:
+            DependencyError: Without a display (at once, or from `append` with ``background``).
+            ModelError, ConfigError: For a scene that does not load, or is not the run's.
+        """
+        if self._handle is not None or self._opening is not None:
+            return
+        self._meta = dict(meta)
+        if not background:
+            self._open_at_rest(delta)
+            return
+        self._opening = threading.Thread(
+            target=self._open_at_rest, args=(delta, True), name="viewer-open", daemon=True
+        )
+        self._opening.start()
+
+    def _open_at_rest(self, delta: Any, keep_error: bool = False) -> None:
+        try:
+            self._start(self._meta or {}, None)
+            if delta is not None:
+                geometry = mjcf.run_geometry(self._meta or {}) or _paper_geometry()
+                config = mjcf.closed_chain_configuration(geometry, np.asarray(delta, float))
+                self._show(mjcf.qpos_from_configuration(self._model, config), None)
+        except BaseException as exc:
+            if not keep_error:
+                raise
+            self._open_error = exc
+
+    def _wait_open(self) -> None:
+        """Waits for a window opening on a thread; raises what the opening raised."""
+        if self._opening is None:
+            return
+        self._opening.join()
+        self._opening = None
+        if self._open_error is not None:
+            error, self._open_error = self._open_error, None
+            raise error
+
+    def _start(self, meta: Mapping[str, Any], nq: int | None) -> None:
         import mujoco
 
-        meta = self._meta if self._meta is not None else dict(block.meta)
-        path = self._model_path or mjcf.run_scene(meta)
+        path = self._model_path or mjcf.run_scene(dict(meta))
         try:
             self._model = mujoco.MjModel.from_xml_path(str(path))
         except (ValueError, OSError) as exc:
             raise ModelError(path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
-        nq = block.arrays["qpos"].shape[1]
-        if nq != self._model.nq:
+        if nq is not None and nq != self._model.nq:
             raise ConfigError("log qpos width", nq, f"nq = {self._model.nq} of {path}")
+        quality = self._model.vis.quality
+        quality.shadowsize = min(quality.shadowsize, SHADOW_SIZE)
         self._data = mujoco.MjData(self._model)
         mujoco.mj_forward(self._model, self._data)
         try:
@@ -190,8 +250,12 @@ class LiveViewer:
             raise ConfigError("viewer", "closed", "an open viewer (append before close)")
         if len(block) == 0:
             return 0
+        self._wait_open()
+        nq = block.arrays["qpos"].shape[1]
         if self._handle is None:
-            self._start(block)
+            self._start(self._meta if self._meta is not None else block.meta, nq)
+        elif nq != self._model.nq:
+            raise ConfigError("log qpos width", nq, f"nq = {self._model.nq} of the open scene")
         t = block["t"]
         if self._origin is None:
             self._origin = (float(t[0]), self._clock())
@@ -219,7 +283,7 @@ class LiveViewer:
         self._shown += shown
         return shown
 
-    def _show(self, qpos: np.ndarray, target: np.ndarray) -> None:
+    def _show(self, qpos: np.ndarray, target: np.ndarray | None) -> None:
         import mujoco
 
         handle = self._handle
@@ -232,13 +296,14 @@ class LiveViewer:
                 scene = handle.user_scn
                 scene.ngeom = 0
                 for points, rgba in (
-                    (np.concatenate(self._desired), _DESIRED_RGBA),
+                    (np.concatenate([np.zeros((0, 3)), *self._desired]), _DESIRED_RGBA),
                     (np.array(self._trail).reshape(-1, 3), _ACTUAL_RGBA),
                 ):
                     if len(points) >= 2:
                         step = max(1, len(points) // MAX_PATH_SEGMENTS)
                         _add_polyline(scene, np.vstack([points[::step], points[-1:]]), rgba, 2.0)
-                _add_sphere(scene, target, 0.008, _DESIRED_RGBA)
+                if target is not None:
+                    _add_sphere(scene, target, 0.008, _DESIRED_RGBA)
         handle.sync()
 
     def wait(self, poll_s: float = 0.05) -> None:
@@ -252,8 +317,17 @@ class LiveViewer:
         if self._closed:
             return
         self._closed = True
-        if self._handle is not None:
-            self._handle.close()
+        try:
+            self._wait_open()
+        finally:
+            if self._handle is not None:
+                self._handle.close()
+
+
+def _paper_geometry():
+    from delta_arc.robot.geometry import DeltaGeometry
+
+    return DeltaGeometry()
 
 
 def _qpos(block: RunLog, model) -> np.ndarray:
@@ -261,9 +335,7 @@ def _qpos(block: RunLog, model) -> np.ndarray:
     qpos = block["qpos"]
     if np.all(np.isfinite(qpos[:1])) or not np.all(np.isfinite(block["delta"][:1])):
         return qpos
-    from delta_arc.robot.geometry import DeltaGeometry
-
-    config = mjcf.closed_chain_configuration(DeltaGeometry(), block["delta"])
+    config = mjcf.closed_chain_configuration(_paper_geometry(), block["delta"])
     return mjcf.qpos_from_configuration(model, config)
 
 

@@ -797,6 +797,20 @@ def model_path(
     return generated_models_dir(geometry) / name
 
 
+def plant_variant(plant: str) -> str:
+    """The model variant a ``run.plant`` simulates: distributed for ``mujoco``, else lumped."""
+    return "distributed" if plant == "mujoco" else "lumped"
+
+
+def run_geometry(meta: dict) -> DeltaGeometry | None:
+    """The robot of a run from its metadata's scenario ``[geometry]``; None for the paper's."""
+    section = (meta.get("scenario") or {}).get("geometry")
+    if not section:
+        return None
+    mass = (meta.get("scenario") or {}).get("uncertainty", {}).get("platform_mass", 0.3)
+    return DeltaGeometry(**section, mo=mass)
+
+
 def run_scene(meta: dict) -> Path:
     """The scene a run was simulated on, from its log's metadata.
 
@@ -806,9 +820,4 @@ def run_scene(meta: dict) -> Path:
     named = meta.get("model_path")
     if named and Path(named).is_file():
         return Path(named)
-    geometry = None
-    section = (meta.get("scenario") or {}).get("geometry")
-    if section:
-        mass = (meta.get("scenario") or {}).get("uncertainty", {}).get("platform_mass", 0.3)
-        geometry = DeltaGeometry(**section, mo=mass)
-    return model_path(meta.get("variant", "distributed"), geometry=geometry)
+    return model_path(meta.get("variant", "distributed"), geometry=run_geometry(meta))

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from delta_arc.errors import ConfigError
+from delta_arc.errors import ConfigError, DependencyError
 from delta_arc.outputs import viewer
 from delta_arc.outputs.recording import log_block, synthetic_log
 
@@ -124,6 +124,77 @@ def test_invalid_speed_and_append_after_close_are_refused() -> None:
     live.close()
     with pytest.raises(ConfigError, match="closed"):
         live.append(synthetic_log(0.01, 1000.0))
+
+
+def test_open_shows_the_robot_at_rest_before_any_block() -> None:
+    from delta_arc.robot import mjcf
+    from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
+
+    live, _, handles = _fake_viewer()
+    rest = np.full(3, HOME_DELTA)
+    live.open({"variant": "distributed"}, rest)
+    assert len(handles) == 1 and len(handles[0].synced) == 1  # a window with a frame, no block
+    model = handles[0].data.model
+    at_rest = mjcf.qpos_from_configuration(
+        model, mjcf.closed_chain_configuration(DeltaGeometry(), rest)
+    )
+    np.testing.assert_allclose(handles[0].synced[0], at_rest, atol=1e-12)
+    log = synthetic_log(0.1, 2000.0)
+    live.append(log)  # the blocks then take over in the same window
+    assert len(handles) == 1
+    np.testing.assert_allclose(handles[0].synced[-1], log["qpos"][-1], atol=1e-12)
+    live.close()
+
+
+def test_a_window_opened_in_the_background_raises_its_error_on_the_first_block() -> None:
+    def no_display(model, data):
+        raise RuntimeError("GLFW: no display")
+
+    live = viewer.LiveViewer(launch=no_display)
+    live.open({"variant": "distributed"}, None, background=True)  # returns at once
+    with pytest.raises(DependencyError, match="xvfb-run"):
+        live.append(synthetic_log(0.01, 1000.0))
+
+
+def test_simulate_opens_the_window_at_rest_before_the_runs_first_block(tmp_path, monkeypatch):
+    import delta_arc as da
+    from delta_arc.robot import mjcf
+
+    events: list[tuple[str, np.ndarray | None]] = []
+
+    class Recorded(_FakeHandle):
+        def sync(self) -> None:
+            super().sync()
+            events.append(("frame", self.data.qpos.copy()))
+
+    def launch(model, data):
+        events.append(("window", None))
+        return Recorded(model, data)
+
+    append = viewer.LiveViewer.append
+
+    def recorded_append(self, block):
+        events.append(("block", None))
+        return append(self, block)
+
+    monkeypatch.setattr(viewer, "_launch_passive", launch)
+    monkeypatch.setattr(viewer.LiveViewer, "append", recorded_append)
+    scenario = da.load_scenario("paper").with_overrides(
+        {"run.duration": 0.05, "initial.delta": [0.3, 0.35, 0.4]}
+    )
+    outputs = da.Outputs(figures=False, rrd=False, viewer=True, viewer_speed=100.0)
+    da.simulate_to_directory(scenario, tmp_path / "run", outputs)
+    kinds = [kind for kind, _ in events]
+    assert kinds[:2] == ["window", "frame"] and kinds.index("block") > 1
+    model = mujoco_model(mjcf.model_path("distributed"))
+    config = mjcf.closed_chain_configuration(scenario.robot(), np.array([0.3, 0.35, 0.4]))
+    np.testing.assert_allclose(events[1][1], mjcf.qpos_from_configuration(model, config), atol=1e-9)
+
+
+def mujoco_model(path):
+    import mujoco
+
+    return mujoco.MjModel.from_xml_path(str(path))
 
 
 # --- a real window under Xvfb ------------------------------------------------------------------
