@@ -70,6 +70,17 @@ class Outputs:
     viewer_speed: float = 1.0
 
 
+def _open_viewer(scenario: Scenario, speed: float):
+    """The live viewer, its window opening now (beside the run's set-up) with the robot at rest."""
+    from delta_arc.outputs.viewer import LiveViewer
+    from delta_arc.robot import mjcf
+
+    viewer = LiveViewer(speed=speed)  # paced as the blocks arrive
+    meta = {"scenario": scenario.to_dict(), "variant": mjcf.plant_variant(scenario.run.plant)}
+    viewer.open(meta, scenario.initial.delta, background=True)
+    return viewer
+
+
 def jsonable(x: Any) -> Any:
     """Floats that are nan/inf become None so the JSON is standard."""
     if isinstance(x, float) and not math.isfinite(x):
@@ -106,7 +117,9 @@ class RunDirectory:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputError(
-                self.out, f"cannot create its parent ({_reason(exc)})", "choose a writable --out"
+                self.out,
+                f"cannot create its parent ({_reason(exc)})",
+                "choose a writable `out_dir`",
             ) from None
         self._lock = _Lock(parent / f".{self.out.name}.lock", self.out)
         try:
@@ -115,7 +128,7 @@ class RunDirectory:
         except OSError as exc:
             self._lock.release()
             raise OutputError(
-                self.out, f"cannot write beside it ({_reason(exc)})", "choose a writable --out"
+                self.out, f"cannot write beside it ({_reason(exc)})", "choose a writable `out_dir`"
             ) from None
         self.done = False
 
@@ -169,7 +182,7 @@ class RunDirectory:
 
 def _check_target(out: Path, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
-        raise OutputError(out, "is a file, not a directory", "choose a directory path for --out")
+        raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
     if out.is_dir() and not overwrite:
         try:
             empty = not any(out.iterdir())
@@ -179,7 +192,7 @@ def _check_target(out: Path, overwrite: bool) -> None:
             raise OutputError(
                 out,
                 "exists and is not empty (a previous run?)",
-                "pass --overwrite to replace it whole, or choose another --out",
+                "pass `overwrite=True` to replace it whole, or choose another `out_dir`",
             )
 
 
@@ -195,7 +208,7 @@ class _Lock:
                 fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as exc:
                 raise OutputError(
-                    out, f"cannot write beside it ({_reason(exc)})", "choose a writable --out"
+                    out, f"cannot write beside it ({_reason(exc)})", "choose a writable `out_dir`"
                 ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -204,7 +217,7 @@ class _Lock:
                 raise OutputError(
                     out,
                     "another delta-arc run is writing it now",
-                    "wait for it to finish, or choose another --out",
+                    "wait for it to finish, or choose another `out_dir`",
                 ) from None
             try:  # the holder before us may have removed the file while we opened it
                 same = os.fstat(fd).st_ino == os.stat(path).st_ino
@@ -262,7 +275,7 @@ def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool 
     """
     rs = scenario.run
     row = bytes_per_tick(_robot_nq(scenario))
-    hint = "shorten run.duration or set run.log_rate_hz (e.g. --set run.log_rate_hz=100)"
+    hint = "shorten run.duration or set run.log_rate_hz (e.g. 100)"
     disk_needed = DISK_LOG_FACTOR * row * rs.logged_rows()
     probe = Path(out_dir).absolute()
     while not probe.exists() and probe != probe.parent:
@@ -346,8 +359,11 @@ def simulate_to_directory(
 
     keep = keeps_log(outputs)
     run_dir = RunDirectory(out_dir, overwrite=overwrite)
+    viewer = None
     try:
         check_resources(scenario, run_dir.out, streaming=not keep)
+        # The window opens first, so that it shows the robot while the rest is set up.
+        viewer = _open_viewer(scenario, outputs.viewer_speed) if outputs.viewer else None
         tmp = run_dir.path
         writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
         sinks: list = [writer]
@@ -361,10 +377,8 @@ def simulate_to_directory(
         recorder = _recorder(tmp, outputs)
         if recorder is not None:
             sinks.append(recorder)
-        if outputs.viewer:
-            from delta_arc.outputs.viewer import LiveViewer
-
-            sinks.append(LiveViewer(speed=outputs.viewer_speed))  # paced as the blocks arrive
+        if viewer is not None:
+            sinks.append(viewer)
         keep_rows = kept_rows(scenario)
         every = runner.kept_every(scenario, keep_rows)
         if keep and every > 1:
@@ -384,6 +398,8 @@ def simulate_to_directory(
                 keep_rows=keep_rows,
             )
     except BaseException:
+        if viewer is not None:  # refused before the run: the window goes too
+            viewer.close()
         run_dir.abort()
         raise
     written: dict[str, Path] = {"log": writer.path}  # packed by the runner's close
