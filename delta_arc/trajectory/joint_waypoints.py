@@ -15,32 +15,20 @@ robot's inverse kinematics (warm-started from the previous one), a quintic throu
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from delta_arc.errors import ConfigError, UnreachablePoint
+from delta_arc.errors import UnreachablePoint
 from delta_arc.trajectory.base import JointTrajectory, UnreachablePath
+from delta_arc.trajectory.waypoints import checked_waypoints, quintic, read_csv_rows
 
 #: Spacing of the forward-kinematics samples behind p_d on a generic robot [s].
 FK_STEP = 0.01
 #: Spacing of the inverse-kinematics samples of a task-space path on a generic robot [s].
 IK_STEP = 0.01
-
-
-def _quintic(t: np.ndarray, x: np.ndarray):
-    """A quintic spline through (t, x) with zero first and second derivatives at both ends."""
-    from scipy.interpolate import make_interp_spline
-
-    n = x.shape[1]
-    ends = [(1, np.zeros(n)), (2, np.zeros(n))]
-    if len(t) < 3:  # two knots leave a quintic no room for four end conditions
-        t = np.array([t[0], 0.5 * (t[0] + t[1]), t[1]])
-        x = np.array([x[0], 0.5 * (x[0] + x[1]), x[1]])
-    return make_interp_spline(t, x, k=5, bc_type=(ends, ends), axis=0)
 
 
 @dataclass(frozen=True)
@@ -58,24 +46,10 @@ class JointWaypoints(JointTrajectory):
     _fk: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        t = np.asarray(self.times, dtype=float)
-        q = np.asarray(self.positions, dtype=float)
-        if t.ndim != 1 or len(t) < 2:
-            raise ConfigError("trajectory.waypoints", t.shape, "at least two waypoints")
-        if q.ndim != 2 or q.shape[0] != len(t):
-            raise ConfigError("trajectory.waypoints", q.shape, f"positions of shape ({len(t)}, n)")
-        if not (np.isfinite(t).all() and np.isfinite(q).all()):
-            raise ConfigError("trajectory.waypoints", "non-finite", "finite times and positions")
-        if np.any(np.diff(t) <= 0):
-            k = int(np.flatnonzero(np.diff(t) <= 0)[0])
-            raise ConfigError(
-                "trajectory.waypoints", f"t[{k + 1}]={t[k + 1]:g}", f"> t[{k}]={t[k]:g} s"
-            )
-        t.setflags(write=False)
-        q.setflags(write=False)
+        t, q = checked_waypoints(self.times, self.positions, None, "positions")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "positions", q)
-        object.__setattr__(self, "_spline", _quintic(t, q))
+        object.__setattr__(self, "_spline", quintic(t, q))
 
     @property
     def n(self) -> int:
@@ -90,32 +64,8 @@ class JointWaypoints(JointTrajectory):
             ConfigError: For a missing or unreadable file, or a row that is not n + 1 numbers
                 (the message names the row and the robot's n).
         """
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(
-                "trajectory.file", str(path), f"a readable CSV file ({exc})"
-            ) from None
         wanted = f"rows of {n + 1} numbers t, q1..q{n} (the robot has {n} actuated joints)"
-        rows = []
-        for k, row in enumerate(csv.reader(text.splitlines()), start=1):
-            if not row or all(not c.strip() for c in row):
-                continue
-            try:
-                values = [float(c) for c in row]
-            except ValueError:
-                if k == 1:
-                    continue  # the header
-                raise ConfigError("trajectory.file", f"{path}:{k}", wanted) from None
-            if len(values) != n + 1:
-                raise ConfigError(
-                    "trajectory.file", f"{path}:{k} has {len(values)} columns", wanted
-                )
-            rows.append(values)
-        if len(rows) < 2:
-            raise ConfigError("trajectory.file", str(path), f"at least two {wanted}")
-        data = np.array(rows)
+        data = read_csv_rows(path, n + 1, wanted, f"at least two {wanted}")
         return cls(data[:, 0], data[:, 1:])
 
     def joint_reference(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,6 +19,75 @@ from delta_arc.errors import ConfigError
 from delta_arc.trajectory.base import Trajectory
 
 
+def checked_waypoints(times, values, width: int | None, what: str):
+    """``(t, x)`` as read-only float arrays, checked.
+
+    N >= 2 strictly increasing finite times, (N, width) finite values (any width for None).
+
+    Raises:
+        ConfigError: Naming what is wrong.
+    """
+    t = np.asarray(times, dtype=float)
+    x = np.asarray(values, dtype=float)
+    if t.ndim != 1 or len(t) < 2:
+        raise ConfigError("trajectory.waypoints", t.shape, "at least two waypoints")
+    if x.ndim != 2 or x.shape[0] != len(t) or (width is not None and x.shape[1] != width):
+        shape = f"({len(t)}, {width if width is not None else 'n'})"
+        raise ConfigError("trajectory.waypoints", x.shape, f"{what} of shape {shape}")
+    if not (np.isfinite(t).all() and np.isfinite(x).all()):
+        raise ConfigError("trajectory.waypoints", "non-finite", f"finite times and {what}")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise ConfigError(
+            "trajectory.waypoints", f"t[{k + 1}]={t[k + 1]:g}", f"> t[{k}]={t[k]:g} s"
+        )
+    t.setflags(write=False)
+    x.setflags(write=False)
+    return t, x
+
+
+def quintic(t: np.ndarray, x: np.ndarray):
+    """A quintic spline through (t, x) with zero first and second derivatives at both ends."""
+    from scipy.interpolate import make_interp_spline
+
+    n = x.shape[1]
+    ends = [(1, np.zeros(n)), (2, np.zeros(n))]
+    if len(t) < 3:  # two knots leave a quintic no room for four end conditions: add the midpoint
+        t = np.array([t[0], 0.5 * (t[0] + t[1]), t[1]])
+        x = np.array([x[0], 0.5 * (x[0] + x[1]), x[1]])
+    return make_interp_spline(t, x, k=5, bc_type=(ends, ends), axis=0)
+
+
+def read_csv_rows(path: str | Path, width: int, wanted: str, too_few: str) -> np.ndarray:
+    """(N, width) numbers of a CSV file (a header line is skipped), N >= 2.
+
+    Raises:
+        ConfigError: For a missing or unreadable file, or a row that is not ``width`` numbers
+            (the message names the file, the row, its width and ``wanted``).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError("trajectory.file", str(path), f"a readable CSV file ({exc})") from None
+    rows = []
+    for n, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or all(not c.strip() for c in row):
+            continue
+        try:
+            values = [float(c) for c in row]
+        except ValueError:
+            if n == 1:
+                continue  # the header
+            raise ConfigError("trajectory.file", f"{path}:{n}", wanted) from None
+        if len(values) != width:
+            raise ConfigError("trajectory.file", f"{path}:{n} has {len(values)} columns", wanted)
+        rows.append(values)
+    if len(rows) < 2:
+        raise ConfigError("trajectory.file", str(path), too_few)
+    return np.array(rows)
+
+
 @dataclass(frozen=True)
 class Waypoints(Trajectory):
     """A path through waypoints (see the module docstring).
@@ -33,32 +102,10 @@ class Waypoints(Trajectory):
     _spline: object = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import make_interp_spline
-
-        t = np.asarray(self.times, dtype=float)
-        p = np.asarray(self.points, dtype=float)
-        if t.ndim != 1 or len(t) < 2:
-            raise ConfigError("trajectory.waypoints", t.shape, "at least two waypoints")
-        if p.shape != (len(t), 3):
-            raise ConfigError("trajectory.waypoints", p.shape, f"points of shape ({len(t)}, 3)")
-        if not (np.isfinite(t).all() and np.isfinite(p).all()):
-            raise ConfigError("trajectory.waypoints", "non-finite", "finite times and points")
-        if np.any(np.diff(t) <= 0):
-            k = int(np.flatnonzero(np.diff(t) <= 0)[0])
-            raise ConfigError(
-                "trajectory.waypoints", f"t[{k + 1}]={t[k + 1]:g}", f"> t[{k}]={t[k]:g} s"
-            )
-        t.setflags(write=False)
-        p.setflags(write=False)
+        t, p = checked_waypoints(self.times, self.points, 3, "points")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "points", p)
-        ends = [(1, np.zeros(3)), (2, np.zeros(3))]
-        # Two waypoints leave a quintic no room for four end conditions: add the midpoint.
-        if len(t) < 3:
-            t = np.array([t[0], 0.5 * (t[0] + t[1]), t[1]])
-            p = np.array([p[0], 0.5 * (p[0] + p[1]), p[1]])
-        spline = make_interp_spline(t, p, k=5, bc_type=(ends, ends), axis=0)
-        object.__setattr__(self, "_spline", spline)
+        object.__setattr__(self, "_spline", quintic(t, p))
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Waypoints:
@@ -67,33 +114,9 @@ class Waypoints(Trajectory):
         Raises:
             ConfigError: For a missing or unreadable file, or rows that are not four numbers.
         """
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(
-                "trajectory.file", str(path), f"a readable CSV file ({exc})"
-            ) from None
-        rows = []
-        for n, row in enumerate(csv.reader(text.splitlines()), start=1):
-            if not row or all(not c.strip() for c in row):
-                continue
-            try:
-                values = [float(c) for c in row]
-            except ValueError:
-                if n == 1:
-                    continue  # the header
-                raise ConfigError(
-                    "trajectory.file", f"{path}:{n}", "rows of four numbers t, x, y, z"
-                ) from None
-            if len(values) != 4:
-                raise ConfigError(
-                    "trajectory.file", f"{path}:{n}", "rows of four numbers t, x, y, z"
-                )
-            rows.append(values)
-        if len(rows) < 2:
-            raise ConfigError("trajectory.file", str(path), "at least two waypoint rows t, x, y, z")
-        data = np.array(rows)
+        data = read_csv_rows(
+            path, 4, "rows of four numbers t, x, y, z", "at least two waypoint rows t, x, y, z"
+        )
         return cls(data[:, 0], data[:, 1:])
 
     def platform(self, t):
