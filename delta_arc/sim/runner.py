@@ -380,8 +380,9 @@ def run(
     record_qpos: bool = True,
     keep_log: bool = True,
     keep_rows: int | None = None,
+    plant: Plant | None = None,
 ) -> RunResult:
-    """Simulates a scenario, optionally with the user's own controller or trajectory.
+    """Simulates a scenario, optionally with the user's own controller, trajectory or plant.
 
     Args:
         scenario: What to run (plant, rates, uncertainty, initial state; and the controller
@@ -397,6 +398,8 @@ def run(
         keep_rows: Keep at most this many rows in `RunResult.log`: every k-th stored row, k
             the smallest whole number that fits (``log.meta["kept_every"]``); the sinks still
             get every stored row. None keeps them all.
+        plant: A plant object (a `delta_arc.Plant`) to drive instead of the one ``run.plant``
+            names; the run resets it first.
 
     Returns:
         The result; never raises for a divergence or Ctrl-C (see `RunResult`).
@@ -410,7 +413,7 @@ def run(
 
     with threadpool_limits(limits=1):
         every = kept_every(scenario, keep_rows)
-        one = _Run(scenario, controller, trajectory, sinks, progress, record_qpos)
+        one = _Run(scenario, controller, trajectory, sinks, progress, record_qpos, plant)
         return one.go(keep_log, every)
 
 
@@ -433,6 +436,7 @@ class _Run:
     def __init__(
         self, scenario: Scenario, controller: Controller | None, trajectory: Trajectory | None,
         sinks: Sequence[Sink], progress: Progress | None, record_qpos: bool,
+        plant: Plant | None = None,
     ) -> None:  # fmt: skip
         if not isinstance(scenario, Scenario):
             raise ConfigError("scenario", scenario, "a Scenario (delta_arc.load_scenario(...))")
@@ -440,6 +444,8 @@ class _Run:
             raise ConfigError("controller", controller, "a delta_arc.Controller")
         if trajectory is not None and not isinstance(trajectory, Trajectory):
             raise ConfigError("trajectory", trajectory, "a delta_arc.Trajectory")
+        if plant is not None and not isinstance(plant, Plant):
+            raise ConfigError("plant", plant, "a delta_arc.Plant")
         self.scenario, self.sinks, self.progress = scenario, list(sinks), progress
         self.record_qpos = record_qpos
         rs = self.rs = scenario.run
@@ -464,7 +470,7 @@ class _Run:
                 "a nominal model of the scenario's robot",
                 f"it describes {self.model.geometry}, the plant {self.geometry}",
             )
-        self.plant: Plant = build_plant(scenario, self.uncertainty, self.geometry)
+        self.plant: Plant = plant or build_plant(scenario, self.uncertainty, self.geometry)
         self.n = self.plant.n_actuated
         self._check_sizes()
         self.substeps = self.plant.steps_per_period(self.dt)
