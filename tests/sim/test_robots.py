@@ -131,3 +131,13 @@ def test_the_examples_sliding_mode_runs_on_the_five_bar_in_the_compiled_loop():
     s = da.run(scenario, controller=controller).summary
     assert s["loop"] == "compiled" and not s["diverged"], s["divergence_reason"]
     assert s["max_joint_error_rad_after_1s"] < 1e-3
+
+
+def test_the_python_loop_agrees_with_the_compiled_loop_on_the_five_bar():
+    # The Python loop evaluates Pinocchio itself, the compiled one its twin (equal to rounding):
+    # the same plant kernels, the same stages, so the logs agree to rounding.
+    compiled = da.run(five_bar(**{"run.duration": 0.3})).log
+    python = da.run(five_bar(**{"run.duration": 0.3, "run.loop": "python"})).log
+    assert python.meta["loop"] == "python" and compiled.meta["loop"] == "compiled"
+    for name in ("delta", "delta_dot", "tau", "platform_pos", "qpos"):
+        np.testing.assert_allclose(python[name], compiled[name], rtol=1e-9, atol=1e-9)
