@@ -15,6 +15,7 @@ nav:
   - Python API: api.md
   - Writing your own controller: controllers.md
   - Bring your own closed chain: robots.md
+  - Working in Jupyter: jupyter.md
   - Real-robot effects and robustness: robustness.md
   - Architecture: architecture.md
   - Benchmarks: benchmarks.md

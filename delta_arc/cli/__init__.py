@@ -16,10 +16,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from delta_arc.cli import (  # noqa: E402
     check_model,
+    compare,
     design,
+    export,
     inspect,
     render,
     reproduce,
+    rerun,
     simulate,
     study,
     sweep,
@@ -32,7 +35,20 @@ from delta_arc.errors import DeltaArcError  # noqa: E402
 __all__ = ["EXIT_BROKEN_PIPE", "EXIT_DIVERGED", "get_argument_parser", "main", "scenario_from_args"]
 
 #: The subcommands, in the order ``--help`` lists them.
-COMMANDS = (simulate, sweep, reproduce, design, inspect, render, view, study, check_model)
+COMMANDS = (
+    simulate,
+    sweep,
+    reproduce,
+    design,
+    inspect,
+    render,
+    view,
+    study,
+    check_model,
+    compare,
+    rerun,
+    export,
+)
 
 #: Exit status of a command whose output pipe was closed (128 + SIGPIPE, as a shell reports it).
 EXIT_BROKEN_PIPE = 141

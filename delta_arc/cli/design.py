@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-from delta_arc.cli.options import add_json_option
+from delta_arc.cli.options import add_json_option, check_png_path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -83,18 +82,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 def _check_plot_path(path: str) -> None:
     """--plot names a writable .png file, checked before the design is computed."""
-    from pathlib import Path
-
-    from delta_arc.errors import ConfigError
-
-    target = Path(path)
-    if target.is_dir():
-        raise ConfigError("--plot", path, "a .png file path", f"e.g. --plot {target / 'J.png'}")
-    if target.suffix.lower() != ".png":
-        raise ConfigError("--plot", path, "a file name ending in .png", f"e.g. {target}.png")
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ConfigError("--plot", path, "a path in an existing, writable directory")
+    check_png_path(path, "--plot", "J.png")
 
 
 def _kappa0(text: str) -> float:

@@ -34,6 +34,7 @@ VOCABULARY = {
     "--video-speed": "simulated seconds per video second",
     "--camera": "the scene camera to look through",
     "--viewer-speed": "simulated seconds per wall second in the live viewer",
+    "--screenshot": "saves the run's last frame as a PNG",
     "--executor": "where many runs go: serial, process or dask",
     "--dask": "the Dask cluster: local or tcp://HOST:PORT",
     "--workers": "processes or local Dask workers",
@@ -295,6 +296,32 @@ def add_viewer_speed_option(p: argparse.ArgumentParser) -> None:
         metavar="X",
         help="viewer playback: simulated seconds per wall second (default: 1 = real time)",
     )
+
+
+def add_screenshot_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--screenshot FILE.png``: the run's last frame, rendered offscreen from ``--camera``."""
+    p.add_argument("--screenshot", metavar="FILE.png", help=what)
+
+
+def check_png_path(path: str, option: str, example: str = "frame.png") -> None:
+    """``option`` names a writable .png file (checked before the work it follows).
+
+    Raises:
+        ConfigError: For a directory, another suffix, or a missing or read-only directory.
+    """
+    import os
+    from pathlib import Path
+
+    from delta_arc.errors import ConfigError
+
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(option, path, "a .png file path", f"e.g. {option} {target / example}")
+    if target.suffix.lower() != ".png":
+        raise ConfigError(option, path, "a file name ending in .png", f"e.g. {target}.png")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError(option, path, "a path in an existing, writable directory")
 
 
 # --- many runs -----------------------------------------------------------------------------------

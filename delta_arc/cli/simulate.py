@@ -13,8 +13,10 @@ from delta_arc.cli.options import (
     add_overwrite_option,
     add_quiet_option,
     add_scenario_options,
+    add_screenshot_option,
     add_video_options,
     add_viewer_speed_option,
+    check_png_path,
     scenario_from_args,
     video_settings,
 )
@@ -36,6 +38,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         ),
     )
     add_scenario_options(p)
+    add_run_output_options(p)
+    p.set_defaults(func=run)
+
+
+def add_run_output_options(p: argparse.ArgumentParser) -> None:
+    """The options of a command that writes one run directory (simulate, rerun)."""
     add_out_option(p)
     add_overwrite_option(p, "a non-empty --out whole")
     add_quiet_option(p, "no progress, no summary table")
@@ -51,20 +59,44 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="show the run in MuJoCo's interactive viewer, paced to real time (needs a display)",
     )
     add_viewer_speed_option(p)
+    add_screenshot_option(p, "with --viewer: save the run's last frame as a PNG (from --camera)")
     add_deprecated_alias(p, "--fps", "--video-fps")
     add_deprecated_alias(p, "--speed", "--video-speed")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``simulate``."""
     scenario = scenario_from_args(args)  # bad input is refused before the heavy imports
-    if args.video:  # bad video settings are refused before the run instead of after it
+    check_run_outputs(args)
+    from delta_arc.outputs.progress import Progress
+    from delta_arc.outputs.run_dir import simulate_phases, simulate_to_directory
+
+    outputs = outputs_from_args(args)
+    display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
+    result, written = simulate_to_directory(
+        scenario, args.out, outputs, progress=display, overwrite=args.overwrite
+    )
+    save_screenshot(args, written)
+    return report_run("simulate", args, result, written)
+
+
+def check_run_outputs(args: argparse.Namespace) -> None:
+    """Refuses bad video settings and a bad --screenshot before the run instead of after it."""
+    from delta_arc.errors import ConfigError
+
+    if args.video:
         from delta_arc.outputs.render import VideoSettings
 
         VideoSettings(**video_settings(args))
-    from delta_arc.outputs.progress import Progress
-    from delta_arc.outputs.run_dir import Outputs, simulate_phases, simulate_to_directory
+    if args.screenshot is not None:
+        if not args.viewer:
+            raise ConfigError("--screenshot", args.screenshot, "--viewer with it (its frame)")
+        check_png_path(args.screenshot, "--screenshot")
+
+
+def outputs_from_args(args: argparse.Namespace):
+    """The `Outputs` that simulate's output options ask for (rerun takes the same)."""
+    from delta_arc.outputs.run_dir import Outputs
 
     outputs = Outputs(
         figures=not args.no_figures,
@@ -76,19 +108,32 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.viewer:
         outputs = dataclasses.replace(outputs, viewer=True, viewer_speed=args.viewer_speed)
-    display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
-    result, written = simulate_to_directory(
-        scenario, args.out, outputs, progress=display, overwrite=args.overwrite
-    )
+    return outputs
+
+
+def save_screenshot(args: argparse.Namespace, written: dict) -> None:
+    """Saves the run's last frame to ``--screenshot`` (rendered offscreen from ``--camera``)."""
+    if args.screenshot is None:
+        return
+    from delta_arc.outputs.render import VideoSettings, save_frame
+    from delta_arc.sim.runlog import RunLog
+
+    settings = VideoSettings(width=args.video_width, height=args.video_height, camera=args.camera)
+    written["screenshot"] = save_frame(RunLog.load(written["log"]), args.screenshot, settings)
+
+
+def report_run(command: str, args: argparse.Namespace, result, written: dict) -> int:
+    """Prints a finished run's summary and files; its exit status (3 if it diverged)."""
     if not args.quiet:
         print(format_summary(result.summary))
+        width = max(map(len, written), default=8)
         for name, path in written.items():
-            print(f"  {name:>8}: {path}")
+            print(f"  {name:>{width}}: {path}")
     if result.interrupted:
-        print("delta-arc simulate: interrupted; what was logged is written", file=sys.stderr)
+        print(f"delta-arc {command}: interrupted; what was logged is written", file=sys.stderr)
         return 130
     if result.divergence is not None:
-        print(f"delta-arc simulate: error: {result.divergence}", file=sys.stderr)
+        print(f"delta-arc {command}: error: {result.divergence}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
 
@@ -100,6 +145,8 @@ def format_summary(summary: dict) -> str:
     lines = []
     for key in SUMMARY_KEYS:
         value = summary.get(key)
+        if value is None or (isinstance(value, float) and value != value):
+            continue  # not measured for this run (rho_hat of PD, a divergence that did not come)
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
         lines.append(f"{key:>32}  {text}")
     return "\n".join(lines)

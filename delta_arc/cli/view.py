@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from delta_arc.cli.options import add_camera_option, add_deprecated_alias, add_viewer_speed_option
+from delta_arc.cli.options import (
+    add_camera_option,
+    add_deprecated_alias,
+    add_screenshot_option,
+    add_viewer_speed_option,
+    check_png_path,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -28,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--exit-at-end", action="store_true", help="close the window when the replay ends"
     )
+    add_screenshot_option(p, "save the replay's last frame as a PNG (from --camera)")
     add_deprecated_alias(p, "--speed", "--viewer-speed")
     p.set_defaults(func=run)
 
@@ -39,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from delta_arc.outputs.viewer import replay
     from delta_arc.sim.runlog import RunLog
 
+    if args.screenshot:
+        check_png_path(args.screenshot, "--screenshot")
     source = Path(args.run_dir)
     log = RunLog.load(source if source.is_file() else source / "log.npz")
     camera = None if args.camera == "free" else args.camera
@@ -46,4 +55,9 @@ def run(args: argparse.Namespace) -> int:
         print("delta-arc view: close the viewer window to exit", file=sys.stderr)
     viewer = replay(log, speed=args.viewer_speed, wait=not args.exit_at_end, camera=camera)
     print(f"showed {viewer.frames_shown} frames of {log['t'][-1]:.3f} s", file=sys.stderr)
+    if args.screenshot:
+        from delta_arc.outputs.render import VideoSettings, save_frame
+
+        shot = save_frame(log, args.screenshot, VideoSettings(camera=args.camera))
+        print(f"wrote {shot}", file=sys.stderr)
     return 0

@@ -303,17 +303,113 @@ def text_colour(rgba) -> str:
     return "k" if luminance > 0.45 else "w"
 
 
+#: signal -> axis label of the controllers' own signals (others: their name and unit).
+SIGNAL_LABELS = {"rho_hat": r"$\hat\rho$ [-]", "gamma_bound": r"$\Gamma$ [N m]"}
+
+
+def _signal_label(name: str, log: RunLog) -> str:
+    from delta_arc.sim.runlog import UNITS
+
+    if name in SIGNAL_LABELS:
+        return SIGNAL_LABELS[name]
+    unit = {**UNITS, **(log.meta.get("units") or {})}.get(name)
+    return f"{name} [{unit}]" if unit else name
+
+
+def signal(log: RunLog, name: str) -> plt.Figure:
+    """One signal the controller logs (``gamma_bound``, ...) over time."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    values = log[name].reshape(log.size, -1)
+    for k in range(values.shape[1]):
+        ax.plot(log["t"], values[:, k], label=f"{name}_{k + 1}" if values.shape[1] > 1 else None)
+    if values.shape[1] > 1:
+        ax.legend(fontsize=8, loc="best")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(_signal_label(name, log))
+    ax.set_title(f"Controller signal {name}")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def compare_signal(logs: Mapping[str, RunLog], name: str) -> plt.Figure:
+    """A signal of several runs' controllers (only those that log it) over time."""
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    first = next(iter(logs.values()))
+    for k, (label, log) in enumerate(logs.items()):
+        values = log[name].reshape(log.size, -1)
+        for j in range(values.shape[1]):
+            suffix = f" ({name}_{j + 1})" if values.shape[1] > 1 else ""
+            ax.plot(
+                log["t"], values[:, j], ls=LINESTYLES[k % len(LINESTYLES)], label=label + suffix
+            )
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(_signal_label(name, first))
+    ax.set_title(f"Controller signal {name}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def compare_cartesian_errors(
+    logs: Mapping[str, RunLog], title: str = "Cartesian tracking error"
+) -> plt.Figure:
+    """|p - p_d| of several runs over time (log scale)."""
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    for k, (label, log) in enumerate(logs.items()):
+        err = np.linalg.norm(log["platform_pos"] - log["platform_pos_d"], axis=1)
+        ax.semilogy(log["t"], err, ls=LINESTYLES[k % len(LINESTYLES)], label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(r"$|p - p_d|$ [m]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def mark_divergences(fig: plt.Figure, divergences: Mapping[str, tuple[float, str]]) -> None:
+    """A dotted red line at each run's divergence time on every time axis of ``fig``.
+
+    The time is written on the axes of the figure's first row.
+    """
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if hasattr(ax, "get_zlim") or spec is None:  # a 3-D view or a colour bar: no time
+            continue
+        lo, hi = ax.get_xlim()
+        for label, (t_fail, _) in divergences.items():
+            if not (math.isfinite(t_fail) and lo <= t_fail <= hi):
+                continue
+            ax.axvline(t_fail, color="k", ls=":", lw=1.2)
+            if spec.is_first_row():
+                ax.annotate(
+                    f"{label} diverges at {t_fail:.2f} s",
+                    (t_fail, 0.98),
+                    xycoords=("data", "axes fraction"),
+                    xytext=(3, -3),
+                    textcoords="offset points",
+                    va="top",
+                    color="k",
+                    fontsize=7,
+                )
+
+
 def write_run_figures(log: RunLog, directory: str | Path) -> list[Path]:
-    """Saves the paper-style figures of one run as PNGs and PDFs; returns the PNG paths."""
+    """Saves the figures of one run as PNGs and PDFs; returns the PNG paths.
+
+    Errors, torques and the 3-D path always; one figure per signal the controller logs
+    (``rho_hat`` and ``gamma_bound`` for ARC, none for PD: no empty plot).
+    """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     controller = str(log.meta.get("controller", "run"))
-    figures = {
-        "errors.png": tracking_errors(log),
-        "rho_hat.png": rho_hat(log),
-        "torques.png": torques(log),
-        "path_3d.png": paths_3d({f"{controller.upper()} (actual)": log}),
-    }
+    figures = {"errors.png": tracking_errors(log)}
+    for name in log.controller_signals():
+        figures[f"{name}.png"] = rho_hat(log) if name == "rho_hat" else signal(log, name)
+    figures["torques.png"] = torques(log)
+    figures["path_3d.png"] = paths_3d({f"{controller.upper()} (actual)": log})
     every = int(log.meta.get("kept_every", 1))
     if every > 1:  # a long run's figures are drawn from a decimated copy of its log
         for fig in figures.values():

@@ -1,6 +1,6 @@
 """Progress of a command, with one policy: live on a terminal, a few plain lines otherwise.
 
-A `Progress` display follows a command through named phases (``compile``, ``simulate``,
+A `Progress` display follows a command through named phases (``simulate``, ``log``,
 ``figures``, ``recording``, ``video`` for ``delta-arc simulate``). On a terminal (stderr is a tty)
 the current phase is one line rewritten in place (``[2/5] simulate  45%  18000/40000 ticks,
 3 s left``) and each finished phase leaves one line with its time; elsewhere (a pipe, a log file,
@@ -10,7 +10,9 @@ writes nothing. Notices (``compiling kernels ...``) are one line in both modes.
 The runner reports through the callback protocol ``progress(phase, done, total)``: ``"compile"``
 with ``(0, 1)`` before compiling kernels that are not cached yet and ``(1, 1)`` after, and
 ``"simulate"`` with ticks done and the total every few hundred ticks. A `Progress` is such a
-callback.
+callback. Compiling happens within the current phase: a notice before, a line with the measured
+time after, and the phase's numbering (``[1/3]``) unchanged; the phase's own time leaves the
+compile out.
 """
 
 from __future__ import annotations
@@ -24,9 +26,7 @@ from typing import TextIO
 #: What ``progress(phase, done, total)`` counts in each phase, for the live line.
 UNITS = {"simulate": "ticks", "sweep": "points"}
 
-COMPILE_NOTICE = (
-    "compiling the numba kernels (first run on this machine, about 10 s; cached afterwards)"
-)
+COMPILE_NOTICE = "compiling the numba kernels (first run on this machine; cached afterwards)"
 
 
 class Progress:
@@ -61,17 +61,22 @@ class Progress:
         self._last_draw = 0.0
         self._drawn = False
         self._noticed: set[str] = set()
+        self._compile_t0: float | None = None
 
     # --- the callback protocol
 
     def __call__(self, phase: str, done: int, total: int) -> None:
         """Reports ``done`` of ``total`` in ``phase``; a new phase ends the current one."""
-        if phase == "compile":
+        if phase == "compile":  # within the current phase: its number and count stay
             if done < total:
                 self.notice(COMPILE_NOTICE)
-                self.start("compile")
-            elif self._current == "compile":
-                self.finish()
+                self._compile_t0 = time.perf_counter()
+            elif self._compile_t0 is not None:
+                elapsed = time.perf_counter() - self._compile_t0
+                self._compile_t0 = None
+                self.times["compile"] = elapsed
+                self._t0 += elapsed  # the phase's own time leaves the compile out
+                self._line(f"delta-arc {self.command}: compiled the kernels in {elapsed:.1f} s")
             return
         if phase != self._current:
             self.start(phase)
@@ -86,8 +91,7 @@ class Progress:
         if self._current is not None:
             self.finish()
         if phase not in self.phases:
-            # Compiling comes before everything else; other unlisted phases go last.
-            self.phases.insert(0 if phase == "compile" else len(self.phases), phase)
+            self.phases.append(phase)  # an unlisted phase goes last: the count only grows
         self._current = phase
         self._t0 = time.perf_counter()
         self._last_draw = 0.0

@@ -403,7 +403,12 @@ def _markdown_table(title: str, items: Mapping[str, Any]) -> str:
 def default_blueprint():
     """The 3-D robot beside the time-series panels (angles, errors, torques, adaptation, ...)."""
     _, rrb = _import_rerun()
-    ts = rrb.TimeSeriesView
+    # The legend in the top right: the curves' transients, at the start (left), stay visible.
+    legend = rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop)
+
+    def ts(**kwargs):
+        return rrb.TimeSeriesView(plot_legend=legend, **kwargs)
+
     plots = rrb.Vertical(
         ts(origin=f"{PLOTS}/joint_angle", name="delta vs delta_d [rad]"),
         rrb.Horizontal(
@@ -1241,10 +1246,21 @@ def format_recording(info: RecordingInfo) -> str:
         lines.append(f"  {e.path:<{width}}  {e.rows:>7}  {e.static_rows:>6}  {comps}")
     for title, items in (("parameters", info.parameters), ("summary", info.summary)):
         lines.append(f"{title}:" + ("" if items else " (none)"))
-        for key, value in items.items():
-            text = f"{value:.6g}" if isinstance(value, float) else str(value)
-            lines.append(f"  {key:<32} {text}")
+        lines += _indented(items, "  ")
     return "\n".join(lines)
+
+
+def _indented(items: Mapping[str, Any], pad: str) -> list[str]:
+    """``key value`` lines, a nested table (the scenario's sections) indented under its key."""
+    lines = []
+    for key, value in items.items():
+        if isinstance(value, Mapping):
+            lines.append(f"{pad}{key}:")
+            lines += _indented(value, pad + "  ")
+            continue
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        lines.append(f"{pad}{key:<{max(1, 34 - len(pad))}} {text}")
+    return lines
 
 
 # --- a synthetic run (tests, benchmarks, demos) --------------------------------------------------

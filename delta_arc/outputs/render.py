@@ -264,6 +264,73 @@ def render_video(
     return _render_in_subprocess(log, path, settings, model_path, failures)
 
 
+def save_frame(
+    log: RunLog,
+    path: str | Path,
+    settings: VideoSettings | None = None,
+    *,
+    tick: int = -1,
+    model_path: str | Path | None = None,
+) -> Path:
+    """Renders one tick of the run (default: the last) offscreen to a PNG, paths drawn.
+
+    Args:
+        log: The run's log, with its qpos.
+        path: The PNG to write (replaced atomically).
+        settings: Size, camera and quality (the video's; its frame rate is unused).
+        tick: The row of the log to show; a row without a finite qpos (a divergence) shows
+            the last finite one before it.
+        model_path: Scene MJCF; the run's committed scene when omitted.
+
+    Raises:
+        ConfigError: For an empty log or one without qpos.
+        DependencyError: If no OpenGL backend works in this process.
+    """
+    import mujoco
+    from PIL import Image
+
+    settings = settings or VideoSettings()
+    path = Path(path)
+    if len(log) == 0:
+        raise ConfigError("log", "0 rows", "at least one tick to render")
+    qpos = log["qpos"]
+    finite = np.flatnonzero(np.all(np.isfinite(qpos), axis=1))
+    row = tick % len(log)
+    if not finite.size or finite[0] > row:
+        raise ConfigError("log qpos", "not finite", "the MuJoCo qpos of the tick shown")
+    row = int(finite[finite <= row][-1])
+    model_path = Path(model_path or mjcf.run_scene(log.meta))
+    model = _load_model(model_path)
+    _check_model(model, settings, model_path, qpos.shape[1])
+    _adjust_model(model, settings)
+    try:
+        renderer = _make_renderer(model, settings)
+    except Exception as exc:
+        raise DependencyError(
+            f"cannot create a MuJoCo Renderer for the screenshot: {_first_line(exc)}; "
+            f"{_INSTALL_HINT}"
+        ) from None
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos[row]
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)
+    camera = -1 if settings.camera == FREE_CAMERA else settings.camera
+    with renderer:
+        renderer.update_scene(data, camera=camera)
+        if settings.show_paths:
+            line_px = max(1.0, settings.height / 240)
+            grid = np.unique(np.linspace(0, len(log) - 1, MAX_PATH_SEGMENTS + 1).round())
+            grid = grid.astype(int)
+            trail = np.append(grid[grid < row], row)
+            _add_polyline(renderer.scene, log["platform_pos_d"][grid], _DESIRED_RGBA, line_px)
+            _add_polyline(renderer.scene, log["platform_pos"][trail], _ACTUAL_RGBA, line_px)
+        frame = renderer.render()
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.png")
+    Image.fromarray(frame).save(tmp)
+    tmp.replace(path)
+    return path
+
+
 def check_video_path(path: str | Path) -> None:
     """Refuses a video path that cannot be written, before any frame is rendered.
 
@@ -354,7 +421,7 @@ def _render(renderer, model, log: RunLog, path: Path, settings: VideoSettings) -
     line_px = max(1.0, settings.height / 240)
     overlay = _Overlay(settings.height) if settings.overlay else None
     r_norm = np.linalg.norm(log.r, axis=1)
-    rho_hat = log["rho_hat"]
+    rho_hat = log["rho_hat"] if "rho_hat" in log.controller_signals() else None
     t = log["t"]
     try:
         for tick in ticks:
@@ -372,14 +439,10 @@ def _render(renderer, model, log: RunLog, path: Path, settings: VideoSettings) -
                 _add_sphere(scene, desired[tick], 0.008, _DESIRED_RGBA)
             frame = renderer.render()
             if overlay is not None:
-                frame = overlay.draw(
-                    frame,
-                    (
-                        f"t       {t[tick]:7.3f} s",
-                        f"|r|     {r_norm[tick]:7.4f} rad",
-                        f"rho_hat {rho_hat[tick]:7.4f}",
-                    ),
-                )
+                text = [f"t       {t[tick]:7.3f} s", f"|r|     {r_norm[tick]:7.4f} rad"]
+                if rho_hat is not None:  # a controller that does not adapt shows no nan row
+                    text.append(f"rho_hat {rho_hat[tick]:7.4f}")
+                frame = overlay.draw(frame, text)
             writer.send(np.ascontiguousarray(frame))
     except BaseException:
         writer.close()

@@ -309,6 +309,26 @@ def _available_memory() -> int | None:
     return None
 
 
+#: The resolved scenario of a run, in its directory (`rerunnable`, `Scenario.to_toml`).
+SCENARIO_FILE = "scenario.toml"
+
+
+def rerunnable(scenario: Scenario) -> Scenario:
+    """The scenario with the files it names made absolute, so it loads from any directory.
+
+    The waypoint file and a ``path/to/file.py:Class`` controller given through the Python API
+    may be relative to the current directory; the run directory's copy names them absolutely.
+    """
+    from delta_arc.sim.scenario import resolve_paths
+
+    values = {
+        "trajectory.file": scenario.trajectory.file,
+        "controller.kind": scenario.controller.kind,
+    }
+    changed = {k: v for k, v in resolve_paths(values).items() if v and v != values[k]}
+    return scenario.with_overrides(changed) if changed else scenario
+
+
 def simulate_phases(outputs: Outputs) -> list[str]:
     """The phases `simulate_to_directory` goes through with these outputs, in order."""
     phases = ["simulate", "log"]  # the log and the recording stream during "simulate"
@@ -365,6 +385,7 @@ def simulate_to_directory(
         # The window opens first, so that it shows the robot while the rest is set up.
         viewer = _open_viewer(scenario, outputs.viewer_speed) if outputs.viewer else None
         tmp = run_dir.path
+        (tmp / SCENARIO_FILE).write_text(rerunnable(scenario).to_toml())
         writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
         sinks: list = [writer]
         needs_qpos = (
@@ -402,11 +423,18 @@ def simulate_to_directory(
             viewer.close()
         run_dir.abort()
         raise
-    written: dict[str, Path] = {"log": writer.path}  # packed by the runner's close
+    written: dict[str, Path] = {"log": writer.path, "scenario": tmp / SCENARIO_FILE}
     try:
         with display.phase("log"):
             summary_path = tmp / "summary.json"
-            result.summary.setdefault("provenance", {})["command_line"] = list(sys.argv)
+            provenance = result.summary.setdefault("provenance", {})
+            provenance["command_line"] = list(sys.argv)
+            # What scenario.toml does not hold: objects passed instead of its sections.
+            provenance["replaced_by_objects"] = [
+                name
+                for name, obj in (("controller", controller), ("trajectory", trajectory))
+                if obj is not None
+            ]
             summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
             written["summary"] = summary_path
         if recorder is not None and recorder.path is not None:

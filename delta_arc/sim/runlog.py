@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc.errors import DeltaArcError, InputFileError, OutputError
+from delta_arc.errors import DeltaArcError, DependencyError, InputFileError, OutputError
 
 #: channel -> trailing shape (``"n"`` for the actuated joints, ``"nq"`` for the qpos width).
 CHANNELS: dict[str, tuple] = {
@@ -87,6 +87,33 @@ def channel_shapes(nq: int, n: int = 3, signals: tuple[str, ...] = ()) -> dict[s
     shapes = {name: tuple(sizes.get(s, s) for s in shape) for name, shape in CHANNELS.items()}
     shapes.update({name: () for name in signals if name not in shapes})
     return shapes
+
+
+#: channel -> unit, for the exported tables' column names (``tau_1 [N m]``).
+UNITS: dict[str, str] = {
+    "t": "s",
+    "delta": "rad",
+    "delta_dot": "rad/s",
+    "delta_d": "rad",
+    "delta_d_dot": "rad/s",
+    "delta_d_ddot": "rad/s^2",
+    "tau": "N m",
+    "rho_hat": "-",
+    "gamma_bound": "N m",
+    "platform_pos": "m",
+    "platform_pos_d": "m",
+    "loop_closure_error": "m",
+    "platform_mass": "kg",
+    "normal_force": "N",
+    "disturbance": "N m",
+    "delta_meas": "rad",
+    "delta_dot_meas": "rad/s",
+    "tau_applied": "N m",
+}
+#: Channels whose columns are Cartesian axes (x, y, z) rather than joints (1, 2, ...).
+CARTESIAN_CHANNELS = ("platform_pos", "platform_pos_d")
+#: The signals of a log written before controllers named theirs (ARC's; nan for the others).
+LEGACY_SIGNALS = ("rho_hat", "gamma_bound")
 
 
 @dataclass
@@ -149,6 +176,80 @@ class RunLog:
     def r_dot(self) -> np.ndarray:
         """(T, 3) rate error delta_dot - delta_d_dot [rad/s]."""
         return self["delta_dot"] - self["delta_d_dot"]
+
+    def controller_signals(self) -> list[str]:
+        """The controller's own signals this log holds values of (``rho_hat`` for ARC, ...).
+
+        The names the controller declares (``meta["signals"]``; ARC's two for a log written
+        before controllers named theirs), less any that stayed nan throughout: figures and
+        tables show only what was logged (PD: nothing).
+        """
+        names = self.meta.get("signals", LEGACY_SIGNALS)
+        return [
+            name for name in names if name in self.arrays and bool(np.isfinite(self[name]).any())
+        ]
+
+    def columns(self, qpos: bool = False) -> dict[str, np.ndarray]:
+        """The log as flat columns: one per scalar channel and one per joint of a vector one.
+
+        Names carry the unit (``t [s]``, ``delta_1 [rad]``, ``platform_pos_x [m]``); the widths
+        come from the log's own arrays, so any number of joints works. Controller signals the
+        controller did not write (all nan) are left out, and ``qpos`` (MuJoCo's coordinates, of
+        mixed units) only comes with ``qpos=True`` (as ``qpos_1``, ...).
+
+        Returns:
+            ``{column name: (T,) float array}`` in channel order, ``t [s]`` first.
+        """
+        units = {**UNITS, **(self.meta.get("units") or {})}
+        declared = {*LEGACY_SIGNALS, *self.meta.get("signals", ())}
+        skipped = declared - set(self.controller_signals())
+        out: dict[str, np.ndarray] = {}
+        for name in self.arrays:
+            if name in skipped or (name == "qpos" and not qpos):
+                continue
+            values = self[name].reshape(self.size, -1) if self[name].ndim > 1 else self[name]
+            unit = f" [{units[name]}]" if name in units and name != "qpos" else ""
+            if values.ndim == 1:
+                out[f"{name}{unit}"] = values
+                continue
+            width = values.shape[1]
+            axes = "xyz" if name in CARTESIAN_CHANNELS and width == 3 else None
+            for i in range(width):
+                part = axes[i] if axes else str(i + 1)
+                out[f"{name}_{part}{unit}"] = values[:, i]
+        return out
+
+    def to_pandas(self, qpos: bool = False) -> Any:
+        """A pandas DataFrame of `columns` (one row per logged tick); ``attrs["meta"]`` = meta.
+
+        Raises:
+            DependencyError: Without pandas (``pip install pandas``).
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise DependencyError(
+                "RunLog.to_pandas needs pandas: pip install pandas (or delta_arc[data])"
+            ) from None
+        frame = pd.DataFrame(self.columns(qpos))
+        frame.attrs["meta"] = self.meta
+        return frame
+
+    def to_arrow(self, qpos: bool = False) -> Any:
+        """A pyarrow Table of `columns`; the schema's metadata ``delta_arc_meta`` is the meta JSON.
+
+        Raises:
+            DependencyError: Without pyarrow (``pip install pyarrow``).
+        """
+        try:
+            import pyarrow as pa
+        except ImportError:
+            raise DependencyError(
+                "RunLog.to_arrow needs pyarrow: pip install pyarrow (or delta_arc[data])"
+            ) from None
+        columns = self.columns(qpos)
+        meta = {"delta_arc_meta": json.dumps(self.meta, default=_jsonable)}
+        return pa.table({k: pa.array(v) for k, v in columns.items()}, metadata=meta)
 
     def save(self, path: str | Path) -> Path:
         """Writes the valid rows and ``meta`` to an ``.npz`` file; returns the path."""

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -631,6 +633,28 @@ class Scenario:
             out[section] = {k: list(x) if isinstance(x, tuple) else x for k, x in values.items()}
         return out
 
+    def to_toml(self) -> str:
+        """The scenario as a TOML file that `load` reads back equal (``load(f) == self``).
+
+        Every section is written whole (defaults included), so the file does not depend on the
+        defaults of the version that reads it. Floats are written with ``repr`` (exact).
+
+        Raises:
+            ConfigError: For a value TOML cannot hold (None, an object).
+        """
+        lines = [
+            "# A delta_arc scenario with every value resolved (overrides applied).",
+            f"name = {_toml_value('name', self.name)}",
+        ]
+        for section, values in self.to_dict().items():
+            if section == "name":
+                continue
+            lines += ["", f"[{section}]"]
+            lines += [
+                f"{_toml_key(k)} = {_toml_value(f'{section}.{k}', x)}" for k, x in values.items()
+            ]
+        return "\n".join(lines) + "\n"
+
     def robot(self) -> DeltaGeometry:
         """The robot this scenario runs (the ``[geometry]`` section, payload from uncertainty)."""
         return self.geometry.build(self.uncertainty.platform_mass)
@@ -672,6 +696,34 @@ class Scenario:
             if isinstance(values, dict)
             for k, x in values.items()
         }
+
+
+def _toml_key(key: str) -> str:
+    bare = key.replace("_", "").replace("-", "").isalnum() and key.isascii()
+    return key if bare else json.dumps(key, ensure_ascii=False)
+
+
+def _toml_value(key: str, value: Any) -> str:
+    """One value in TOML syntax (strings, booleans, numbers, arrays and tables of them)."""
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):  # numpy's too: written as the float they hold
+        value = float(value)
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # a TOML basic string
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(key, x) for x in value) + "]"
+    if isinstance(value, dict):
+        items = (f"{_toml_key(str(k))} = {_toml_value(f'{key}.{k}', x)}" for k, x in value.items())
+        return "{ " + ", ".join(items) + " }"
+    raise ConfigError(key, value, "a value TOML can hold (a string, boolean, number or list)")
 
 
 def _section_values(section: Any) -> dict[str, Any]:

@@ -1411,9 +1411,12 @@ def _csv_cell(value: Any) -> str:
 
 
 def write_table(
-    table: Sequence[Mapping[str, Any]], columns: Sequence[str], out_dir: str | Path
+    table: Sequence[Mapping[str, Any]],
+    columns: Sequence[str],
+    out_dir: str | Path,
+    stem: str = "results",
 ) -> dict[str, Path]:
-    """Writes ``results.csv`` and, with pyarrow installed, ``results.parquet``.
+    """Writes ``<stem>.csv`` and, with pyarrow installed, ``<stem>.parquet``.
 
     In the CSV a missing value is empty and a list is JSON; the Parquet columns are typed
     (a column of mixed types is stored as JSON text).
@@ -1422,7 +1425,7 @@ def write_table(
         ``{"csv": path, "parquet": path}`` of what was written.
     """
     out = Path(out_dir)
-    csv_path = out / "results.csv"
+    csv_path = out / f"{stem}.csv"
     tmp = csv_path.with_name(f"{_TMP_PREFIX}{os.getpid()}-{csv_path.name}")
     with tmp.open("w", newline="") as f:
         writer = csv.writer(f)
@@ -1437,7 +1440,7 @@ def write_table(
     except ImportError:
         return written
     arrays = [_arrow_column(pa, [row.get(c) for row in table]) for c in columns]
-    parquet_path = out / "results.parquet"
+    parquet_path = out / f"{stem}.parquet"
     tmp = parquet_path.with_name(f"{_TMP_PREFIX}{os.getpid()}-{parquet_path.name}")
     pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), tmp)
     tmp.replace(parquet_path)

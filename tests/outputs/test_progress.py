@@ -1,4 +1,5 @@
 import io
+import re
 
 import pytest
 
@@ -8,20 +9,32 @@ from delta_arc.outputs.progress import COMPILE_NOTICE, Progress
 def test_plain_mode_writes_one_line_per_finished_phase_and_the_compile_notice():
     out = io.StringIO()
     display = Progress("simulate", ["simulate", "figures"], live=False, stream=out)
-    display("compile", 0, 1)
-    display("compile", 1, 1)
-    for done in range(0, 1001, 250):
-        display("simulate", done, 1000)
+    with display.phase("simulate"):  # as simulate_to_directory runs the runner
+        display("compile", 0, 1)
+        display("compile", 1, 1)
+        for done in range(0, 1001, 250):
+            display("simulate", done, 1000)
     with display.phase("figures"):
         pass
     lines = out.getvalue().splitlines()
     assert lines[0] == COMPILE_NOTICE
-    assert [line.split(" done")[0] for line in lines[1:]] == [
-        "delta-arc simulate [1/3] compile",
-        "delta-arc simulate [2/3] simulate",
-        "delta-arc simulate [3/3] figures",
+    assert re.fullmatch(r"delta-arc simulate: compiled the kernels in \d+\.\d s", lines[1])
+    assert [line.split(" done")[0] for line in lines[2:]] == [
+        "delta-arc simulate [1/2] simulate",
+        "delta-arc simulate [2/2] figures",
     ]
     assert "(1000 ticks)" in lines[2] and "\r" not in out.getvalue()
+    assert "compile" in display.times and "about" not in COMPILE_NOTICE  # measured, not guessed
+
+
+def test_the_phase_count_never_restarts_when_a_phase_is_added():
+    out = io.StringIO()
+    display = Progress("simulate", ["simulate", "log"], live=False, stream=out)
+    for phase in ("simulate", "log", "video"):  # video: not announced up front
+        with display.phase(phase):
+            pass
+    counts = re.findall(r"\[(\d+)/(\d+)\]", out.getvalue())
+    assert [int(k) for k, _ in counts] == [1, 2, 3]
 
 
 def test_live_mode_rewrites_one_line_in_place():

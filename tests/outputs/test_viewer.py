@@ -282,10 +282,20 @@ def test_view_replays_a_run_in_a_real_window_that_shows_the_robot(xvfb, tmp_path
     run_dir = tmp_path / "run"
     synthetic_log(0.5, 2000.0).save(run_dir / "log.npz")
     command = [sys.executable, "-m", "delta_arc", "view", str(run_dir), "--viewer-speed", "0.1"]
-    code, err, img = _watch_screen([*command, "--exit-at-end"], display, screen)
+    shot = tmp_path / "last.png"
+    command += ["--exit-at-end", "--screenshot", str(shot)]
+    code, err, img = _watch_screen(command, display, screen)
     assert code == 0, err[-2000:]
     assert "showed" in err
     _assert_robot_on_screen(img)
+    _assert_robot_on_screen(_png(shot))  # the saved frame shows the robot too
+
+
+def _png(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGB"))
 
 
 def test_simulate_viewer_shows_the_run_in_a_real_window(xvfb, tmp_path) -> None:
@@ -306,8 +316,11 @@ def test_simulate_viewer_shows_the_run_in_a_real_window(xvfb, tmp_path) -> None:
         "--viewer",
         "--viewer-speed",
         "0.1",
+        "--screenshot",
+        str(tmp_path / "last.png"),
     ]
     code, err, img = _watch_screen(command, display, screen, timeout_s=180.0)
     assert code == 0, err[-2000:]
+    _assert_robot_on_screen(_png(tmp_path / "last.png"))
     _assert_robot_on_screen(img)
     assert (tmp_path / "sim" / "summary.json").is_file()

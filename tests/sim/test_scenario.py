@@ -131,3 +131,24 @@ def test_a_new_controller_kind_keeps_the_parameters_it_shares_and_refuses_the_ot
 def test_a_controller_parameter_of_the_wrong_type_is_named():
     with pytest.raises(ConfigError, match="controller.kp='fast'"):
         sc.load("paper").with_overrides({"controller.kind": "pd", "controller.kp": "fast"})
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"controller.gamma": 12.54, "run.duration": 0.1 + 0.2, "initial.delta": [0.3, 0.31, 0.32]},
+        {"controller.kind": "pd", "controller.kp": 80.0, "uncertainty.friction_on": False},
+        {"sensing.velocity": "filtered", "sensing.delay_ticks": 2, "geometry.la": 0.21},
+    ],
+)
+def test_to_toml_loads_back_equal(tmp_path, overrides):
+    scenario = sc.load("paper").with_overrides(overrides)
+    path = tmp_path / "s.toml"
+    path.write_text(scenario.to_toml())
+    assert sc.load(path) == scenario
+
+
+def test_to_toml_refuses_a_value_toml_cannot_hold():
+    with pytest.raises(ConfigError, match="x.y"):
+        sc._toml_value("x.y", None)
