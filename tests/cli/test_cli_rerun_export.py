@@ -105,8 +105,8 @@ def test_log_columns_carry_units_and_one_column_per_joint(arc_run):
 
 
 def test_columns_follow_the_logs_own_widths():
-    log = RunLog.allocate(4, nq=7)
-    log.arrays["delta"] = np.zeros((4, 5))  # a five-joint robot's angles
+    log = RunLog.allocate(4, nq=7, n=5)  # a five-joint robot
+    log.arrays["delta"][:] = 0.0
     log.size = 4
     names = list(log.columns(qpos=True))
     assert [n for n in names if n.startswith("delta_") and n.endswith("[rad]")][:5] == [
