@@ -52,11 +52,11 @@ class ParametersNotADataclass(NoParametersOfItsOwn):
 
 
 def test_a_class_without_parameters_takes_none_and_a_non_dataclass_is_refused():
-    cls = controller_class(f"{__name__}:NoParametersOfItsOwn")
+    cls = controller_class(f"{__name__}:{NoParametersOfItsOwn.__name__}")
     assert cls.Parameters is da.Controller.Parameters
     assert dataclasses.fields(NoParametersOfItsOwn.Parameters) == ()
     with pytest.raises(ConfigError, match="Parameters is a dataclass"):
-        controller_class(f"{__name__}:ParametersNotADataclass")
+        controller_class(f"{__name__}:{ParametersNotADataclass.__name__}")
     controllers = (ROOT / "docs" / "controllers.md").read_text()
     assert "without its own `Parameters` takes none" in controllers
     assert "has no `Parameters`" not in (ROOT / "README.md").read_text() + controllers

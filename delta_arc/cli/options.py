@@ -35,6 +35,11 @@ VOCABULARY = {
     "--camera": "the scene camera to look through",
     "--viewer-speed": "simulated seconds per wall second in the live viewer",
     "--screenshot": "saves the run's last frame as a PNG",
+    "--no-rrd": "writes no run.rrd",
+    "--spawn": "streams the recording to a spawned Rerun viewer too",
+    "--connect": "streams the recording to a Rerun viewer at ADDR too",
+    "--no-figures": "draws no figures",
+    "--viewer": "shows the run in MuJoCo's viewer as it is simulated",
     "--executor": "where many runs go: serial, process or dask",
     "--dask": "the Dask cluster: local or tcp://HOST:PORT",
     "--workers": "processes or local Dask workers",
@@ -47,6 +52,9 @@ ARGUMENT_FLAGS = {
     "`overwrite=True`": "--overwrite",
     "`resume=True`": "--resume",
     "`sliding_mode=": "`--sliding-mode ",
+    "`out`": "--out",
+    "`controllers`": "--controllers",
+    "format=": "--format ",
 }
 #: ``ConfigError.field`` / ``UnknownNameError.kind`` of a library error -> the flag that set it.
 FIELD_FLAGS = {
@@ -60,6 +68,9 @@ FIELD_FLAGS = {
     "dask": "--dask",
     "grid": "--grid",
     "override": "--set",
+    "controllers": "--controllers",
+    "seeds": "--seeds",
+    "out": "--out",
 }
 
 EXECUTORS = ("serial", "process", "dask")

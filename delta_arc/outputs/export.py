@@ -97,7 +97,7 @@ def export(
     if format not in FORMATS:
         raise UnknownNameError("export format", format, FORMATS)
     if target is not None and target.suffix.lstrip(".").lower() not in ("", format):
-        raise ConfigError("--out", str(target), f"a file ending in .{format} for --format {format}")
+        raise ConfigError("out", str(target), f"a file ending in .{format} for format={format}")
     stem = table_stem(source) if source.is_dir() else None
     if stem is not None:
         return _export_table(source, stem, format, target, overwrite)
@@ -140,10 +140,10 @@ def _export_table(
 
 def _check_target(target: Path, overwrite: bool) -> None:
     if target.is_dir():
-        raise OutputError(target, "is a directory", "give a file name for --out")
+        raise OutputError(target, "is a directory", "give a file name as `out`")
     if target.exists() and not overwrite:
         raise OutputError(
-            target, "exists", "pass --overwrite to replace it, or choose another --out"
+            target, "exists", "pass `overwrite=True` to replace it, or choose another `out`"
         )
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir():

@@ -307,7 +307,7 @@ def save_frame(
         renderer = _make_renderer(model, settings)
     except Exception as exc:
         raise DependencyError(
-            f"cannot create a MuJoCo Renderer for the screenshot: {_first_line(exc)}; "
+            f"cannot create a MuJoCo Renderer for the screenshot: {first_line(exc)}; "
             f"{_INSTALL_HINT}"
         ) from None
     data = mujoco.MjData(model)

@@ -54,7 +54,9 @@ def run_scenario(run_dir: str | Path) -> sc.Scenario:
     """
     directory = Path(run_dir)
     if not directory.is_dir():
-        raise InputFileError(directory, "is not a run directory", "give a directory --out wrote")
+        raise InputFileError(
+            directory, "is not a run directory", "give a run directory (the `out_dir` of a run)"
+        )
     path = directory / SCENARIO_FILE
     if not path.is_file():
         hint = "a run written by an older delta_arc, before run directories held it"
@@ -128,7 +130,7 @@ def rerun(
 
     scenario = run_scenario(run_dir).with_overrides(dict(overrides or {}))
     if Path(out_dir).absolute() == Path(run_dir).absolute():
-        raise OutputError(out_dir, "is the run being rerun", "choose another --out")
+        raise OutputError(out_dir, "is the run being rerun", "choose another `out_dir`")
     result, written = simulate_to_directory(
         scenario, out_dir, outputs, progress, overwrite=overwrite
     )

@@ -83,7 +83,7 @@ def parse_controllers(text: str | Sequence[str]) -> list[str]:
     pieces = text.split(",") if isinstance(text, str) else list(text)
     kinds = [p.strip() for p in pieces if p.strip()]
     if not kinds:
-        raise ConfigError("--controllers", text, "a comma-separated list, e.g. arc,pd")
+        raise ConfigError("controllers", text, "a comma-separated list, e.g. arc,pd")
     resolved = []
     for kind in kinds:
         kind = sc.resolve_path("controller.kind", kind)  # a file: relative to the cwd
@@ -91,9 +91,9 @@ def parse_controllers(text: str | Sequence[str]) -> list[str]:
             controller_class(kind)
         except UnknownNameError:
             valid = [*BUILTIN_CONTROLLERS, *plugin_names(), "package.module:Class", "file.py:Class"]
-            raise UnknownNameError("controller in --controllers", kind, valid) from None
+            raise UnknownNameError("controller in `controllers`", kind, valid) from None
         if kind in resolved:
-            raise ConfigError("--controllers", text, "each controller once", f"{kind} repeats")
+            raise ConfigError("controllers", text, "each controller once", f"{kind} repeats")
         resolved.append(kind)
     return resolved
 
@@ -145,7 +145,7 @@ def compare(
     say = log or (lambda line: None)
     kinds = parse_controllers(controllers)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ConfigError("--seeds", seeds, "a whole number >= 1")
+        raise ConfigError("seeds", seeds, "a whole number >= 1")
     base = scenario if isinstance(scenario, sc.Scenario) else sc.load(scenario)
     base = base.with_overrides(dict(overrides or {}))
     grid: dict[str, list[Any]] = {"controller.kind": kinds}
