@@ -16,7 +16,19 @@ _ = (
     _._cache_path,
     _.typingctx,  # numba @intrinsic: (typingctx, *args) and codegen(context, builder, sig, args)
     _.signature,
+    _.model_address,  # the intrinsic's arguments: typed by the signature, not read in Python
+    _.data_address,
     _.offsamples,  # MuJoCo model.vis.quality field, set for the fast render quality
     _.fixedcamid,  # MuJoCo MjvCamera field, set to look through a scene camera
     _.varpi,  # a field of the Theorem 1 result (analysis.UltimateBound), read by users
+    # Layout tables that document the compiled plant's offsets beside the F_/I_ constants.
+    _.ARRAY_FIELDS,
+    _.FLOAT_FIELDS,
+    # Added with issue 19 (robot and plant protocol, merged while its follow-ups are open): the
+    # plant protocol's end-effector and per-step closure readings, the rigid-chain solve of the
+    # acceleration check and the tuned-model writer; each to be used or removed there.
+    _.end_effector_pos,
+    _.last_loop_closure_error,
+    _.rigid_acceleration,
+    _.write_tuned,
 )

@@ -20,8 +20,6 @@ PROJECT_ERRORS = {
 }
 #: (file, exception) raised on purpose that is not a project error, and why it may be.
 FOREIGN_RAISES = {
-    ("__init__.py", "AttributeError"): "module __getattr__: Python's protocol for a missing name",
-    ("sim/scenario.py", "AttributeError"): "ControllerSettings.__getattr__: the same protocol",
     ("sim/runlog.py", "TypeError"): "json's default= hook: TypeError is its protocol",
     ("studies/robustness.py", "TypeError"): "json's default= hook: TypeError is its protocol",
     ("sim/runlog.py", "OSError"): "caught by LogWriter.close and turned into an OutputError",
@@ -33,12 +31,25 @@ FOREIGN_RAISES = {
 
 
 def raises_in_package():
-    """(file, raised class name, the raise node) for every ``raise Name(...)`` in delta_arc."""
+    """(file, raised class name, the raise node) for every ``raise Name(...)`` in delta_arc.
+
+    An AttributeError raised by a ``__getattr__`` is Python's protocol for a missing name, and
+    left out.
+    """
     for path in sorted(PACKAGE.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
+        tree = ast.parse(path.read_text())
+        protocol = {
+            id(node)
+            for f in ast.walk(tree)
+            if isinstance(f, ast.FunctionDef) and f.name == "__getattr__"
+            for node in ast.walk(f)
+        }
+        for node in ast.walk(tree):
             if isinstance(node, ast.Raise) and node.exc is not None:
                 exc = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
                 name = exc.id if isinstance(exc, ast.Name) else getattr(exc, "attr", "")
+                if name == "AttributeError" and id(node) in protocol:
+                    continue
                 if name[:1].isupper() or name[:1] == "_":  # a class, not a caught variable
                     yield path.relative_to(PACKAGE).as_posix(), name, node
 

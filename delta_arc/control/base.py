@@ -56,8 +56,6 @@ if TYPE_CHECKING:
 OBS_FIELDS = ("t", "delta", "delta_dot", "delta_d", "delta_d_dot", "delta_d_ddot")
 #: Field numbers of `OBS_FIELDS`, for `obs_offset`.
 OBS_T, OBS_Q, OBS_Q_DOT, OBS_Q_D, OBS_Q_D_DOT, OBS_Q_D_DDOT = range(6)
-#: The Delta's observation size (n = 3).
-OBS_SIZE = 16
 
 
 @kernel
