@@ -1,65 +1,98 @@
-"""How long ``delta-arc simulate --viewer`` keeps the user waiting for the first frame.
+"""What a user of ``delta-arc simulate --viewer`` sees, and when: read off the screen itself.
 
-Runs the command in this process (the interactive viewer needs a display: run it under
-``xvfb-run``) and prints, from the command's start (before ``delta_arc`` is imported):
+Starts its own Xvfb whose screen is a file (``-fbdir``), runs the command on it and reads the
+screen every ``--poll`` seconds. Prints, in seconds from the command's start (the process is
+started; imports included):
 
-- ``window``: when MuJoCo's viewer window opened;
-- ``first frame``: when the first pose was handed to the window (``sync``: from then on the
-  window draws the robot, not a blank or loading screen);
-- ``first block``: when the run's first computed block reached the viewer;
-- ``end``: when the command returned.
+- ``window``: the first time the screen is not blank (MuJoCo's window is up, LOADING or not);
+- ``robot``: the first time the robot is on the screen (its orange upper arms, > 2000 pixels);
+- ``end``: when the command exits;
 
-Each figure is the median of ``--repeat`` fresh processes (a fresh process is what a user
-starts; the numba kernels come from the disk cache after the first run on a machine)::
+and ``robot - window``, the wait from the window to the first frame of the robot. Each figure
+is the median of ``--repeat`` fresh processes (the numba kernels come from the disk cache after
+the first run on a machine: run the command once before)::
 
-    xvfb-run -a python scripts/bench_viewer_start.py [--repeat 3] [--duration 1]
+    python scripts/bench_viewer_start.py [--repeat 3] [--duration 1]
+
+Needs Debian's Xvfb (``apt-get install xvfb``); nothing else is on the screen.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import shutil
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+
+import numpy as np
 
 
-def _one(duration: float) -> dict[str, float]:
-    """The child: runs the command once and prints its timeline as JSON."""
-    t0 = time.perf_counter()
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from delta_arc.cli import main
-    from delta_arc.outputs import viewer
+def read_screen(path: Path) -> np.ndarray:
+    """(H, W, 3) RGB of an XWD file (Xvfb's ``-fbdir`` framebuffer)."""
+    raw = path.read_bytes()
+    header = struct.unpack(">25I", raw[:100])
+    header_size, width, height = header[0], header[4], header[5]
+    bits_per_pixel, bytes_per_line, ncolors = header[11], header[12], header[19]
+    byte_order = header[7]
+    offset = header_size + 12 * ncolors
+    pixels = np.frombuffer(raw, np.uint8, count=bytes_per_line * height, offset=offset)
+    pixels = pixels.reshape(height, bytes_per_line)[:, : width * bits_per_pixel // 8]
+    pixels = pixels.reshape(height, width, bits_per_pixel // 8)
+    return pixels[..., [2, 1, 0]] if byte_order == 0 else pixels[..., [1, 2, 3]]
 
-    marks: dict[str, float] = {}
-    launch, sync, append = viewer._PassiveWindow.__init__, viewer._PassiveWindow.sync, None
 
-    def timed_launch(self, *args, **kwargs):
-        launch(self, *args, **kwargs)
-        marks.setdefault("window", time.perf_counter() - t0)
+def robot_pixels(img: np.ndarray) -> int:
+    """Pixels of the upper arms' orange (rgba 0.85 0.45 0.1), lit or shaded."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return int(((r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)).sum())
 
-    def timed_sync(self):
-        sync(self)
-        marks.setdefault("first frame", time.perf_counter() - t0)
 
-    append = viewer.LiveViewer.append
+def start_xvfb(fbdir: Path) -> tuple[subprocess.Popen, str, Path]:
+    read, write = os.pipe()
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-fbdir", str(fbdir)],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        display = pipe.readline().strip()
+    if not display:
+        server.kill()
+        sys.exit("bench_viewer_start: Xvfb did not start")
+    return server, f":{display}", fbdir / "Xvfb_screen0"
 
-    def timed_append(self, block):
-        marks.setdefault("first block", time.perf_counter() - t0)
-        return append(self, block)
 
-    viewer._PassiveWindow.__init__ = timed_launch  # type: ignore[method-assign]
-    viewer._PassiveWindow.sync = timed_sync  # type: ignore[method-assign]
-    viewer.LiveViewer.append = timed_append  # type: ignore[method-assign]
+def watch(display: str, screen: Path, duration: float, poll: float) -> dict[str, float]:
+    """Runs the command once on ``display``; the times at which the screen changed."""
+    blank = read_screen(screen).copy()
     with tempfile.TemporaryDirectory() as out:
-        argv = ["simulate", "--viewer", "--no-video", "--no-rrd", "--no-figures", "--quiet"]
-        argv += ["--duration", str(duration), "--out", os.path.join(out, "run")]
-        status = main(argv)
-    marks["end"] = time.perf_counter() - t0
-    marks["status"] = status
+        command = [sys.executable, "-m", "delta_arc", "simulate", "--viewer", "--no-video"]
+        command += ["--no-rrd", "--no-figures", "--quiet", "--duration", str(duration)]
+        command += ["--out", os.path.join(out, "run")]
+        env = dict(os.environ, DISPLAY=display)
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        marks: dict[str, float] = {}
+        while proc.poll() is None:
+            img = read_screen(screen)
+            now = time.perf_counter() - t0
+            if "window" not in marks and np.any(img != blank):
+                marks["window"] = now
+            if "robot" not in marks and robot_pixels(img) > 2000:
+                marks["robot"] = now
+            time.sleep(poll)
+        marks["end"] = time.perf_counter() - t0
+        err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    if proc.returncode != 0:
+        sys.exit(f"bench_viewer_start: the command failed ({proc.returncode}): {err[-500:]}")
     return marks
 
 
@@ -67,25 +100,29 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="fresh processes (default: 3)")
     parser.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
-    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--poll", type=float, default=0.1, help="screen reads [s] (default 0.1)")
     args = parser.parse_args()
-    if args.child:
-        print(json.dumps(_one(args.duration)))
-        return
-    if not os.environ.get("DISPLAY"):
-        sys.exit("bench_viewer_start: no DISPLAY; run it under xvfb-run -a")
-    runs = []
-    for _ in range(args.repeat):
-        command = [sys.executable, __file__, "--child", "--duration", str(args.duration)]
-        done = subprocess.run(command, capture_output=True, text=True, check=True)
-        runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
-    print(f"simulate --viewer, {args.duration:g} s simulated, median of {args.repeat} processes")
-    print("seconds from the command's start (before delta_arc is imported):")
-    for key in ("window", "first frame", "first block", "end"):
+    if shutil.which("Xvfb") is None:
+        sys.exit("bench_viewer_start: needs Xvfb (apt-get install xvfb)")
+    with tempfile.TemporaryDirectory() as fbdir:
+        server, display, screen = start_xvfb(Path(fbdir))
+        try:
+            runs = [watch(display, screen, args.duration, args.poll) for _ in range(args.repeat)]
+        finally:
+            server.terminate()
+            server.wait(timeout=10)
+    print(
+        f"simulate --viewer, {args.duration:g} s simulated, median of {args.repeat} processes "
+        f"(screen read every {args.poll:g} s)"
+    )
+    for run in runs:
+        if "window" in run and "robot" in run:
+            run["robot - window"] = run["robot"] - run["window"]
+    for key in ("window", "robot", "end", "robot - window"):
         values = [run[key] for run in runs if key in run]
         if values:
             spread = ", ".join(f"{v:.2f}" for v in values)
-            print(f"  {key:>12}: {statistics.median(values):6.2f} s   ({spread})")
+            print(f"  {key:>14}: {statistics.median(values):6.2f} s   ({spread})")
 
 
 if __name__ == "__main__":

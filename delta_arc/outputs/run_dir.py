@@ -70,15 +70,35 @@ class Outputs:
     viewer_speed: float = 1.0
 
 
-def _open_viewer(scenario: Scenario, speed: float):
-    """The live viewer, its window opening now (beside the run's set-up) with the robot at rest."""
-    from delta_arc.outputs.viewer import LiveViewer
-    from delta_arc.robot import mjcf
+class _ViewerAtStart:
+    """The live viewer of a run, its window opened when the run's clock starts.
 
-    viewer = LiveViewer(speed=speed)  # paced as the blocks arrive
-    meta = {"scenario": scenario.to_dict(), "variant": mjcf.plant_variant(scenario.run.plant)}
-    viewer.open(meta, scenario.initial.delta, background=True)
-    return viewer
+    The runner reports ``("simulate", 0, ticks)`` once the components are built and the
+    kernels loaded; the window opens then, on a thread beside the first block, and shows the
+    robot at rest in the scenario's initial configuration until that block arrives. Opening it
+    earlier would put the window's drawing (a CPU core under Xvfb and Mesa) beside the set-up.
+    """
+
+    def __init__(self, scenario: Scenario, speed: float) -> None:
+        from delta_arc.outputs.viewer import LiveViewer
+        from delta_arc.robot import mjcf
+
+        self.viewer = LiveViewer(speed=speed)  # paced as the blocks arrive
+        self._meta = {
+            "scenario": scenario.to_dict(),
+            "variant": mjcf.plant_variant(scenario.run.plant),
+        }
+        self._delta = scenario.initial.delta
+
+    def progress(self, display):
+        """``display``'s progress callable, opening the window when the clock starts."""
+
+        def report(phase: str, done: int, total: int) -> None:
+            if phase == "simulate":
+                self.viewer.open(self._meta, self._delta, background=True)  # once
+            display(phase, done, total)
+
+        return report
 
 
 def jsonable(x: Any) -> Any:
@@ -382,8 +402,7 @@ def simulate_to_directory(
     viewer = None
     try:
         check_resources(scenario, run_dir.out, streaming=not keep)
-        # The window opens first, so that it shows the robot while the rest is set up.
-        viewer = _open_viewer(scenario, outputs.viewer_speed) if outputs.viewer else None
+        viewer = _ViewerAtStart(scenario, outputs.viewer_speed) if outputs.viewer else None
         tmp = run_dir.path
         (tmp / SCENARIO_FILE).write_text(rerunnable(scenario).to_toml())
         writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
@@ -399,7 +418,7 @@ def simulate_to_directory(
         if recorder is not None:
             sinks.append(recorder)
         if viewer is not None:
-            sinks.append(viewer)
+            sinks.append(viewer.viewer)
         keep_rows = kept_rows(scenario)
         every = runner.kept_every(scenario, keep_rows)
         if keep and every > 1:
@@ -413,14 +432,14 @@ def simulate_to_directory(
                 controller=controller,
                 trajectory=trajectory,
                 sinks=sinks,
-                progress=display,
+                progress=display if viewer is None else viewer.progress(display),
                 record_qpos=needs_qpos,
                 keep_log=keep,
                 keep_rows=keep_rows,
             )
     except BaseException:
-        if viewer is not None:  # refused before the run: the window goes too
-            viewer.close()
+        if viewer is not None:  # refused or failed before the end: the window goes too
+            viewer.viewer.close()
         run_dir.abort()
         raise
     written: dict[str, Path] = {"log": writer.path, "scenario": tmp / SCENARIO_FILE}

@@ -238,7 +238,8 @@ class Sink(Protocol):
 
 
 #: ``progress(phase, done, total)``: phase "compile" (0 of 1 before compiling, 1 of 1 after)
-#: or "simulate" (ticks done of the total).
+#: or "simulate" (ticks done of the total: 0 once everything is built and compiled, then after
+#: each block).
 Progress = Callable[[str, int, int], None]
 
 
@@ -550,6 +551,8 @@ class _Run:
         plant.reset(q=q0, q_dot=np.array(initial.delta_dot) if initial.delta_dot else None)
         engine = _CompiledEngine(self) if self.loop == "compiled" else _PythonEngine(self)
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
+        if self.progress is not None:  # set up: the clock starts (a live viewer opens now)
+            self.progress("simulate", 0, self.ticks)
         metrics = Metrics(1.0, self.dt)
         stride = self.log_every * keep_every  # ticks per kept row
         kept = (

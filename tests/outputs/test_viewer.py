@@ -157,10 +157,12 @@ def test_a_window_opened_in_the_background_raises_its_error_on_the_first_block()
 
 
 def test_simulate_opens_the_window_at_rest_before_the_runs_first_block(tmp_path, monkeypatch):
+    import threading
+
     import delta_arc as da
     from delta_arc.robot import mjcf
 
-    events: list[tuple[str, np.ndarray | None]] = []
+    events: list[tuple[str, object]] = []
 
     class Recorded(_FakeHandle):
         def sync(self) -> None:
@@ -168,27 +170,24 @@ def test_simulate_opens_the_window_at_rest_before_the_runs_first_block(tmp_path,
             events.append(("frame", self.data.qpos.copy()))
 
     def launch(model, data):
-        events.append(("window", None))
+        events.append(("window", threading.current_thread().name))
         return Recorded(model, data)
 
-    append = viewer.LiveViewer.append
-
-    def recorded_append(self, block):
-        events.append(("block", None))
-        return append(self, block)
-
     monkeypatch.setattr(viewer, "_launch_passive", launch)
-    monkeypatch.setattr(viewer.LiveViewer, "append", recorded_append)
+    rest = [0.3, 0.35, 0.4]
     scenario = da.load_scenario("paper").with_overrides(
-        {"run.duration": 0.05, "initial.delta": [0.3, 0.35, 0.4]}
+        {"run.duration": 0.05, "initial.delta": rest}
     )
     outputs = da.Outputs(figures=False, rrd=False, viewer=True, viewer_speed=100.0)
     da.simulate_to_directory(scenario, tmp_path / "run", outputs)
-    kinds = [kind for kind, _ in events]
-    assert kinds[:2] == ["window", "frame"] and kinds.index("block") > 1
+    # Opened when the clock started (on its thread, beside the first block), not by a block.
+    assert events[0] == ("window", "viewer-open")
+    frames = [qpos for kind, qpos in events if kind == "frame"]
     model = mujoco_model(mjcf.model_path("distributed"))
-    config = mjcf.closed_chain_configuration(scenario.robot(), np.array([0.3, 0.35, 0.4]))
-    np.testing.assert_allclose(events[1][1], mjcf.qpos_from_configuration(model, config), atol=1e-9)
+    config = mjcf.closed_chain_configuration(scenario.robot(), np.array(rest))
+    at_rest = mjcf.qpos_from_configuration(model, config)
+    np.testing.assert_allclose(frames[0], at_rest, atol=1e-9)  # the first frame: at rest
+    assert len(frames) > 1 and not np.allclose(frames[-1], at_rest)  # then the run moves it
 
 
 def mujoco_model(path):
