@@ -47,13 +47,18 @@ def read_screen(path: Path) -> np.ndarray:
     return pixels[..., [2, 1, 0]] if byte_order == 0 else pixels[..., [1, 2, 3]]
 
 
-def robot_pixels(img: np.ndarray) -> int:
-    """Pixels of the upper arms' orange (rgba 0.85 0.45 0.1), lit or shaded."""
+def robot_mask(img: np.ndarray) -> np.ndarray:
+    """(H, W) pixels of the upper arms' orange (rgba 0.85 0.45 0.1), lit or shaded."""
     r, g, b = (img[..., k].astype(int) for k in range(3))
-    return int(((r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)).sum())
+    return (r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)
 
 
 def start_xvfb(fbdir: Path) -> tuple[subprocess.Popen, str, Path]:
+    """An Xvfb server whose screen is the file it returns: (server, DISPLAY, screen file).
+
+    Raises:
+        RuntimeError: If Xvfb does not start.
+    """
     read, write = os.pipe()
     server = subprocess.Popen(
         ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-fbdir", str(fbdir)],
@@ -66,7 +71,7 @@ def start_xvfb(fbdir: Path) -> tuple[subprocess.Popen, str, Path]:
         display = pipe.readline().strip()
     if not display:
         server.kill()
-        sys.exit("bench_viewer_start: Xvfb did not start")
+        raise RuntimeError("Xvfb is installed but did not start")
     return server, f":{display}", fbdir / "Xvfb_screen0"
 
 
@@ -86,7 +91,7 @@ def watch(display: str, screen: Path, duration: float, poll: float) -> dict[str,
             now = time.perf_counter() - t0
             if "window" not in marks and np.any(img != blank):
                 marks["window"] = now
-            if "robot" not in marks and robot_pixels(img) > 2000:
+            if "robot" not in marks and int(robot_mask(img).sum()) > 2000:
                 marks["robot"] = now
             time.sleep(poll)
         marks["end"] = time.perf_counter() - t0

@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import struct
 import subprocess
 import sys
 import time
@@ -199,28 +198,19 @@ def mujoco_model(path):
 # --- a real window under Xvfb ------------------------------------------------------------------
 
 
-def _read_xwd(path: Path) -> np.ndarray:
-    """(H, W, 3) RGB of an XWD file (Xvfb's ``-fbdir`` framebuffer)."""
-    raw = path.read_bytes()
-    header = struct.unpack(">25I", raw[:100])
-    header_size, width, height = header[0], header[4], header[5]
-    byte_order, bits_per_pixel, bytes_per_line, ncolors = (
-        header[7],
-        header[11],
-        header[12],
-        header[19],
-    )
-    offset = header_size + 12 * ncolors
-    pixels = np.frombuffer(raw, np.uint8, count=bytes_per_line * height, offset=offset)
-    pixels = pixels.reshape(height, bytes_per_line)[:, : width * bits_per_pixel // 8]
-    pixels = pixels.reshape(height, width, bits_per_pixel // 8)
-    return pixels[..., [2, 1, 0]] if byte_order == 0 else pixels[..., [1, 2, 3]]
+def _screen_tools():
+    """The screen tools of scripts/bench_viewer_start.py: Xvfb with a file screen, its pixels."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "bench_viewer_start.py"
+    spec = importlib.util.spec_from_file_location("bench_viewer_start", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-def _robot_orange(img: np.ndarray) -> np.ndarray:
-    """Pixels of the upper arms' orange (rgba 0.85 0.45 0.1), lit or shaded."""
-    r, g, b = (img[..., k].astype(int) for k in range(3))
-    return (r > 120) & (r > g + 40) & (g > b + 25) & (b < 110)
+_SCREEN = _screen_tools()
+_read_xwd, _robot_orange = _SCREEN.read_screen, _SCREEN.robot_mask
 
 
 @pytest.fixture(scope="module")
@@ -230,21 +220,8 @@ def xvfb(tmp_path_factory):
         if os.environ.get("CI"):  # .ci/run installs it: its absence there is a failure
             pytest.fail("Xvfb is missing: .ci/run should have installed it")
         pytest.skip("needs Xvfb (apt-get install xvfb)")
-    fbdir = tmp_path_factory.mktemp("xvfb")
-    read, write = os.pipe()
-    server = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-fbdir", str(fbdir)],
-        pass_fds=(write,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write)
-    with os.fdopen(read) as pipe:
-        display = pipe.readline().strip()
-    if not display:
-        server.kill()
-        pytest.fail("Xvfb is installed but did not start")
-    yield f":{display}", fbdir / "Xvfb_screen0"
+    server, display, screen = _SCREEN.start_xvfb(tmp_path_factory.mktemp("xvfb"))
+    yield display, screen
     server.terminate()
     server.wait(timeout=10)
 
