@@ -21,6 +21,7 @@ _ = (
     _.offsamples,  # MuJoCo model.vis.quality field, set for the fast render quality
     _.fixedcamid,  # MuJoCo MjvCamera field, set to look through a scene camera
     _.varpi,  # a field of the Theorem 1 result (analysis.UltimateBound), read by users
+    _.ParametersNotADataclass,  # tests/test_docs_facts.py names it in a string (module:Class)
     # Layout tables that document the compiled plant's offsets beside the F_/I_ constants.
     _.ARRAY_FIELDS,
     _.FLOAT_FIELDS,

@@ -11,6 +11,7 @@ and fails on a concept spelled two ways.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from typing import Any
 
@@ -49,11 +50,11 @@ VOCABULARY = {
 #: speaks its own words (a scenario key, a function's argument); the CLI adds its flags.
 ARGUMENT_FLAGS = {
     "`out_dir`": "--out",
+    "`out`": "--out",
+    "`controllers`": "--controllers",
     "`overwrite=True`": "--overwrite",
     "`resume=True`": "--resume",
     "`sliding_mode=": "`--sliding-mode ",
-    "`out`": "--out",
-    "`controllers`": "--controllers",
     "format=": "--format ",
 }
 #: ``ConfigError.field`` / ``UnknownNameError.kind`` of a library error -> the flag that set it.
@@ -333,6 +334,45 @@ def check_png_path(path: str, option: str, example: str = "frame.png") -> None:
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise ConfigError(option, path, "a path in an existing, writable directory")
+
+
+def add_run_output_options(p: argparse.ArgumentParser) -> None:
+    """The options of a command that writes one run directory (simulate, rerun)."""
+    add_out_option(p)
+    add_overwrite_option(p, "a non-empty --out whole")
+    add_quiet_option(p, "no progress, no summary table")
+    p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
+    p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
+    p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
+    p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
+    add_video_options(p, toggle=True)
+    add_camera_option(p, " of the video")
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="show the run in MuJoCo's interactive viewer, paced to real time (needs a display)",
+    )
+    add_viewer_speed_option(p)
+    add_screenshot_option(p, "with --viewer: save the run's last frame as a PNG (from --camera)")
+    add_deprecated_alias(p, "--fps", "--video-fps")
+    add_deprecated_alias(p, "--speed", "--video-speed")
+
+
+def outputs_from_args(args: argparse.Namespace):
+    """The `Outputs` that simulate's output options ask for (rerun takes the same)."""
+    from delta_arc.outputs.run_dir import Outputs
+
+    outputs = Outputs(
+        figures=not args.no_figures,
+        rrd=not args.no_rrd,
+        spawn=args.spawn,
+        connect=args.connect,
+        video=args.video,
+        video_settings=video_settings(args),
+    )
+    if args.viewer:
+        outputs = dataclasses.replace(outputs, viewer=True, viewer_speed=args.viewer_speed)
+    return outputs
 
 
 # --- many runs -----------------------------------------------------------------------------------

@@ -5,13 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from delta_arc.cli.simulate import (
-    add_run_output_options,
-    check_run_outputs,
-    outputs_from_args,
-    report_run,
-    save_screenshot,
-)
+from delta_arc.cli.options import add_run_output_options, outputs_from_args
+from delta_arc.cli.simulate import check_run_outputs, report_run, save_screenshot
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

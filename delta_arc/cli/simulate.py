@@ -3,20 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
 from delta_arc.cli.options import (
-    add_camera_option,
-    add_deprecated_alias,
-    add_out_option,
-    add_overwrite_option,
-    add_quiet_option,
+    add_run_output_options,
     add_scenario_options,
-    add_screenshot_option,
-    add_video_options,
-    add_viewer_speed_option,
     check_png_path,
+    outputs_from_args,
     scenario_from_args,
     video_settings,
 )
@@ -40,28 +33,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_scenario_options(p)
     add_run_output_options(p)
     p.set_defaults(func=run)
-
-
-def add_run_output_options(p: argparse.ArgumentParser) -> None:
-    """The options of a command that writes one run directory (simulate, rerun)."""
-    add_out_option(p)
-    add_overwrite_option(p, "a non-empty --out whole")
-    add_quiet_option(p, "no progress, no summary table")
-    p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
-    p.add_argument("--spawn", action="store_true", help="stream to a spawned Rerun viewer too")
-    p.add_argument("--connect", metavar="ADDR", help="stream to a Rerun viewer at ADDR too")
-    p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
-    add_video_options(p, toggle=True)
-    add_camera_option(p, " of the video")
-    p.add_argument(
-        "--viewer",
-        action="store_true",
-        help="show the run in MuJoCo's interactive viewer, paced to real time (needs a display)",
-    )
-    add_viewer_speed_option(p)
-    add_screenshot_option(p, "with --viewer: save the run's last frame as a PNG (from --camera)")
-    add_deprecated_alias(p, "--fps", "--video-fps")
-    add_deprecated_alias(p, "--speed", "--video-speed")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,23 +63,6 @@ def check_run_outputs(args: argparse.Namespace) -> None:
         if not args.viewer:
             raise ConfigError("--screenshot", args.screenshot, "--viewer with it (its frame)")
         check_png_path(args.screenshot, "--screenshot")
-
-
-def outputs_from_args(args: argparse.Namespace):
-    """The `Outputs` that simulate's output options ask for (rerun takes the same)."""
-    from delta_arc.outputs.run_dir import Outputs
-
-    outputs = Outputs(
-        figures=not args.no_figures,
-        rrd=not args.no_rrd,
-        spawn=args.spawn,
-        connect=args.connect,
-        video=args.video,
-        video_settings=video_settings(args),
-    )
-    if args.viewer:
-        outputs = dataclasses.replace(outputs, viewer=True, viewer_speed=args.viewer_speed)
-    return outputs
 
 
 def save_screenshot(args: argparse.Namespace, written: dict) -> None:
