@@ -34,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="controller kinds, comma-separated: arc, nominal, pd, a plugin's name, "
         "package.module:Class or path/to/file.py:Class",
     )
-    add_scenario_options(p)
+    add_scenario_options(p, controller=False)  # --controllers names them
     p.add_argument(
         "--seeds", type=int, default=1, metavar="N", help="runs per controller, run.seed 0..N-1"
     )
@@ -52,7 +52,9 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = scenario_overrides(args)
     if "controller.kind" in overrides:
-        raise ConfigError("--controller", args.controller, "no --controller: use --controllers")
+        raise ConfigError(
+            "--set controller.kind", overrides["controller.kind"], "none: use --controllers"
+        )
     executor, dask, workers = executor_from_args(args)
 
     def say(line: str) -> None:

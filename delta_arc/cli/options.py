@@ -131,12 +131,17 @@ def add_deprecated_alias(parser: argparse.ArgumentParser, old: str, new: str) ->
 
 
 def add_scenario_options(
-    p: argparse.ArgumentParser, *, default: str | None = "paper", default_text: str = "paper"
+    p: argparse.ArgumentParser,
+    *,
+    default: str | None = "paper",
+    default_text: str = "paper",
+    controller: bool = True,
 ) -> None:
     """``--scenario``, the shortcuts to scenario keys, and ``--set``.
 
-    The shortcuts are ``--controller``, ``--plant``, ``--duration`` and ``--control-rate``;
-    paths on the command line are relative to the working directory. Read them back with
+    The shortcuts are ``--controller`` (unless ``controller`` is False: a command that names
+    its controllers otherwise), ``--plant``, ``--duration`` and ``--control-rate``; paths on
+    the command line are relative to the working directory. Read them back with
     `scenario_from_args` or `scenario_overrides`.
     """
     from delta_arc.sim.scenario import PLANTS
@@ -147,14 +152,15 @@ def add_scenario_options(
         metavar="SCENARIO",
         help=f"shipped scenario name or FILE.toml (default: {default_text})",
     )
-    p.add_argument(
-        "--controller",
-        metavar="KIND",
-        help=(
-            "sets controller.kind: arc, nominal, pd, an installed plugin's name, "
-            "package.module:Class or path/to/file.py:Class"
-        ),
-    )
+    if controller:
+        p.add_argument(
+            "--controller",
+            metavar="KIND",
+            help=(
+                "sets controller.kind: arc, nominal, pd, an installed plugin's name, "
+                "package.module:Class or path/to/file.py:Class"
+            ),
+        )
     p.add_argument("--plant", choices=PLANTS, help="sets run.plant")
     p.add_argument("--duration", type=float, metavar="S", help="sets run.duration [s]")
     p.add_argument("--control-rate", type=float, metavar="HZ", help="sets run.control_rate_hz")
