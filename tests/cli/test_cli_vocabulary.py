@@ -127,6 +127,9 @@ def test_the_plant_choices_are_the_scenarios() -> None:
         if option == "--plant"
     ]
     assert plants and set(plants) == {PLANTS}
+    from delta_arc.sim import runner
+
+    assert tuple(runner.PLANTS) == PLANTS  # the runner builds exactly the plants a scenario names
 
 
 DEPRECATED = [
