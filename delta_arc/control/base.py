@@ -321,7 +321,7 @@ class KernelController(Controller):
         else:
             mass, cor, grav = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
         self._signals[:] = math.nan
-        type(self).kernel(
+        self._form.step(  # `compiled`'s step: the class's kernel, or one composed per instance
             obs,
             np.ascontiguousarray(mass, dtype=float),
             np.ascontiguousarray(cor, dtype=float),

@@ -945,6 +945,161 @@ class _CompiledEngine(_Engine):
             owner.sync_state(self.state, signals)
 
 
+# --- a run stepped a few ticks at a time --------------------------------------------------------
+
+
+class Stepper:
+    """A run advanced a few ticks at a time, its state kept between calls.
+
+    The components, clock, stages, noise and divergence checks are `run`'s: the reference is
+    sampled and the stages' noise drawn in the same blocks of `BLOCK_TICKS` ticks, so a run
+    advanced piece by piece writes the rows `run` writes, bit for bit. The Gymnasium environment
+    (`delta_arc.gym`) steps its runs with it.
+
+    Args:
+        scenario: What to run (as for `run`).
+        controller: A controller to use instead of the scenario's.
+        trajectory: A trajectory to use instead of the scenario's.
+        record_qpos: Write the MuJoCo qpos into each row.
+    """
+
+    def __init__(
+        self, scenario: Scenario, *, controller: Controller | None = None,
+        trajectory: Trajectory | None = None, record_qpos: bool = False,
+    ) -> None:  # fmt: skip
+        self.run = _Run(scenario, controller, trajectory, (), None, record_qpos)
+        self.engine: _Engine | None = None
+        self.tick = 0
+        self.divergence: SimulationDiverged | None = None
+        self._block: tuple[int, JointReference, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def ticks(self) -> int:
+        """Control ticks of the whole run."""
+        return self.run.ticks
+
+    @property
+    def done(self) -> bool:
+        """Whether the run reached its duration or diverged."""
+        return self.divergence is not None or self.tick >= self.run.ticks
+
+    @property
+    def controller_state(self) -> np.ndarray:
+        """The controller kernel's live state array (what its next tick reads)."""
+        if isinstance(self.engine, _CompiledEngine):
+            return self.engine.state
+        controller: Any = self.run.controller  # a KernelController's own array in Python
+        return controller._state
+
+    def reset(self, seed: int | None = None, delta: np.ndarray | None = None) -> None:
+        """Back to t = 0: controller, stages and plant reset (and compiled before it returns).
+
+        Args:
+            seed: The stages' noise seed instead of ``run.seed``.
+            delta: (n,) initial joint positions instead of ``initial.delta`` [rad or m].
+        """
+        r = self.run
+        if seed is not None:
+            r.sensing = Sensing(r.scenario.sensing, r.dt, seed, r.n)
+            r.actuation = Actuation(r.scenario.actuation, r.dt, seed, r.n)
+        initial = r.scenario.initial
+        r.controller.reset()
+        r.sensing.reset()
+        r.actuation.reset()
+        if delta is None:
+            delta = np.array(initial.delta) if initial.delta else r._home()
+        r.plant.reset(
+            q=np.array(delta, dtype=float),
+            q_dot=np.array(initial.delta_dot) if initial.delta_dot else None,
+        )
+        self.engine = _CompiledEngine(r) if r.loop == "compiled" else _PythonEngine(r)
+        self.engine.prepare(None)
+        self.tick, self.divergence, self._block = 0, None, None
+
+    def _block_at(self, k: int) -> tuple[int, JointReference, np.ndarray, np.ndarray]:
+        """The block of ticks holding tick k: its reference and noise (`run`'s, drawn in order)."""
+        r = self.run
+        k0 = k - k % BLOCK_TICKS
+        if self._block is None or self._block[0] != k0:
+            n = min(BLOCK_TICKS, r.ticks - k0)
+            ref = r.trajectory.reference((k0 + np.arange(n)) * r.dt, r.kinematics)
+            self._block = (k0, ref, r.sensing.draw(n).copy(), r.actuation.draw(n).copy())
+        return self._block
+
+    def observation(self) -> np.ndarray:
+        """What the controller sees at the current tick: the `OBS_FIELDS` array.
+
+        The sensing stage runs on a copy of its state, so the run is unchanged. After the last
+        tick, the reference there and a noise-free measurement.
+        """
+        from delta_arc.sim.sensing import sense
+
+        r = self.run
+        n = r.n
+        obs = np.empty(1 + 5 * n)
+        if self.tick < r.ticks:
+            k0, ref, noise, _ = self._block_at(self.tick)
+            i, noise_i = self.tick - k0, noise[self.tick - k0]
+        else:
+            ref = r.trajectory.reference(np.array([self.tick * r.dt]), r.kinematics)
+            i, noise_i = 0, np.zeros(n)
+        delta_m, rate_m = np.empty(n), np.empty(n)
+        state = r.sensing.state.copy()
+        sense(r.plant.q, r.plant.q_dot, noise_i, r.sensing.params, state, delta_m, rate_m)
+        obs[0] = ref.t[i]
+        obs[1 : 1 + n], obs[1 + n : 1 + 2 * n] = delta_m, rate_m
+        obs[1 + 2 * n : 1 + 3 * n], obs[1 + 3 * n : 1 + 4 * n] = ref.delta[i], ref.delta_dot[i]
+        obs[1 + 4 * n :] = ref.delta_ddot[i]
+        return obs
+
+    def advance(self, n: int) -> tuple[np.ndarray, JointReference]:
+        """Runs the next n ticks (fewer at the run's end).
+
+        Returns:
+            The ticks' rows (`compiled_loop.ROW_FIELDS` layout; a view, valid until the next
+            call) and their reference.
+
+        Raises:
+            SimulationDiverged: If the run diverged (`divergence`; the rows up to it are lost).
+        """
+        r, engine = self.run, self.engine
+        if engine is None:
+            raise ConfigError("Stepper.advance", n, "a call after Stepper.reset()")
+        end = min(self.tick + n, r.ticks)
+        parts: list[tuple[np.ndarray, JointReference]] = []
+        try:
+            while self.tick < end:
+                k0, ref, sense_noise, torque_noise = self._block_at(self.tick)
+                i0, i1 = self.tick - k0, min(end - k0, len(ref.t))
+                sub = JointReference(*(a[i0:i1] for a in ref))
+                try:
+                    engine.block(self.tick, sub, sense_noise[i0:i1], torque_noise[i0:i1])
+                finally:
+                    self.tick += engine.rows_written
+                rows = engine.rows[: i1 - i0]  # the next block overwrites the engine's rows
+                parts.append((rows if self.tick >= end else rows.copy(), sub))
+            if self.tick >= r.ticks:
+                engine.final_check(r.ticks)
+        except _Divergence as exc:
+            self.divergence = SimulationDiverged(exc.time, exc.reason)
+            raise self.divergence from None
+        if len(parts) == 1:
+            return parts[0]
+        if not parts:
+            return engine.rows[:0], JointReference(*(np.zeros((0, *a.shape[1:])) for a in ref))
+        columns = zip(*(p[1] for p in parts), strict=True)  # t, p, delta, ... of each part
+        return np.concatenate([p[0] for p in parts]), JointReference(*map(np.concatenate, columns))
+
+    def block_log(self, rows: np.ndarray, ref: JointReference) -> RunLog:
+        """Rows `advance` returned as a `RunLog` block (every channel, every tick)."""
+        return self.run._block_log(rows, ref, len(rows))
+
+    def close(self) -> None:
+        """Syncs the Python objects (the controller's state) with the run's end."""
+        if self.engine is not None:
+            self.engine.finish()
+
+
 def _provenance(scenario: Scenario) -> dict[str, Any]:
     """What produced the run: versions, commit, the scenario's hash.
 
@@ -969,6 +1124,7 @@ __all__ = [
     "Metrics",
     "RunResult",
     "Sink",
+    "Stepper",
     "build_controller",
     "build_nominal",
     "build_plant",
