@@ -13,7 +13,8 @@ The public API, everything a user needs (see the README's "Python API" and ``doc
 - trajectories: `Trajectory`, `JointTrajectory`, `Helix`, `PickAndPlace`, `FixedPoint`,
   `Waypoints`;
 - running: `run` (-> `RunResult` with its `RunLog`), `build_controller`, `build_nominal`,
-  `build_plant`, `build_trajectory`, `build_uncertainty`;
+  `build_plant`, `build_trajectory`, `build_uncertainty`; `ControlCallback` (the controller in
+  MuJoCo's control callback, inside your own ``mj_step`` loop or viewer);
 - outputs: `simulate_to_directory` (summary, log, figures, recording, video), `Outputs`;
 - errors: `DeltaArcError` and every subclass the library raises (`delta_arc.errors`).
 
@@ -97,6 +98,7 @@ _LAZY = {
     "build_trajectory": "delta_arc.sim.runner",
     "build_uncertainty": "delta_arc.sim.runner",
     "RunLog": "delta_arc.sim.runlog",
+    "ControlCallback": "delta_arc.sim.callback",
     "simulate_to_directory": "delta_arc.outputs.run_dir",
     "Outputs": "delta_arc.outputs.run_dir",
 }
@@ -112,6 +114,7 @@ __all__ = [
     "CompiledPlant",
     "ConfigError",
     "ConfigurationOutsideWorkspace",
+    "ControlCallback",
     "Controller",
     "DeltaArcError",
     "DeltaGeometry",

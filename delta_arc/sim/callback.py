@@ -24,14 +24,17 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
-from typing import Any
+from typing import Any, cast
 
 import mujoco
 import numpy as np
 
+from delta_arc import status
 from delta_arc._jit import kernel
 from delta_arc.control import Controller, Observation
-from delta_arc.dynamics.plant import DeltaPlant
+from delta_arc.dynamics.plants import base as plants
+from delta_arc.dynamics.plants import mujoco as mp
+from delta_arc.dynamics.plants.mujoco import MujocoPlant
 from delta_arc.dynamics.uncertainty import apply_uncertainty
 from delta_arc.errors import ConfigError, SimulationDiverged
 from delta_arc.sim import compiled_loop as cl
@@ -41,11 +44,10 @@ from delta_arc.sim.sensing import Sensing, sense
 from delta_arc.trajectory import FixedPoint, Trajectory
 
 #: Layout of the callback's state array; the held torque (n entries) follows at `HELD`.
-STATE_FIELDS = (
-    "last_step", "ticks", "status", "status_time", "status_value", "rho_hat", "gamma_bound",
-    "error_norm", "t_control",
-)  # fmt: skip
-LAST_STEP, TICKS, STATUS, STATUS_TIME, STATUS_VALUE, RHO, GAMMA, ERROR, T_CONTROL = range(9)
+STATE_FIELDS = ("last_step", "ticks", "status", "status_time", "status_value", "error_norm",
+                "t_control")  # fmt: skip
+LAST_STEP, TICKS, STATUS, STATUS_TIME, STATUS_VALUE, ERROR, T_CONTROL = range(7)
+#: The held torque (n entries) starts here, then the controller's signals.
 HELD = len(STATE_FIELDS)
 #: Layout of the float settings.
 SETTING_FIELDS = (
@@ -55,7 +57,7 @@ SETTING_FIELDS = (
 #: The integer settings: n, the platform body, the number of loops, then n qpos addresses, n dof
 #: addresses, n actuators, the loops' rod-end sites and their anchor sites.
 INT_HEAD = 3
-STATUS_CONTROLLER = 44  # a Python controller raised or returned a wrong torque
+STATUS_CONTROLLER = status.LOOP.start + 50  # a Python controller raised or returned a wrong torque
 
 
 @kernel
@@ -97,7 +99,7 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
             a_state[:] = 0.0
             st[:HELD] = 0.0
             st[LAST_STEP] = -1.0
-            st[HELD:] = 0.0
+            st[HELD : HELD + n] = 0.0
         if step % substeps == 0 and step != st[LAST_STEP]:
             tick = step // substeps
             if tick > 0:
@@ -116,11 +118,11 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
                         g += x * x
                     gap = max(gap, g)
                 if not math.isfinite(total):
-                    first_status(st, cl.STATUS_NONFINITE, tick * dt, math.nan)
+                    first_status(st, plants.STATUS_NONFINITE, tick * dt, math.nan)
                 elif speed > cf[5]:
-                    first_status(st, cl.STATUS_SPEED, tick * dt, speed)
+                    first_status(st, plants.STATUS_SPEED, tick * dt, speed)
                 elif math.sqrt(gap) > cf[6]:
-                    first_status(st, cl.STATUS_CLOSURE, tick * dt, math.sqrt(gap))
+                    first_status(st, plants.STATUS_CLOSURE, tick * dt, math.sqrt(gap))
             rows = ref.shape[0]
             i = min(tick, rows - 1)
             i_noise = min(tick, rows)  # the noise tables end with a row of zeros
@@ -138,14 +140,15 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
                 obs[1 + 3 * n + j] = 0.0 if past else ref[i, 1 + n + j]
                 obs[1 + 4 * n + j] = 0.0 if past else ref[i, 1 + 2 * n + j]
             mass, cor, grav = np.empty((n, n)), np.empty((n, n)), np.empty(n)
-            tau, signals = np.empty(n), np.empty(2)
+            tau, signals = np.empty(n), st[HELD + n :]
             status = nominal_terms(delta_m, rate_m, nom_f, nom_i, mass, cor, grav)
             st[LAST_STEP] = step
             st[T_CONTROL] = obs[0]
             if status != 0:
                 first_status(st, status, tick * dt, math.nan)
             else:
-                signals[0], signals[1] = math.nan, math.nan
+                for j in range(signals.shape[0]):
+                    signals[j] = math.nan
                 controller_step(obs, mass, cor, grav, c_params, c_state, dt, tau, signals)
                 peak, err = 0.0, 0.0
                 for j in range(n):
@@ -163,9 +166,9 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
                 for j in range(n):
                     st[HELD + j] = applied[j]
                 st[TICKS] += 1.0
-                st[RHO], st[GAMMA], st[ERROR] = signals[0], signals[1], math.sqrt(err)
+                st[ERROR] = math.sqrt(err)
         for j in range(n):
-            ctrl[act[j]] = st[HELD + j]
+            ctrl[act[j]] = st[HELD + j]  # the hold
         inertia0 = cf[8:11]
         apply_uncertainty(time, qvel, dadr, u_plant, platform, cf[7], inertia0, body_mass,
                           body_inertia, qfrc_applied)  # fmt: skip
@@ -195,7 +198,7 @@ def _intrinsics():
     from numba.core import cgutils
     from numba.extending import intrinsic
 
-    import delta_arc.dynamics.mujoco_c  # noqa: F401  (loads MuJoCo's library for the linker)
+    import delta_arc.dynamics.plants.mujoco_c  # noqa: F401  (loads MuJoCo's library)
 
     def pointer_to(dtype):
         @intrinsic
@@ -293,7 +296,7 @@ class ControlCallback:
 
     Args:
         controller: The controller (compiled: a numba ``cfunc``; Python: a Python callback).
-        plant: The MuJoCo plant (`DeltaPlant`); its model and data are the ones driven.
+        plant: The MuJoCo plant (`MujocoPlant`); its model and data are the ones driven.
         rate_hz: The control rate [Hz]; it must divide the physics rate into whole steps.
         trajectory: The reference (default: hold the platform where it is now).
         duration: Seconds of reference sampled ahead (after them, its last point, at rest).
@@ -302,6 +305,8 @@ class ControlCallback:
         seed: The stages' noise seed (``run.seed``).
         limits: The divergence limits (``max_torque``, ``max_joint_speed``,
             ``max_loop_closure_error`` of a `RunSettings`; default its defaults).
+        kinematics: What maps the trajectory to joints (default the plant's Delta geometry;
+            a `delta_arc.Robot` for another robot).
 
     Raises:
         ConfigError: For a plant that is not MuJoCo's, a rate that does not divide the physics
@@ -311,7 +316,7 @@ class ControlCallback:
     def __init__(
         self,
         controller: Controller,
-        plant: DeltaPlant,
+        plant: MujocoPlant,
         rate_hz: float,
         *,
         trajectory: Trajectory | None = None,
@@ -320,13 +325,14 @@ class ControlCallback:
         actuation: ActuationSettings | None = None,
         seed: int = 0,
         limits: Any = None,
+        kinematics: Any = None,
     ) -> None:
         from delta_arc.sim.scenario import RunSettings
 
-        if not isinstance(plant, DeltaPlant):
+        if not isinstance(plant, MujocoPlant):
             raise ConfigError(
                 "plant", type(plant).__name__,
-                "a MuJoCo plant (DeltaPlant; run.plant = 'mujoco' or 'mujoco-lumped')",
+                "a MuJoCo plant (run.plant = 'mujoco' or 'mujoco-lumped')",
                 "the control callback runs inside MuJoCo's mj_step",
             )  # fmt: skip
         if not isinstance(controller, Controller):
@@ -336,32 +342,29 @@ class ControlCallback:
         self.rate_hz = float(rate_hz)
         self.dt = self.substeps * plant.physics_dt
         limits = limits if limits is not None else RunSettings()
-        self.n = len(plant.delta)
-        self._initial = (plant.delta, plant.delta_dot, plant.time)
-        self.trajectory = trajectory or FixedPoint(tuple(plant.platform_pos.tolist()))
+        self.n = n = plant.n_actuated
+        self.kinematics = kinematics if kinematics is not None else getattr(plant, "geometry", None)
+        self._initial = (plant.q, plant.q_dot, plant.time)
+        self.trajectory = trajectory or FixedPoint(tuple(plant.end_effector_pos.tolist()))
         self.duration = float(duration)
-        self.sensing = Sensing(sensing or SensingSettings(), self.dt, seed)
-        self.actuation = Actuation(actuation or ActuationSettings(), self.dt, seed)
-        ints, floats, _ = plant.compiled_arrays(
-            record_qpos=False, max_torque=limits.max_torque,
-            max_joint_speed=limits.max_joint_speed,
-            max_loop_closure_error=limits.max_loop_closure_error, torque_limit=self.actuation.limit,
-        )  # fmt: skip
-        pick = lambda fields, arr, names: np.array([arr[fields.index(x)] for x in names])  # noqa: E731
-        n, pif, pff = self.n, cl.PLANT_INT_FIELDS, cl.PLANT_FLOAT_FIELDS
-        ends, anchors = np.asarray(plant._rod_ends), np.asarray(plant._anchors)
+        self.sensing = Sensing(sensing or SensingSettings(), self.dt, seed, n)
+        self.actuation = Actuation(actuation or ActuationSettings(), self.dt, seed, n)
+        form = plant.compiled()
+        ints, floats = form.ints, form.floats
+        ends, anchors = _loop_site_pairs(plant.model)
         self._ci = np.concatenate([
-            [n, ints[pif.index("platform_body")], len(ends)],
-            pick(pif, ints, [f"qadr{j}" for j in range(n)]),
-            pick(pif, ints, [f"dadr{j}" for j in range(n)]),
-            pick(pif, ints, [f"ctrl{j}" for j in range(n)]), ends, anchors,
+            [n, ints[mp.I_PAYLOAD], len(ends)], ints[mp.I_ADDRESSES : mp.I_ADDRESSES + 3 * n],
+            ends, anchors,
         ]).astype(np.int64)  # fmt: skip
         self._cf = np.array([
             plant.physics_dt, self.substeps, self.dt, self.actuation.limit, limits.max_torque,
-            limits.max_joint_speed, limits.max_loop_closure_error,
-            *pick(pff, floats, ["mass0", "inertia0_x", "inertia0_y", "inertia0_z"]),
+            limits.max_joint_speed, limits.max_loop_closure_error, floats[mp.F_MASS0],
+            *floats[mp.F_INERTIA0 : mp.F_INERTIA0 + 3],
         ])  # fmt: skip
-        self._st = np.zeros(HELD + n)
+        self._signal_names = tuple(controller.signals)
+        self._limits = plants.limits_array(limits.max_joint_speed, limits.max_loop_closure_error)
+        self._max_torque = float(limits.max_torque)
+        self._st = np.zeros(HELD + n + max(1, len(self._signal_names)))
         self._scratch = np.zeros(plant.model.nv)
         self._time = np.zeros(1)
         self._reference()
@@ -398,12 +401,19 @@ class ControlCallback:
             nominal = runner.build_nominal(scenario, geometry)
             controller = runner.build_controller(scenario, nominal, uncertainty)
         plant: Any = runner.build_plant(scenario, uncertainty, geometry)
+        robot = scenario.mechanism()  # None: the Delta of [geometry]
         initial = scenario.initial
-        plant.reset(delta=np.array(initial.delta), delta_dot=np.array(initial.delta_dot))
+        if initial.delta:
+            q0 = np.array(initial.delta, dtype=float)
+        else:  # the robot's keyframe, as the runner starts
+            from delta_arc.robot.geometry import HOME_DELTA
+
+            q0 = np.full(3, HOME_DELTA) if robot is None else np.array(robot.home)
+        plant.reset(q=q0, q_dot=np.array(initial.delta_dot) if initial.delta_dot else None)
         return cls(
             controller, plant, rs.control_rate_hz, trajectory=runner.build_trajectory(scenario),
             duration=rs.duration, sensing=scenario.sensing, actuation=scenario.actuation,
-            seed=rs.seed, limits=rs,
+            seed=rs.seed, limits=rs, kinematics=geometry if robot is None else robot,
         )  # fmt: skip
 
     # --- what users read -------------------------------------------------------------------------
@@ -436,7 +446,13 @@ class ControlCallback:
     @property
     def torque(self) -> np.ndarray:
         """(n,) the torque held now [N m] (after the actuation stage)."""
-        return self._st[HELD:].copy()
+        return self._st[HELD : HELD + self.n].copy()
+
+    @property
+    def signals(self) -> dict[str, float]:
+        """The controller's signals at the last tick, by name (ARC: rho_hat, gamma_bound)."""
+        values = self._st[HELD + self.n :]
+        return {name: float(values[k]) for k, name in enumerate(self._signal_names)}
 
     @property
     def tracking_error(self) -> float:
@@ -449,9 +465,9 @@ class ControlCallback:
         return float(self._st[T_CONTROL])
 
     @property
-    def rho_hat(self) -> float:
-        """The adaptive estimate of the last tick (nan for a law without one)."""
-        return float(self._st[RHO])
+    def payload_body(self) -> int:
+        """The body id of the platform (the payload the uncertainty varies)."""
+        return int(self._ci[1])
 
     def actuated_positions(self, data: mujoco.MjData | None = None) -> np.ndarray:
         """(n,) the actuated joints' angles in ``data`` (default the plant's) [rad]."""
@@ -466,23 +482,16 @@ class ControlCallback:
         status = int(self._st[STATUS])
         if not status:
             return None
-        t, value, limits = float(self._st[STATUS_TIME]), float(self._st[STATUS_VALUE]), self._cf
-        rs = _Limits(limits[4], limits[5], limits[6])
-        if status == cl.STATUS_NONFINITE:
-            reason = "non-finite state"
-        elif status == cl.STATUS_SPEED:
-            reason = runner._speed_reason(value, rs)
-        elif status == cl.STATUS_CLOSURE:
-            reason = runner._closure_reason(value, rs)
+        t, value = float(self._st[STATUS_TIME]), float(self._st[STATUS_VALUE])
+        if status in (plants.STATUS_NONFINITE, plants.STATUS_SPEED, plants.STATUS_CLOSURE):
+            reason = plants.divergence_reason(status, value, self._limits)
         elif status == cl.STATUS_TORQUE:
-            reason = runner._torque_reason(value, rs)
+            reason = runner._torque_reason(value, _Limits(self._max_torque))
         elif status == STATUS_CONTROLLER:
             reason = self._controller_error
         elif self.controller.model is not None:
-            delta = self.actuated_positions()
-            reason = (
-                "left the workspace: " + self.controller.model.status_error(status, delta).reason
-            )
+            model = self.controller.model
+            reason = "left the workspace: " + model.status_error(status, self.plant.q).reason
         else:
             reason = f"status {status}"
         return SimulationDiverged(t, reason)
@@ -543,7 +552,7 @@ class ControlCallback:
             mujoco.set_mjcb_control(None)
         if plant_state:
             delta, delta_dot, t = self._initial
-            self.plant.reset(delta=delta, delta_dot=delta_dot, time=t)
+            self.plant.reset(q=delta, q_dot=delta_dot, time=t)
         self.controller.reset()
         self.sensing.reset()
         self.actuation.reset()
@@ -565,11 +574,10 @@ class ControlCallback:
         from delta_arc.sim.runner import BLOCK_TICKS
 
         ticks = max(1, int(math.floor(self.duration / self.dt + 1e-9)))
-        geometry = self.plant.geometry
-        parts = []
+        parts, kinematics = [], cast(Any, self.kinematics)  # a geometry or a Robot
         for k0 in range(0, ticks, BLOCK_TICKS):  # the runner's blocks: the same samples
             ref = self.trajectory.reference(
-                (k0 + np.arange(min(BLOCK_TICKS, ticks - k0))) * self.dt, geometry
+                (k0 + np.arange(min(BLOCK_TICKS, ticks - k0))) * self.dt, kinematics
             )
             parts.append(np.column_stack([ref.t, ref.delta, ref.delta_dot, ref.delta_ddot]))
         self._ref = np.ascontiguousarray(np.concatenate(parts))
@@ -653,7 +661,7 @@ class ControlCallback:
         if step % self.substeps == 0 and step != st[LAST_STEP]:
             self._python_tick(step // self.substeps, d, qadr, dadr, dt)
             st[LAST_STEP] = step
-        d.ctrl[act] = st[HELD:]
+        d.ctrl[act] = st[HELD : HELD + n]
         inertia0 = cf[8:11]
         args = (dadr, self.plant.uncertainty.params, int(ci[1]), cf[7], inertia0)
         apply_uncertainty(d.time, d.qvel, *args, m.body_mass, m.body_inertia, d.qfrc_applied)
@@ -692,9 +700,10 @@ class ControlCallback:
         peak = float(np.max(np.abs(tau)))
         if not peak <= self._cf[4] and not st[STATUS]:
             st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = cl.STATUS_TORQUE, tick * dt, peak
-        st[HELD:] = applied
+        st[HELD : HELD + n] = applied
         st[TICKS] += 1
-        st[RHO], st[GAMMA] = self.controller.rho_hat, self.controller.gamma_bound
+        values = self.controller.signal_values
+        st[HELD + n : HELD + n + len(values)] = values
         st[ERROR] = float(np.linalg.norm(delta - desired))
 
     def _python_check(self, t: float, d, dadr) -> None:
@@ -705,11 +714,11 @@ class ControlCallback:
             np.sqrt(np.max(np.sum((d.site_xpos[ends] - d.site_xpos[anchors]) ** 2, axis=1)))
         )
         if not math.isfinite(float(d.qpos.sum()) + float(d.qvel.sum())):
-            st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = cl.STATUS_NONFINITE, t, math.nan
+            st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = plants.STATUS_NONFINITE, t, math.nan
         elif speed > cf[5]:
-            st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = cl.STATUS_SPEED, t, speed
+            st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = plants.STATUS_SPEED, t, speed
         elif gap > cf[6]:
-            st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = cl.STATUS_CLOSURE, t, gap
+            st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = plants.STATUS_CLOSURE, t, gap
 
     def _loop_sites(self) -> tuple[np.ndarray, np.ndarray]:
         n, loops = self.n, int(self._ci[2])
@@ -718,11 +727,26 @@ class ControlCallback:
 
 
 class _Limits:
-    """The divergence limits under `RunSettings`' names (for the runner's reasons)."""
+    """``run.max_torque`` under `RunSettings`' name (for the runner's reason)."""
 
-    def __init__(self, max_torque: float, max_joint_speed: float, closure: float) -> None:
-        self.max_torque, self.max_joint_speed = max_torque, max_joint_speed
-        self.max_loop_closure_error = closure
+    def __init__(self, max_torque: float) -> None:
+        self.max_torque = max_torque
+
+
+def _loop_site_pairs(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The site ids of every site-form ``connect`` loop closure: (first sites, second sites).
+
+    The loop-closure check compares their positions (current, from the position stage).
+    """
+    ends, anchors = [], []
+    for k in range(model.neq):
+        if (
+            model.eq_type[k] == mujoco.mjtEq.mjEQ_CONNECT
+            and model.eq_objtype[k] == mujoco.mjtObj.mjOBJ_SITE
+        ):
+            ends.append(int(model.eq_obj1id[k]))
+            anchors.append(int(model.eq_obj2id[k]))
+    return np.array(ends, dtype=np.int64), np.array(anchors, dtype=np.int64)
 
 
 def _substeps(rate_hz: float, physics_dt: float) -> int:
