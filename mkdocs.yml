@@ -16,6 +16,8 @@ nav:
   - Writing your own controller: controllers.md
   - Bring your own closed chain: robots.md
   - Working in Jupyter: jupyter.md
+  - Gymnasium environment: gym.md
+  - The control callback: callback.md
   - Real-robot effects and robustness: robustness.md
   - Architecture: architecture.md
   - Benchmarks: benchmarks.md
