@@ -1,8 +1,9 @@
 """The README's rows for the robots other than the Delta: each shipped scenario, two controllers.
 
-Prints, for the five-bar's shipped scenario (computed torque C1 + C2 on its Pinocchio-derived
-model, and PD + gravity), the tracking after 1 s, the peak torque and the largest loop-closure
-gap of the MuJoCo plant, all from ``da.run`` in the compiled loop.
+Prints, for the five-bar's and the Stewart platform's shipped scenarios (computed torque C1 + C2
+on the Pinocchio-derived model, and PD + gravity), the tracking after 1 s (rad for the
+five-bar's hinges, m for the Stewart's legs), the peak torque (or force) and the largest
+loop-closure gap of the MuJoCo plant, all from ``da.run`` in the compiled loop.
 
 Usage:
     python scripts/robot_results.py
@@ -16,13 +17,16 @@ CASES = (
     ("five_bar", "computed torque (C1 + C2)", {}),
     ("five_bar", "PD + gravity", {"controller.kind": "pd", "controller.kp": 5.0,
                                   "controller.kd": 0.2}),
+    ("stewart", "computed torque (C1 + C2)", {}),
+    ("stewart", "PD + gravity", {"controller.kind": "pd", "controller.kp": 3000.0,
+                                 "controller.kd": 100.0}),
 )  # fmt: skip
 
 
 def main() -> None:
     print(
-        "| robot (scenario) | n | controller | max abs r after 1 s [rad] | max Cartesian error "
-        "after 1 s [m] | peak torque [N m] | max loop gap [m] | loop |"
+        "| robot (scenario) | n | controller | max abs r after 1 s [rad or m] | max Cartesian "
+        "error after 1 s [m] | peak torque [N m or N] | max loop gap [m] | loop |"
     )
     print("|---|---:|---|---:|---:|---:|---:|---|")
     for name, label, overrides in CASES:

@@ -39,6 +39,22 @@ def test_five_bar_tracks_its_joint_path_in_the_compiled_loop(overrides, bound):
     assert s["max_loop_closure_error_m"] < 1e-6
 
 
+@pytest.mark.parametrize(
+    ("overrides", "bound"),
+    [
+        ({}, 1e-4),  # computed torque on the Pinocchio-derived model of the 6-UPS platform
+        ({"controller.kind": "pd", "controller.kp": 3000.0, "controller.kd": 100.0}, 1e-3),
+    ],
+)
+def test_stewart_platform_tracks_its_leg_path_in_the_compiled_loop(overrides, bound):
+    scenario = da.load_scenario("stewart").with_overrides({"run.duration": 2.0, **overrides})
+    s = da.run(scenario, keep_log=False).summary
+    assert s["loop"] == "compiled" and not s["diverged"], s["divergence_reason"]
+    assert s["robot"] == "stewart" and scenario.n_actuated == 6
+    assert s["max_joint_error_rad_after_1s"] < bound  # metres: the legs are prismatic
+    assert s["max_loop_closure_error_m"] < 1e-6
+
+
 def test_five_bar_without_uncertainty_or_initial_starts_at_its_keyframe_at_rest():
     scenario = five_bar(**{"run.duration": 0.01})
     robot = scenario.mechanism()
