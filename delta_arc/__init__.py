@@ -11,7 +11,7 @@ The public API, everything a user needs (see the README's "Python API" and ``doc
   `Observation` (read in kernels through `observation` / `obs_offset`), the built-ins `ARC`,
   `NominalControl`, `PDGravity`;
 - trajectories: `Trajectory`, `JointTrajectory`, `Helix`, `PickAndPlace`, `FixedPoint`,
-  `Waypoints`;
+  `Waypoints`, `JointWaypoints`;
 - running: `run` (-> `RunResult` with its `RunLog`), `build_controller`, `build_nominal`,
   `build_plant`, `build_trajectory`, `build_uncertainty`; `ControlCallback` (the controller in
   MuJoCo's control callback, inside your own ``mj_step`` loop or viewer);
@@ -90,6 +90,7 @@ _LAZY = {
     "PickAndPlace": "delta_arc.trajectory",
     "FixedPoint": "delta_arc.trajectory",
     "Waypoints": "delta_arc.trajectory",
+    "JointWaypoints": "delta_arc.trajectory",
     "run": "delta_arc.sim.runner",
     "RunResult": "delta_arc.sim.runner",
     "build_controller": "delta_arc.sim.runner",
@@ -127,6 +128,7 @@ __all__ = [
     "InputFileError",
     "JointReference",
     "JointTrajectory",
+    "JointWaypoints",
     "KernelController",
     "LumpedNominal",
     "ModelError",
@@ -236,6 +238,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
         Helix,
         JointReference,
         JointTrajectory,
+        JointWaypoints,
         PickAndPlace,
         Trajectory,
         Waypoints,
