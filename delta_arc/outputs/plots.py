@@ -76,11 +76,10 @@ def tracking_errors(log: RunLog, title: str = "Trajectory tracking errors") -> p
     t = log["t"]
     for col, (lo, hi, _) in enumerate(ERROR_WINDOWS):
         w = _window(t, lo, hi)
-        for k in range(3):
-            axes[0, col].plot(t[w], log.r[w, k], color=ARM_COLOURS[k], label=f"$r_{k + 1}$")
-            axes[1, col].plot(
-                t[w], log.r_dot[w, k], color=ARM_COLOURS[k], label=rf"$\dot r_{k + 1}$"
-            )
+        for k in range(log.r.shape[1]):  # one line per actuated joint (3 on the Delta)
+            colour = ARM_COLOURS[k % len(ARM_COLOURS)]
+            axes[0, col].plot(t[w], log.r[w, k], color=colour, label=f"$r_{k + 1}$")
+            axes[1, col].plot(t[w], log.r_dot[w, k], color=colour, label=rf"$\dot r_{k + 1}$")
     axes[0, 0].set_ylabel("r [rad]")
     axes[1, 0].set_ylabel(r"$\dot r$ [rad/s]")
     for ax in axes.flat:
@@ -120,10 +119,9 @@ def torques(log: RunLog, title: str = r"Control torques $\tau$") -> plt.Figure:
     t = log["t"]
     for col, (lo, hi, _) in enumerate(TORQUE_WINDOWS):
         w = _window(t, lo, hi)
-        for k in range(3):
-            axes[0, col].plot(
-                t[w], log["tau"][w, k], color=ARM_COLOURS[k], label=rf"$\tau_{k + 1}$"
-            )
+        for k in range(log["tau"].shape[1]):
+            colour = ARM_COLOURS[k % len(ARM_COLOURS)]
+            axes[0, col].plot(t[w], log["tau"][w, k], color=colour, label=rf"$\tau_{k + 1}$")
         axes[0, col].grid(alpha=0.3)
     axes[0, 0].set_ylabel(r"$\tau$ [N m]")
     axes[0, 0].legend(loc="upper right", ncol=3, fontsize=8)

@@ -108,7 +108,12 @@ class TimeSeries:
 
 
 def _arm_angles(k: int) -> Callable[[RunLog], np.ndarray]:
-    return lambda log: np.stack([log["delta"][:, k], log["delta_d"][:, k]], axis=1)
+    def values(log: RunLog) -> np.ndarray:
+        if k >= log["delta"].shape[1]:  # a robot with fewer actuated joints than the Delta
+            return np.full((len(log["t"]), 2), np.nan)
+        return np.stack([log["delta"][:, k], log["delta_d"][:, k]], axis=1)
+
+    return values
 
 
 def _channel(name: str) -> Callable[[RunLog], np.ndarray]:

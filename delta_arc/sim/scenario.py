@@ -764,6 +764,8 @@ _WHOLE_NUMBER_KEYS = {
 _PER_JOINT_KEYS = {"uncertainty.disturbance", "initial.delta", "initial.delta_dot"}
 #: Lists of names.
 _NAME_LIST_KEYS = {"robot.actuated"}
+#: Lists that may be empty: the initial state (empty: the robot's keyframe, at rest).
+_MAY_BE_EMPTY = {"initial.delta", "initial.delta_dot"}
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
@@ -796,7 +798,7 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
             if key in _PER_JOINT_KEYS
             else f"a list of {len(default)} numbers"
         )
-        if not isinstance(value, list | tuple) or not value:
+        if not isinstance(value, list | tuple) or (not value and key not in _MAY_BE_EMPTY):
             raise ConfigError(key, value, wanted)
         if key not in _PER_JOINT_KEYS and len(value) != len(default):
             raise ConfigError(key, value, wanted)
