@@ -10,17 +10,16 @@ loop as a closure over the controller's and the nominal model's kernels, which m
 user's). Any edit therefore recompiles what depends on it (tests/test_jit.py edits a copy of a
 kernel and checks the change is picked up).
 
-Cache files go to ``__pycache__`` beside the source when it is writable, else to a per-user
-directory (``$XDG_CACHE_HOME/delta_arc/numba`` or ``~/.cache/delta_arc/numba``), else the
-temporary directory.
+Cache files go to ``__pycache__`` beside the source when it is writable, else to the per-user
+directory ``$XDG_CACHE_HOME/delta_arc/numba`` or ``~/.cache/delta_arc/numba`` (mode 0700,
+`delta_arc._cache`); never to a shared temporary directory: without either, the run is refused
+in one line.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,8 @@ from typing import Any
 from numba import njit
 from numba.core import caching, config
 from numba.core.registry import CPUDispatcher
+
+from delta_arc._cache import user_cache_base, user_cache_dir
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -107,8 +108,8 @@ class _InTreeLocator(_PackageStampMixin, caching.InTreeCacheLocator):
 
 
 def _user_cache_root() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "delta_arc" / "numba"
+    """The per-user kernel cache (`delta_arc._cache`: mode 0700, no shared fallback)."""
+    return user_cache_base() / "delta_arc" / "numba"
 
 
 class _UserWideLocator(_PackageStampMixin, caching.UserProvidedCacheLocator):
@@ -127,23 +128,16 @@ class _UserWideLocator(_PackageStampMixin, caching.UserProvidedCacheLocator):
     def from_function(cls, py_func: Any, py_file: str):  # type: ignore[override]
         if not _in_package(py_file):
             return None
+        if not getattr(config, "CACHE_DIR", None):
+            user_cache_dir("numba")  # private (0700) or refused in one line: no shared fallback
         self = cls(py_func, py_file)
-        try:
-            self.ensure_cache_path()
-        except OSError:
-            return None
+        self.ensure_cache_path()
         return self
-
-
-class _TempLocator(_UserWideLocator):
-    @classmethod
-    def root(cls) -> Path:
-        return Path(tempfile.gettempdir()) / "delta_arc-numba-cache"
 
 
 def _install() -> None:
     classes = caching.CacheImpl._locator_classes  # numba's ordered list of locators
-    for cls in (_TempLocator, _UserWideLocator, _InTreeLocator):
+    for cls in (_UserWideLocator, _InTreeLocator):
         if cls not in classes:
             classes.insert(0, cls)
 
@@ -164,13 +158,13 @@ def warm_marker(dispatcher: Any) -> Path:
     """
     stamp = _digest_of(package_sources() + _captured_files(dispatcher.py_func))
     name = f"{dispatcher.py_func.__qualname__}-{stamp[:16]}".replace("<", "").replace(">", "")
-    for root in (_user_cache_root(), Path(tempfile.gettempdir()) / "delta_arc-numba-cache"):
+    for root in (_user_cache_root(), PACKAGE_DIR / "__pycache__"):
         try:
             (root / "warm").mkdir(parents=True, exist_ok=True)
             return root / "warm" / name
         except OSError:
             continue
-    return Path(tempfile.gettempdir()) / name
+    return PACKAGE_DIR / "__pycache__" / name
 
 
 def is_compiled(fn: Any) -> bool:

@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
             f"({partial['rows']} rows)",
             file=sys.stderr,
         )
+    render.check_replayable(log)
     path = render.render_video(log, out, settings)
     print(f"wrote {path}", file=sys.stderr)
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from delta_arc.cli.options import (
@@ -32,18 +33,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_scenario_options(p)
     add_run_output_options(p)
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run a very long simulation (over ~1 h of physics steps) without asking",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``simulate``."""
+    _check_out_first(args.out, args.overwrite)
     scenario = scenario_from_args(args)  # bad input is refused before the heavy imports
     check_run_outputs(args)
+    _confirm_long_run(scenario, args.yes)
+    if args.viewer:
+        check_display("--viewer")
     from delta_arc.outputs.progress import Progress
     from delta_arc.outputs.run_dir import simulate_phases, simulate_to_directory
 
     outputs = outputs_from_args(args)
     display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
+    from delta_arc import _watchdog
+
+    _watchdog.arm()  # a compiled kernel that ignores Ctrl-C cannot hang the command
     result, written = simulate_to_directory(
         scenario, args.out, outputs, progress=display, overwrite=args.overwrite
     )
@@ -83,13 +96,15 @@ def report_run(command: str, args: argparse.Namespace, result, written: dict) ->
         width = max(map(len, written), default=8)
         for name, path in written.items():
             print(f"  {name:>{width}}: {path}")
+    for problem in result.summary.get("output_errors", []):  # e.g. run.rrd on a full disk
+        print(f"delta-arc {command}: error: {' '.join(str(problem).split())}", file=sys.stderr)
     if result.interrupted:
         print(f"delta-arc {command}: interrupted; what was logged is written", file=sys.stderr)
         return 130
     if result.divergence is not None:
         print(f"delta-arc {command}: error: {result.divergence}", file=sys.stderr)
         return EXIT_DIVERGED
-    return 0
+    return 1 if result.summary.get("output_errors") else 0
 
 
 def format_summary(summary: dict) -> str:
@@ -104,3 +119,57 @@ def format_summary(summary: dict) -> str:
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
         lines.append(f"{key:>32}  {text}")
     return "\n".join(lines)
+
+
+#: Physics steps above which ``simulate`` asks first: an hour at the bare ``mj_step`` speed.
+LONG_RUN_STEPS = 3e8
+#: Bare ``mj_step`` steps per second of the Delta (README, Speed: ``scripts/bench_sim.py``).
+BARE_STEPS_PER_S = 94_600
+
+
+def _confirm_long_run(scenario, yes: bool) -> None:
+    """Asks before a run of absurdly many physics steps (e.g. ``run.physics_dt=1e-9``)."""
+    from delta_arc.errors import NotConfirmed
+
+    rs = scenario.run
+    if rs.plant == "ode" or yes:
+        return
+    steps = rs.ticks() * rs.substeps()
+    if steps <= LONG_RUN_STEPS:
+        return
+    hours = steps / BARE_STEPS_PER_S / 3600
+    what = (
+        f"{steps:.3g} physics steps ({rs.substeps()} per control tick at run.physics_dt="
+        f"{rs.physics_dt:g} s), at least {hours:.3g} h at {BARE_STEPS_PER_S} steps/s"
+    )
+    hint = "pass --yes to run it, or raise run.physics_dt (default 0.000125)"
+    if not sys.stdin.isatty():
+        raise NotConfirmed(what, f"no terminal to ask on: {hint}")
+    try:
+        answer = input(f"delta-arc simulate: {what}; run it? [y/N] ")
+    except EOFError:
+        answer = ""
+    if answer.strip().lower() not in ("y", "yes"):
+        raise NotConfirmed(what, "nothing was run")
+
+
+def check_display(what: str) -> None:
+    """Refuses the interactive viewer without a display, before anything runs."""
+    from delta_arc.errors import DependencyError
+
+    if sys.platform == "linux" and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise DependencyError(
+            f"{what} opens MuJoCo's viewer, which needs a display (DISPLAY is not set); "
+            "headless, run the command under xvfb-run (Debian: apt-get install xvfb)"
+        )
+
+
+def _check_out_first(out: str, overwrite: bool) -> None:
+    """The cheap --out checks, before a scenario's user code is imported (see run_dir)."""
+    from pathlib import Path
+
+    from delta_arc.outputs.run_dir import check_target
+
+    check_target(Path(out).absolute(), overwrite)

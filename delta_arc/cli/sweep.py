@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 
 from delta_arc.cli.options import (
     add_deprecated_alias,
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         save_logs=True if args.save_logs else None,
     ).with_paths_resolved()  # paths on the command line: relative to the working directory
 
-    _confirm_large_sweep(sweep.plan_sweep(spec, workers), args.yes)
+    _confirm_large_sweep(sweep.plan_sweep(spec, workers), args.yes, sweep.user_code(spec))
 
     def announce(plan) -> bool:
         if plan.is_worth_announcing and not args.quiet:
@@ -115,19 +116,21 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _confirm_large_sweep(plan, yes: bool) -> None:
-    """Asks before a large sweep (expanding nothing); refuses without a terminal or --yes."""
+def _confirm_large_sweep(plan, yes: bool, code: Sequence[str] = ()) -> None:
+    """Asks before a large sweep (expanding nothing); refuses without a terminal or --yes.
+
+    The question names the user code (``file.py:Class``) the sweep's points import and run.
+    """
     from delta_arc.errors import NotConfirmed
 
     if not plan.is_large or yes:
         return
+    what = plan.describe() + (f", running user code {', '.join(code)}" if code else "")
     if not sys.stdin.isatty():
-        raise NotConfirmed(
-            plan.describe(), "no terminal to ask on: pass --yes to run it (or fewer points)"
-        )
+        raise NotConfirmed(what, "no terminal to ask on: pass --yes to run it (or fewer points)")
     try:
-        answer = input(f"delta-arc sweep: {plan.describe()}; run it? [y/N] ")
+        answer = input(f"delta-arc sweep: {what}; run it? [y/N] ")
     except EOFError:
         answer = ""
     if answer.strip().lower() not in ("y", "yes"):
-        raise NotConfirmed(plan.describe(), "nothing was run")
+        raise NotConfirmed(what, "nothing was run")

@@ -43,13 +43,17 @@ def run(args: argparse.Namespace) -> int:
     """Runs ``view``."""
     from pathlib import Path
 
+    from delta_arc.cli.simulate import check_display
+    from delta_arc.outputs import render
     from delta_arc.outputs.viewer import replay
     from delta_arc.sim.runlog import RunLog
 
     if args.screenshot:
         check_png_path(args.screenshot, "--screenshot")
+    check_display("view")
     source = Path(args.run_dir)
     log = RunLog.load(source if source.is_file() else source / "log.npz")
+    render.check_replayable(log)
     camera = None if args.camera == "free" else args.camera
     if not args.exit_at_end:
         print("delta-arc view: close the viewer window to exit", file=sys.stderr)

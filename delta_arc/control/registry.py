@@ -138,4 +138,17 @@ def _checked(kind: str, cls: object) -> type[Controller]:
         raise ConfigError(
             "controller.kind", kind, "a class whose Parameters is a dataclass of its parameters"
         )
+    no_default = [
+        f.name
+        for f in dataclasses.fields(params)
+        if f.init and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    if no_default:
+        raise ConfigError(
+            "controller.kind",
+            kind,
+            "a Parameters dataclass whose fields all have defaults (the scenario sets them by "
+            "name, over the defaults)",
+            f"give {', '.join(no_default)} a default",
+        )
     return cls

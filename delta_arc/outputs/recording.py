@@ -79,6 +79,11 @@ ACTUAL_PATH_COLOR = (230, 90, 50)
 ACTUAL_PATH_RADIUS = 0.002
 APPLICATION_ID = "delta_arc"
 VIEWER_TIMEOUT_S = 5.0  # how long closing waits for a viewer to take the data [s]
+#: The longest a flush of the .rrd file waits for the disk [s]; Rerun's file writer stops at
+#: its first write error, after which an unbounded flush would never return.
+FILE_FLUSH_TIMEOUT_S = 60.0
+#: Room a recording file keeps free for Rerun's own framing and the closing records [bytes].
+FILE_MARGIN_BYTES = 1 << 20
 #: Rows sent to Rerun at once. Each send makes one chunk per entity, and Rerun's file sink keeps
 #: a per-chunk index in memory until the file is finished: fewer, larger sends keep a long
 #: recording's memory flat (at a 100 Hz log, 0.5 s blocks sent one by one grew ~0.06 MB each).
@@ -543,6 +548,7 @@ class RecordingWriter:
         self._trail_size = 0  # one per pose frame
         self._desired = _EvenSample(2 * MAX_PATH_POINTS)  # desired platform positions
         self._closed = False
+        self._file_error: RecordingError | None = None  # the .rrd could not be written
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -712,10 +718,20 @@ class RecordingWriter:
         else:
             nq = blocks[0].arrays["qpos"].shape[1]
             batch = RunLog.concatenate(blocks, nq, blocks[0].meta)
+        streams = self._streams()
+        try:  # a file that cannot take the batch fails here, before Rerun's writer stalls
+            streams.check_room(sum(a.nbytes for a in batch.arrays.values()))
+        except RecordingError as exc:
+            self._file_error = self._file_error or exc
+        if not streams.streams:  # the file failed and there is no viewer: nothing to send to
+            return 0
         self._send_rows(batch)
         self._sent += len(batch)
         self._last_sent_time = float(batch["t"][-1])
-        self._streams().flush(wait_for_viewers=False)
+        try:
+            streams.flush(wait_for_viewers=False)
+        except RecordingError as exc:  # the run goes on; close reports it
+            self._file_error = exc
         return len(batch)
 
     def _send_rows(self, block: RunLog) -> None:
@@ -815,6 +831,7 @@ class RecordingWriter:
         """
         if self._closed:
             return self.path if self.path is not None and self.path.is_file() else None
+        viewer_error = None
         try:
             if self._rec is not None:
                 if meta is not None:
@@ -824,9 +841,21 @@ class RecordingWriter:
                 self._log_meta(self._rec, self._meta or {}, summary)
         finally:
             self._closed = True
-            viewer_error = self._rec.close() if self._rec is not None else None
+            if self._rec is not None:
+                try:
+                    viewer_error = self._rec.close()
+                except RecordingError as exc:
+                    self._file_error = self._file_error or exc
             if self._tmp is not None and self.path is not None and self._tmp.is_file():
-                self._tmp.replace(self.path)
+                if self._file_error is None:
+                    self._tmp.replace(self.path)
+                else:  # what reached the disk, readable up to where it stopped
+                    self._tmp.replace(self.path.with_name(self.path.name + ".partial"))
+        if self._file_error is not None:
+            name = self.path.name if self.path is not None else "recording"
+            raise RecordingError(
+                name, f"{self._file_error.problem}; the part written is in {name}.partial"
+            )
         if viewer_error:
             written = f"; {self.path} is complete" if self.path is not None else ""
             raise RecordingError(
@@ -936,6 +965,7 @@ class _Streams:
 
         recording_id = str(uuid.uuid4())
         self.file = self.viewer = None
+        self.path = file
         self.urls = [url] if url is not None else []
         if url is not None or spawn_port is not None:
             self.viewer = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
@@ -967,23 +997,95 @@ class _Streams:
 
     def flush(self, wait_for_viewers: bool) -> None:
         if self.file is not None:
-            self.file.flush()
+            self._flush_file()
         if self.viewer is not None and not wait_for_viewers:
             self.viewer.flush(timeout_sec=0.0)
 
+    def check_room(self, nbytes: int) -> None:
+        """Fails fast when the file cannot take about ``nbytes`` more (disk, ``ulimit -f``).
+
+        Rerun's file writer stops at its first write error, and the bytes cut off are lost:
+        the room is checked before the data is sent. The file stream is closed on failure.
+
+        Raises:
+            RecordingError: Naming the limit.
+        """
+        if self.file is None or self.path is None:
+            return
+        problem = _no_room(self.path, 2 * nbytes + FILE_MARGIN_BYTES)
+        if problem is not None:
+            self._fail_file(problem)
+
+    def _fail_file(self, problem: str) -> None:
+        assert self.file is not None
+        self.file.disconnect()
+        self.file = None
+        self.streams = [s for s in (self.file, self.viewer) if s is not None]
+        raise RecordingError(
+            self.path, f"cannot be written ({problem}); free space, or pass --no-rrd"
+        )
+
+    def _flush_file(self) -> None:
+        """Flushes the file stream within `FILE_FLUSH_TIMEOUT_S`, never for ever.
+
+        A write error (a full disk, ``ulimit -f``) stops Rerun's file writer, after which an
+        unbounded flush blocks for good.
+
+        Raises:
+            RecordingError: If the file could not be written.
+        """
+        assert self.file is not None and self.path is not None
+        try:
+            self.file.flush(timeout_sec=FILE_FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:
+            self._fail_file(f"{first_line(exc)}: a full disk or a file-size limit, ulimit -f?")
+
     def close(self) -> tuple[str, str] | None:
-        """Finishes every stream; returns (url, problem) if the viewers were not reached."""
+        """Finishes every stream; returns (url, problem) if the viewers were not reached.
+
+        Raises:
+            RecordingError: If the file could not be written (the viewers are closed first).
+        """
         error = None
+        file_error = None
         if self.file is not None:
-            self.file.flush()
-            self.file.disconnect()
+            try:
+                self.check_room(0)
+                self._flush_file()
+            except RecordingError as exc:
+                file_error = exc
+            else:
+                self.file.disconnect()
+                problem = _no_room(self.path, 0) if self.path is not None else None
+                if problem is not None:  # the last bytes were cut off at the limit
+                    file_error = RecordingError(self.path, f"is cut short ({problem})")
         if self.viewer is not None:
             try:
                 self.viewer.flush(timeout_sec=VIEWER_TIMEOUT_S)
             except RuntimeError as exc:
                 error = (", ".join(self.urls), first_line(exc))
             self.viewer.disconnect()
+        if file_error is not None:
+            raise file_error
         return error
+
+
+def _no_room(path: Path, nbytes: int) -> str | None:
+    """Why ``path`` cannot grow by ``nbytes`` (a file-size limit, a full disk), or None."""
+    import resource
+    import shutil
+
+    try:
+        size = path.stat().st_size if path.exists() else 0
+        free = shutil.disk_usage(path.parent).free
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if soft != resource.RLIM_INFINITY and size + nbytes >= soft:
+        return f"the file-size limit (ulimit -f) of {soft} bytes is reached"
+    if free <= nbytes:
+        return f"the disk is full ({free} bytes free)"
+    return None
 
 
 def _spawn_viewer(rr, port: int, stream) -> None:

@@ -200,6 +200,40 @@ def _adjust_model(model, settings: VideoSettings) -> None:
             model.geom_rgba[model.geom_bodyid == platform, 3] = PLATFORM_ALPHA
 
 
+def check_replayable(log: RunLog) -> None:
+    """Refuses a log whose replay would mean something else.
+
+    That is a time that does not increase row by row, or a pose (qpos) that is not finite (a
+    frame would show the previous pose, or garbage).
+
+    Raises:
+        ConfigError: Naming the first bad row and its time.
+    """
+    t = np.asarray(log["t"], dtype=float)
+    if not np.all(np.isfinite(t)):
+        k = int(np.argmin(np.isfinite(t)))
+        raise ConfigError("log t", f"row {k}: {t[k]}", "finite times", "the log is damaged")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0)) + 1
+        raise ConfigError(
+            "log t",
+            f"row {k}: {t[k]:.9g} s after {t[k - 1]:.9g} s",
+            "times that increase row by row",
+            "the log is damaged or two logs were joined",
+        )
+    finite = np.all(np.isfinite(log["qpos"]), axis=1)
+    if not np.all(finite):
+        k = int(np.argmin(finite))
+        raise ConfigError(
+            "log qpos",
+            f"not finite at row {k} (t = {t[k]:.6g} s)",
+            "a finite MuJoCo qpos in every row to replay",
+            f"a diverged run? render its first {k} rows from Python: "
+            f"render_video(log.rows(0, {k}), ...)",
+        )
+
+
 def render_video(
     log: RunLog,
     path: str | Path,

@@ -131,7 +131,7 @@ class RunDirectory:
     def __init__(self, out_dir: str | Path, overwrite: bool = False) -> None:
         self.out = Path(out_dir).absolute()
         self.overwrite = overwrite
-        _check_target(self.out, overwrite)
+        check_target(self.out, overwrite)
         parent = self.out.parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
@@ -164,6 +164,14 @@ class RunDirectory:
         """
         try:
             old = None
+            if self.out.is_dir() and self.overwrite and foreign_entries(self.out):
+                self.done = True  # files appeared meanwhile: this run stays beside, out as it is
+                self._lock.release()
+                raise OutputError(
+                    self.out,
+                    "files no delta-arc run wrote appeared in it while this one ran",
+                    f"this run's outputs are in {self.path}",
+                )
             if self.out.is_dir() and (self.overwrite or not any(self.out.iterdir())):
                 old = self.out.with_name(f".{self.out.name}.old-{os.getpid()}")
                 self.out.rename(old)
@@ -192,6 +200,17 @@ class RunDirectory:
             self._lock.release()
         return self.out
 
+    def keep(self) -> Path:
+        """Leaves the temporary directory as it is (a partial run); ``out_dir`` stays as it was.
+
+        Returns:
+            The temporary directory.
+        """
+        if not self.done:
+            self.done = True
+            self._lock.release()
+        return self.path
+
     def abort(self) -> None:
         """Removes the temporary directory; ``out_dir`` stays as it was."""
         if not self.done:
@@ -200,20 +219,68 @@ class RunDirectory:
             self._lock.release()
 
 
-def _check_target(out: Path, overwrite: bool) -> None:
+#: The entries a run directory holds: what this project writes there. ``overwrite`` replaces
+#: a directory that holds nothing else.
+RUN_ENTRIES = frozenset(
+    {"summary.json", "log.npz", "log.stream", "run.rrd", "run.rrd.partial", "video.mp4",
+     "scenario.toml"}
+)  # fmt: skip
+#: The figures of a run (`delta_arc.outputs.plots.write_run_figures`), as PNG and PDF.
+FIGURE_STEMS = ("errors", "rho_hat", "torques", "path_3d")
+
+
+def foreign_entries(out: Path) -> list[str]:
+    """The entries of ``out`` that no run of this project writes (sorted)."""
+    names = []
+    for entry in out.iterdir():
+        name = entry.name
+        figure = entry.suffix in (".png", ".pdf") and entry.stem in FIGURE_STEMS
+        if name not in RUN_ENTRIES and not figure:
+            names.append(name)
+    return sorted(names)
+
+
+def check_target(out: Path, overwrite: bool) -> None:
+    """Refuses an ``out`` a run may not be written to.
+
+    That is a file, a non-empty directory without ``overwrite`` and, with it, the working
+    directory (or one above it) or a directory holding anything but a run (`RUN_ENTRIES`).
+
+    Raises:
+        OutputError: Naming what is wrong and what to do.
+    """
     if out.exists() and not out.is_dir():
         raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
-    if out.is_dir() and not overwrite:
-        try:
-            empty = not any(out.iterdir())
-        except OSError as exc:
-            raise OutputError(out, f"cannot list it ({_reason(exc)})") from None
-        if not empty:
-            raise OutputError(
-                out,
-                "exists and is not empty (a previous run?)",
-                "pass `overwrite=True` to replace it whole, or choose another `out_dir`",
-            )
+    if not out.is_dir():
+        return
+    try:
+        empty = not any(out.iterdir())
+        foreign = foreign_entries(out) if overwrite and not empty else []
+    except OSError as exc:
+        raise OutputError(out, f"cannot list it ({_reason(exc)})") from None
+    if empty:
+        return
+    if not overwrite:
+        raise OutputError(
+            out,
+            "exists and is not empty (a previous run?)",
+            "pass `overwrite=True` to replace a previous run there, or choose another `out_dir`",
+        )
+    cwd = Path.cwd().resolve()
+    if cwd == out.resolve() or out.resolve() in cwd.parents:
+        raise OutputError(
+            out,
+            "is the working directory (or holds it): `overwrite=True` would replace it",
+            "choose a new directory for `out_dir`, e.g. runs/NAME",
+        )
+    if foreign:
+        more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        shown = ", ".join(foreign[:3]) + more
+        raise OutputError(
+            out,
+            f"holds files no delta-arc run wrote ({shown}): `overwrite=True` replaces only a run",
+            "move them away, or choose another `out_dir`",
+        )
 
 
 class _Lock:
@@ -456,14 +523,51 @@ def simulate_to_directory(
             ]
             summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
             written["summary"] = summary_path
-        if recorder is not None and recorder.path is not None:
+        if recorder is not None and recorder.path is not None and recorder.path.is_file():
             written["rrd"] = recorder.path
         if result.log.size:
             _write_artefacts(result.log, tmp, outputs, display, written)
-    finally:  # diverged, interrupted or failing artefacts: what was written is kept
+        check_written(written)
+    except (OSError, OutputError) as exc:  # a full disk: nothing half-written is committed
         display.close()
-        out = run_dir.commit()
+        kept = run_dir.keep()
+        problem = _reason(exc) if isinstance(exc, OSError) else exc.problem
+        raise OutputError(
+            run_dir.out,
+            f"the run's outputs could not be written ({problem})",
+            f"{run_dir.out} is as it was; what was written is in {kept} (free space and rerun)",
+        ) from None
+    except BaseException:  # interrupted or failing artefacts: what was written is kept
+        display.close()
+        run_dir.commit()
+        raise
+    display.close()
+    out = run_dir.commit()
     return result, {name: out / path.relative_to(tmp) for name, path in written.items()}
+
+
+def check_written(written: dict[str, Path]) -> None:
+    """Reads back what a run wrote before it is committed: a full disk shows here.
+
+    Raises:
+        OutputError: For a summary that does not parse, a log whose archive is cut short, or
+            an empty recording.
+    """
+    import zipfile
+
+    for name in ("summary", "log", "rrd"):
+        path = written.get(name)
+        if path is None or not path.exists():
+            continue
+        try:
+            if name == "summary":
+                json.loads(path.read_text())
+            elif name == "log":
+                zipfile.ZipFile(path).close()  # its central directory is written last
+            elif path.stat().st_size == 0:
+                raise ValueError("the file is empty")
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise OutputError(path, f"is incomplete after writing ({exc})") from None
 
 
 def _write_artefacts(

@@ -733,15 +733,10 @@ def models_dir() -> Path:
 
 
 def _cache_root() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    root = Path(base) / "delta_arc" / "models"
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        if os.access(root, os.W_OK):
-            return root
-    except OSError:
-        pass
-    return Path(tempfile.gettempdir()) / "delta_arc-models"
+    """The per-user model cache (`delta_arc._cache`: mode 0700, no shared fallback)."""
+    from delta_arc._cache import user_cache_dir
+
+    return user_cache_dir("models")
 
 
 def generated_models_dir(geometry: DeltaGeometry) -> Path:
@@ -755,7 +750,14 @@ def generated_models_dir(geometry: DeltaGeometry) -> Path:
     digest = hashlib.sha256("".join(f"{k}\n{t}" for k, t in sorted(files.items())).encode())
     target = _cache_root() / digest.hexdigest()[:20]
     if all((target / name).is_file() for name in files):
-        return target
+        if _cached_files_match(target, files):
+            return target
+        stale = target.with_name(f".stale-{target.name}-{os.getpid()}")  # edited: regenerate
+        try:
+            target.rename(stale)
+            shutil.rmtree(stale, ignore_errors=True)
+        except OSError:
+            pass
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=target.parent))
     for name, text in files.items():
@@ -765,6 +767,18 @@ def generated_models_dir(geometry: DeltaGeometry) -> Path:
     except OSError:  # another process won the race: its files are the same
         shutil.rmtree(tmp, ignore_errors=True)
     return target
+
+
+def _cached_files_match(target: Path, files: dict[str, str]) -> bool:
+    """Whether each cached file still has the digest of the text the generator gives."""
+    for name, text in files.items():
+        try:
+            data = (target / name).read_bytes()
+        except OSError:
+            return False
+        if hashlib.sha256(data).digest() != hashlib.sha256(text.encode()).digest():
+            return False
+    return True
 
 
 def write_models(directory: Path, geometry: DeltaGeometry | None = None) -> list[Path]:

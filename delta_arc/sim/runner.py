@@ -461,7 +461,17 @@ class _Run:
         self._precheck_path()
         self.uncertainty = build_uncertainty(scenario)
         if controller is None:
-            controller = build_controller(scenario, build_nominal(scenario, self.geometry))
+            model = build_nominal(scenario, self.geometry)
+            try:
+                controller = build_controller(scenario, model)
+            except DeltaArcError:
+                raise
+            except Exception as exc:  # the user's __init__: one line, not "a bug"
+                what = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                raise ConfigError(
+                    "controller.kind", scenario.controller.kind, "a controller that can be created",
+                    f"its __init__ raised {what}",
+                ) from None  # fmt: skip
         self.controller = controller
         self.model = controller.model
         if self.robot is None and self.model is not None and self.model.geometry != self.geometry:
@@ -485,6 +495,7 @@ class _Run:
         self.loop = resolve_loop(rs.loop, self.plant, controller)
         gamma = controller.info.get("gamma", getattr(controller, "gamma", math.nan))
         info = self.plant.info
+        check_controller_info(controller)
         self.meta = {
             "scenario": scenario.to_dict(),
             "controller": controller.name,
@@ -753,6 +764,43 @@ class _Engine(ABC):
         """Syncs the Python objects after the run."""
 
 
+#: The run's own metadata keys, which a controller's ``info`` may not set (``gamma`` it may:
+#: the run records the controller's gain from it).
+RUN_META_KEYS = (
+    "scenario", "controller", "controller_class", "nominal_model", "plant", "variant",
+    "model_path", "robot", "n_actuated", "signals", "control_rate_hz", "control_dt_s",
+    "physics_dt_s", "n_substeps", "log_rate_hz", "loop", "summary", "stream", "kept_every",
+)  # fmt: skip
+
+
+def check_controller_info(controller: Controller) -> None:
+    """Refuses a controller ``info`` that would overwrite the run's own metadata.
+
+    Raises:
+        ConfigError: Naming the keys (``render`` and ``view`` trust ``variant`` and
+            ``model_path``).
+    """
+    info = controller.info
+    if not isinstance(info, dict) or not all(isinstance(k, str) for k in info):
+        raise ConfigError(f"controller {controller.name!r} info", info, "a dict with str keys")
+    clash = sorted(set(info) & set(RUN_META_KEYS))
+    if clash:
+        raise ConfigError(
+            f"controller {controller.name!r} info",
+            clash,
+            "keys other than the run's own metadata",
+            f"rename them (the run writes {', '.join(clash)} itself)",
+        )
+
+
+def controller_failure(name: str, exc: BaseException) -> str:
+    """The divergence reason of a controller whose code raised (or called ``sys.exit``)."""
+    if isinstance(exc, SystemExit):
+        return f"controller {name!r} called sys.exit({exc.code!r}); the run stopped there"
+    what = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    return f"controller {name!r} failed ({what})"
+
+
 class _PythonEngine(_Engine):
     """The runner's own loop over the Python objects."""
 
@@ -764,7 +812,9 @@ class _PythonEngine(_Engine):
         obs = self._observe(ref, 0, r.plant.q, r.plant.q_dot)
         try:  # warms up the kernels the objects call; the run itself reports any failure
             r.controller.step(obs, r.dt)
-        except ConfigurationOutsideWorkspace:
+        except (KeyboardInterrupt, BrokenPipeError):
+            raise
+        except BaseException:  # the same failure comes again at the first tick, logged there
             pass
         r.controller.reset()
         noise = np.zeros(r.n)
@@ -802,10 +852,10 @@ class _PythonEngine(_Engine):
                 tau = controller.step(obs, r.dt)
             except ConfigurationOutsideWorkspace as exc:
                 raise _Divergence(obs.t, f"left the workspace: {exc.reason}") from None
-            except Exception as exc:  # the user's code: the run stops as a divergence does
-                what = f"{type(exc).__name__}: {exc}".splitlines()[0]
-                reason = f"controller {controller.name!r} failed ({what})"
-                raise _Divergence(obs.t, reason) from None
+            except (KeyboardInterrupt, BrokenPipeError):  # Ctrl-C; a closed pipe it printed to
+                raise
+            except BaseException as exc:  # the user's code (sys.exit too): stops as a divergence
+                raise _Divergence(obs.t, controller_failure(controller.name, exc)) from None
             tau = np.clip(tau, -r.limit, r.limit)
             row = rows[i]
             for name, value in (("delta", delta), ("delta_dot", delta_dot), ("tau", tau)):
@@ -918,6 +968,10 @@ class _CompiledEngine(_Engine):
         self.out[:] = 0.0
         try:
             code = int(self.fn(*self._args(k0, n, sense_noise, torque_noise)))
+        except Exception as exc:  # a user kernel that raises: the run stops as a divergence does
+            self.rows_written = int(self.out[1])
+            t = (k0 + self.rows_written) * self.r.dt
+            raise _Divergence(t, controller_failure(self.r.controller.name, exc)) from None
         finally:  # also when Ctrl-C lands as the call returns
             self.rows_written = int(self.out[1])
         if code:

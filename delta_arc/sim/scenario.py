@@ -19,6 +19,7 @@ import functools
 import json
 import math
 import numbers
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -98,6 +99,14 @@ class RunSettings:
         v.one_of("run.plant", self.plant, PLANTS)
         v.one_of("run.loop", self.loop, LOOPS)
         v.positive("run.ode_rtol", self.ode_rtol)
+        if self.ode_rtol < ODE_RTOL_MIN:
+            raise ConfigError(
+                "run.ode_rtol",
+                self.ode_rtol,
+                f">= {ODE_RTOL_MIN:.3g} (scipy raises a smaller one to that silently)",
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError("run.seed", self.seed, "a whole number >= 0 (numpy's seeds)")
         v.one_of("run.ode_model", self.ode_model, ODE_MODELS)
         v.positive("run.max_joint_speed", self.max_joint_speed)
         v.positive("run.max_loop_closure_error", self.max_loop_closure_error)
@@ -272,6 +281,8 @@ def _coerce_field(cls: type, key: str, value: Any, default: Any) -> Any:
 
 
 VELOCITY_ESTIMATES = ("measured", "finite_difference", "filtered")
+#: The smallest ``run.ode_rtol`` scipy's solve_ivp honours (100 machine epsilons).
+ODE_RTOL_MIN = 100 * sys.float_info.epsilon
 #: The largest ``sensing.delay_ticks`` accepted (a second at 10 kHz).
 MAX_DELAY_TICKS = 10000
 
@@ -314,6 +325,14 @@ class SensingSettings:
                 "> 0 and below the Nyquist rate run.control_rate_hz / 2 [Hz]",
             )
         _whole_number("sensing.delay_ticks", self.delay_ticks, MAX_DELAY_TICKS)
+        default_cutoff = SensingSettings.__dataclass_fields__["velocity_cutoff_hz"].default
+        if self.velocity != "filtered" and self.velocity_cutoff_hz != default_cutoff:
+            raise ConfigError(
+                "sensing.velocity_cutoff_hz",
+                self.velocity_cutoff_hz,
+                f"no setting with sensing.velocity={self.velocity!r} (it has no effect there)",
+                "set sensing.velocity = 'filtered' to filter the rates, or drop the cutoff",
+            )
 
     @property
     def ideal(self) -> bool:
@@ -324,6 +343,20 @@ class SensingSettings:
             and self.velocity == "measured"
             and self.delay_ticks == 0
         )
+
+    def check_delay(self, ticks: int) -> None:
+        """Refuses a delay at least as long as the run: the controller would see no measurement.
+
+        Raises:
+            ConfigError: For ``delay_ticks >= ticks``.
+        """
+        if self.delay_ticks >= ticks:
+            raise ConfigError(
+                "sensing.delay_ticks",
+                self.delay_ticks,
+                f"fewer than the run's {ticks} control ticks (run.duration x run.control_rate_hz)",
+                "the controller would never see a measurement: shorten the delay",
+            )
 
     def check_rate(self, control_rate_hz: float) -> None:
         """Refuses a rate-filter cutoff at or above the loop's Nyquist rate.
@@ -601,6 +634,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         self.sensing.check_rate(self.run.control_rate_hz)  # the checks across sections
+        self.sensing.check_delay(self.run.ticks())
         if not self.robot_settings.is_delta:
             return  # the robot's n is known once it is built (the runner checks)
         n = self.n_actuated

@@ -515,7 +515,7 @@ def _nan(x: Any) -> float:
 def margins_table(margins: list[dict[str, Any]]) -> str:
     """The margins as a markdown table."""
     lines = [
-        "| controller | ideal max r after 1 s [rad] | delay [ticks] | angle noise [rad] | "
+        "| controller | ideal max r after 1 s [rad] | delay [ms] at 4 kHz | angle noise [rad] | "
         "encoder [bits] | lowest rate [Hz] |",
         "|---|---|---|---|---|---|",
     ]
@@ -538,7 +538,7 @@ def margins_table(margins: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {m['controller']} | "
             f"{f'{ideal:.3g}' if math.isfinite(ideal) else 'diverges'} | "
-            f"{cell('delay_ticks', 'd', 'delay')} | "
+            f"{cell('delay_ms', '.3g', 'delay')} | "
             f"{cell('angle_noise_std_rad', '.2g', 'noise')} | "
             f"{cell('encoder_bits', 'd', 'encoder')} | "
             f"{cell('lowest_control_rate_hz', '.0f', 'rate')} |"
@@ -599,10 +599,11 @@ def _reading(
         out.append(
             f"- With ideal sensing the paper's trade-off holds: raising gamma from {lo['gamma']:g} "
             f"to {hi['gamma']:g} cuts the largest error after 1 s from {e0:.3g} to {e1:.3g} rad. "
-            f"The delay margin {trend} ({d0} tick(s) at gamma {lo['gamma']:g}, {d1} at "
-            f"{hi['gamma']:g}): the robust term's gain grows with gamma, and a high-gain loop "
-            "sampled at 4 kHz has little phase to spare, so 'larger gamma, smaller ultimate "
-            "bound' is a statement about the ideal loop."
+            f"The delay margin at 4 kHz {trend} ({lo['margins']['delay_ms']:.3g} ms, {d0} "
+            f"tick(s), at gamma {lo['gamma']:g}; {hi['margins']['delay_ms']:.3g} ms at "
+            f"{hi['gamma']:g}). A delay margin holds at the rate it was measured: one tick is "
+            "1 / rate, and the same tick can fail at 4 kHz and track at 8 kHz (see "
+            "scripts/robustness_cause.py)."
         )
         noise = [m["margins"]["angle_noise_std_rad"] for m in arc]
         out.append(
@@ -621,11 +622,11 @@ def _reading(
         rates = [m["margins"]["lowest_control_rate_hz"] for m in arc]
         shown = ", ".join("none" if r is None else f"{r:.0f} Hz" for r in rates)
         out.append(
-            f"- Lowest control rate with realistic sensing across the gammas: {shown} ('none': "
-            "not even at the fastest rate searched). The paper's guarantee assumes continuous, "
-            "exact feedback and the optimal-gamma design (Table 2) picks gamma from the "
-            "uncertainty bounds alone; with a real encoder, rate estimate and a tick of delay "
-            "the sensing and the loop rate cap the usable gamma too."
+            f"- Lowest control rate with realistic sensing at the five Table 2 gammas: {shown} "
+            "('none': not even at the fastest rate searched). What breaks it is the encoder "
+            "read through the finite difference (its rate estimate moves in steps of "
+            "2 pi / 2^17 x rate, 0.38 rad/s at 8 kHz), not the tick of delay; a smaller gamma "
+            "than Table 2's tolerates it (scripts/robustness_cause.py)."
         )
     for m in margins:
         if not m["tracks_ideally"]:

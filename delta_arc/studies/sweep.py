@@ -117,6 +117,8 @@ _POINT_OVERHEAD_S = 0.3
 _SPEC_KEYS = ("base", "set", "grid", "points", "outputs")
 _OUTPUT_FLAGS = ("save_logs", "figures")
 _TMP_PREFIX = ".tmp-"
+#: What a sweep writes into its directory (``overwrite`` replaces these, and nothing else).
+SWEEP_ENTRIES = frozenset({"spec.json", "points", "results.csv", "results.parquet"})
 _OLD_PREFIX = ".old-"
 
 
@@ -730,15 +732,31 @@ def dask_client(address: str | None, workers: int) -> tuple[Any, Any]:
     import logging
 
     if address in (None, "local"):
-        with _sigint_ignored():  # inherited by the spawned workers: Ctrl-C is the parent's
+        import dask
+
+        security = _local_tls()
+        # No dashboard; the HTTP server Dask always starts listens on loopback and serves only
+        # the health check (no /json/identity.json naming the scheduler). The scheduler and the
+        # workers listen on 127.0.0.1 with mutual TLS: a client without this run's certificate
+        # cannot connect.
+        routes = {
+            "distributed.scheduler.http.routes": ["distributed.http.health"],
+            "distributed.worker.http.routes": ["distributed.http.health"],
+        }
+        with _sigint_ignored(), dask.config.set(routes):  # Ctrl-C is the parent's
             cluster = distributed.LocalCluster(
                 n_workers=workers,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                host="127.0.0.1",
+                protocol="tls://",
+                security=security,
+                dashboard_address="127.0.0.1:0",
+                worker_dashboard_address="127.0.0.1:0",
+                scheduler_kwargs={"dashboard": False},
                 silence_logs=logging.ERROR,
             )
-        return cluster, distributed.Client(cluster)
+        return cluster, distributed.Client(cluster, security=security)
     try:
         return None, distributed.Client(address, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
@@ -748,6 +766,48 @@ def dask_client(address: str | None, workers: int) -> tuple[Any, Any]:
             "'local' or the address of a running Dask scheduler (tcp://HOST:PORT)",
             f"cannot connect: {exc}",
         ) from None
+
+
+def _local_tls():
+    """A `distributed.Security` with a fresh self-signed key and certificate, in memory.
+
+    Made with the ``openssl`` command (Dask's own ``Security.temporary`` needs the
+    ``cryptography`` package); the files live a moment in a private temporary directory.
+
+    Raises:
+        DependencyError: Without ``openssl`` on the PATH.
+    """
+    import shutil
+    import subprocess
+    import tempfile
+
+    from distributed.security import Security
+
+    openssl = shutil.which("openssl")
+    if openssl is None:
+        raise DependencyError(
+            "the local Dask cluster secures its connections with TLS and needs the openssl "
+            "command (apt-get install openssl); or use --executor process"
+        )
+    with tempfile.TemporaryDirectory(prefix="delta_arc-tls-") as tmp:  # mode 0700
+        key, cert = Path(tmp) / "key.pem", Path(tmp) / "cert.pem"
+        subprocess.run(
+            [openssl, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "7",
+             "-keyout", str(key), "-out", str(cert), "-subj", "/CN=dask-internal",
+             "-addext", "subjectAltName=DNS:dask-internal"],
+            check=True, capture_output=True, timeout=60,
+        )  # fmt: skip
+        key_pem, cert_pem = key.read_text(), cert.read_text()
+    return Security(
+        require_encryption=True,
+        tls_ca_file=cert_pem,
+        tls_client_key=key_pem,
+        tls_client_cert=cert_pem,
+        tls_scheduler_key=key_pem,
+        tls_scheduler_cert=cert_pem,
+        tls_worker_key=key_pem,
+        tls_worker_cert=cert_pem,
+    )
 
 
 class _Dask:
@@ -1112,6 +1172,26 @@ class SweepPlan:
         )
 
 
+def user_code(spec: SweepSpec) -> list[str]:
+    """The ``module:Class`` and ``file.py:Class`` controllers a sweep names (its user code).
+
+    Read from the spec's values and the base scenario's ``[controller] kind``, so that a sweep
+    can say what it imports before it asks to run.
+    """
+    kinds: list[Any] = [spec.set.get("controller.kind")]
+    kinds += list(spec.grid.get("controller.kind", []))
+    kinds += [p.get("controller.kind") for p in spec.points]
+    base = spec.base
+    if isinstance(base, sc.Scenario):
+        kinds.append(base.controller.kind)
+    elif str(base).endswith(".toml") and Path(base).is_file():
+        try:
+            kinds.append(tomllib.loads(Path(base).read_text()).get("controller", {}).get("kind"))
+        except (OSError, ValueError, AttributeError):
+            pass
+    return sorted({k for k in kinds if isinstance(k, str) and ":" in k})
+
+
 def plan_sweep(spec: SweepSpec, max_workers: int | None = None) -> SweepPlan:
     """Points and estimated time of a sweep, from its first point (cheap: nothing expanded).
 
@@ -1168,12 +1248,20 @@ def _check_sweep_dir(
     if not spec_file.is_file():
         if not any(out.iterdir()):
             return False
-        if overwrite:
-            return True
         raise OutputError(
             out,
             "exists, is not empty and holds no sweep (no spec.json)",
-            "choose another `out_dir`, or pass `overwrite=True` to replace it",
+            "choose another `out_dir` (`overwrite=True` replaces only another sweep)",
+        )
+    foreign = sorted(
+        p.name for p in out.iterdir() if p.name not in SWEEP_ENTRIES and not p.name.startswith(".")
+    )
+    if overwrite and foreign:
+        raise OutputError(
+            out,
+            f"holds files no sweep wrote ({', '.join(foreign[:3])}): `overwrite=True` replaces "
+            "only a sweep",
+            "move them away, or choose another `out_dir`",
         )
     try:
         recorded = json.loads(spec_file.read_text())
@@ -1270,8 +1358,10 @@ def _make_dir(out: Path) -> None:
 def _prepare_sweep_dir(out: Path, spec: SweepSpec, identity: str, start_over: bool) -> None:
     """Creates (or starts over) the sweep directory and records the spec with its hash."""
     try:
-        if start_over:
+        if start_over:  # what a sweep wrote, nothing else
             for path in out.iterdir():
+                if path.name not in SWEEP_ENTRIES and not path.name.startswith(_TMP_PREFIX):
+                    continue
                 if path.is_dir() and not path.is_symlink():
                     shutil.rmtree(path)
                 else:

@@ -10,6 +10,9 @@ metres in the base frame; a header line is optional).
 from __future__ import annotations
 
 import csv
+import os
+import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,6 +20,40 @@ import numpy as np
 
 from delta_arc.errors import ConfigError
 from delta_arc.trajectory.base import Trajectory
+
+#: The largest waypoint CSV read [bytes] (a million rows is far less).
+MAX_CSV_BYTES = 64 * 2**20
+#: The largest waypoint time [s] (a year); the smallest step between waypoints [s].
+MAX_WAYPOINT_TIME = 3.2e7
+MIN_WAYPOINT_STEP = 1e-6
+#: The farthest waypoint coordinate from the base [m].
+MAX_WAYPOINT_DISTANCE = 100.0
+#: A field of the CSV: a plain decimal number (what ``float`` accepts less nan, inf, _ and hex).
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+def _read_bounded(path: Path) -> str:
+    """The text of a regular file of at most `MAX_CSV_BYTES`, checked before reading."""
+    try:
+        info = os.stat(path)  # does not open: a FIFO cannot block here
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(
+                "trajectory.file", str(path), "a regular CSV file (not a FIFO, device or folder)"
+            )
+        with open(path, "rb") as f:
+            data = f.read(MAX_CSV_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(
+            "trajectory.file", str(path), f"a readable CSV file ({exc.strerror or exc})"
+        ) from None
+    if len(data) > MAX_CSV_BYTES:
+        raise ConfigError(
+            "trajectory.file", str(path), f"a CSV file of at most {MAX_CSV_BYTES // 2**20} MB"
+        )
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError("trajectory.file", str(path), f"UTF-8 text ({exc.reason})") from None
 
 
 def checked_waypoints(times, values, width: int | None, what: str):
@@ -59,33 +96,52 @@ def quintic(t: np.ndarray, x: np.ndarray):
 
 
 def read_csv_rows(path: str | Path, width: int, wanted: str, too_few: str) -> np.ndarray:
-    """(N, width) numbers of a CSV file (a header line is skipped), N >= 2.
+    """(N, width) numbers of a CSV file (a header line is skipped), N >= 2, read strictly.
+
+    The file must be a regular file of at most `MAX_CSV_BYTES` (a FIFO or a device such as
+    /dev/zero is refused before it is read); every field a plain decimal number (no ``nan``,
+    ``inf``, ``1_000`` or hex); the times (first column) within `MAX_WAYPOINT_TIME` s and, where
+    they increase, at least `MIN_WAYPOINT_STEP` s apart.
 
     Raises:
-        ConfigError: For a missing or unreadable file, or a row that is not ``width`` numbers
-            (the message names the file, the row, its width and ``wanted``).
+        ConfigError: For a missing, unreadable, special or oversized file, or a row that is not
+            ``width`` such numbers (the message names the file, the row, its width and
+            ``wanted``).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError("trajectory.file", str(path), f"a readable CSV file ({exc})") from None
+    text = _read_bounded(path)
     rows = []
     for n, row in enumerate(csv.reader(text.splitlines()), start=1):
         if not row or all(not c.strip() for c in row):
             continue
-        try:
-            values = [float(c) for c in row]
-        except ValueError:
-            if n == 1:
-                continue  # the header
-            raise ConfigError("trajectory.file", f"{path}:{n}", wanted) from None
-        if len(values) != width:
-            raise ConfigError("trajectory.file", f"{path}:{n} has {len(values)} columns", wanted)
-        rows.append(values)
+        if not all(_NUMBER.fullmatch(c.strip()) for c in row):
+            if n == 1 and not any(_NUMBER.fullmatch(c.strip()) for c in row):
+                continue  # the header: no field a number
+            raise ConfigError(
+                "trajectory.file", f"{path}:{n}", f"{wanted} (plain decimals)",
+                f"got {','.join(row)[:60]!r}",
+            )  # fmt: skip
+        if len(row) != width:
+            raise ConfigError("trajectory.file", f"{path}:{n} has {len(row)} columns", wanted)
+        rows.append([float(c) for c in row])
     if len(rows) < 2:
         raise ConfigError("trajectory.file", str(path), too_few)
-    return np.array(rows)
+    data = np.array(rows)
+    t = data[:, 0]
+    if np.abs(t).max() > MAX_WAYPOINT_TIME:
+        k = int(np.argmax(np.abs(t)))
+        where = f"{path} (t = {t[k]:g} s)"
+        raise ConfigError("trajectory.file", where, f"times within {MAX_WAYPOINT_TIME:g} s")
+    steps = np.diff(t)
+    tiny = (steps > 0) & (steps < MIN_WAYPOINT_STEP)  # out of order: the class says so
+    if np.any(tiny):
+        k = int(np.argmax(tiny))
+        raise ConfigError(
+            "trajectory.file",
+            f"{path} (t = {t[k]:.12g} then {t[k + 1]:.12g} s)",
+            f"increasing times, at least {MIN_WAYPOINT_STEP:g} s apart",
+        )
+    return data
 
 
 @dataclass(frozen=True)
@@ -109,15 +165,28 @@ class Waypoints(Trajectory):
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Waypoints:
-        """Reads ``t, x, y, z`` rows (header optional).
+        """Reads ``t, x, y, z`` rows (header optional), strictly.
+
+        The file must be a regular file of at most `MAX_CSV_BYTES` (a FIFO or a device such as
+        /dev/zero is refused before it is read); every field a plain decimal number (no
+        ``nan``, ``inf``, ``1_000`` or hex); times within `MAX_WAYPOINT_TIME` s, increasing by
+        at least `MIN_WAYPOINT_STEP` s; positions within `MAX_WAYPOINT_DISTANCE` m of the base.
 
         Raises:
-            ConfigError: For a missing or unreadable file, or rows that are not four numbers.
+            ConfigError: For a missing, unreadable, special or oversized file, or rows that are
+                not four such numbers.
         """
         data = read_csv_rows(
             path, 4, "rows of four numbers t, x, y, z", "at least two waypoint rows t, x, y, z"
         )
-        return cls(data[:, 0], data[:, 1:])
+        t, p = data[:, 0], data[:, 1:]
+        if np.abs(p).max() > MAX_WAYPOINT_DISTANCE:
+            raise ConfigError(
+                "trajectory.file",
+                f"{path} (a coordinate of {np.abs(p).max():g} m)",
+                f"positions in metres, within {MAX_WAYPOINT_DISTANCE:g} m of the base",
+            )
+        return cls(t, p)
 
     def platform(self, t):
         """p, p_dot, p_ddot (held at the end waypoints outside [t_0, t_N])."""

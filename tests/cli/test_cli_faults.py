@@ -1,4 +1,7 @@
-"""Faults a run must survive: two writers on one --out, kill -9 midway, reruns, divergence."""
+"""Faults a run must survive: two writers on one --out, kill -9 midway, reruns, divergence.
+
+The fault table (`FAULTS`) holds every fault of issue 21, one row each, run as a command.
+"""
 
 import json
 import os
@@ -6,6 +9,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -205,3 +210,721 @@ def test_a_second_sweep_into_a_running_sweeps_directory_is_refused(tmp_path):
     assert first.wait(timeout=300) == 0, first.stderr.read()
     with open(out / "results.csv") as f:
         assert len(f.readlines()) == 1 + 3  # the first sweep's three points, unmixed
+
+
+# --- the fault table: each fault of issue 21, one row, one real command ---------------------------
+
+BAD_INIT = """
+import delta_arc as da
+
+class Broken(da.Controller):
+    def __init__(self, model=None):
+        raise RuntimeError("no calibration file")
+
+    def compute(self, observation, dt):
+        return [0.0, 0.0, 0.0]
+"""
+EXITING = """
+import sys
+import delta_arc as da
+
+class Exiting(da.Controller):
+    def compute(self, observation, dt):
+        sys.exit(0)
+"""
+RAISING = """
+import delta_arc as da
+
+class Raising(da.Controller):
+    def compute(self, observation, dt):
+        raise ValueError("always")
+"""
+PRINTING = """
+import numpy as np
+import delta_arc as da
+
+class Printing(da.Controller):
+    def compute(self, observation, dt):
+        print("tau", observation.t, "x" * 4000)
+        return np.zeros(3)
+"""
+NO_DEFAULT = """
+from dataclasses import dataclass
+import numpy as np
+import delta_arc as da
+
+@dataclass(frozen=True)
+class Gains:
+    k: float
+
+class NeedsK(da.Controller):
+    Parameters = Gains
+
+    def __init__(self, model=None, k=1.0):
+        super().__init__(model)
+
+    def compute(self, observation, dt):
+        return np.zeros(3)
+"""
+META = """
+import numpy as np
+import delta_arc as da
+
+class Meta(da.Controller):
+    def __init__(self, model=None):
+        super().__init__(model)
+        self.info = {"variant": "distributed", "model_path": "/elsewhere/scene.xml"}
+
+    def compute(self, observation, dt):
+        return np.zeros(3)
+"""
+KERNEL_RAISING = """
+import numba
+import numpy as np
+import delta_arc as da
+
+@numba.njit(cache=True)
+def raising_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    if obs[0] > 0.002:
+        raise ValueError("kernel gave up")
+    for i in range(3):
+        tau[i] = grav[i]
+
+class KernelRaising(da.KernelController):
+    kernel = raising_step
+"""
+STUCK = """
+import numba
+import delta_arc as da
+
+@numba.njit(cache=True)
+def stuck_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    while obs[0] > 0.5:  # never returns once t passes 0.5 s
+        state[0] += 1.0
+    for i in range(3):  # the sliding-mode example's law until then
+        r, r_dot = obs[1 + i] - obs[7 + i], obs[4 + i] - obs[10 + i]
+        tau[i] = grav[i] - 12.0 * min(1.0, max(-1.0, (r_dot + 5.0 * r) / 0.2))
+        for j in range(3):
+            rj, rj_dot = obs[1 + j] - obs[7 + j], obs[4 + j] - obs[10 + j]
+            acc, vel = obs[13 + j] - 5.0 * rj_dot, obs[10 + j] - 5.0 * rj
+            tau[i] += mass[i, j] * acc + cor[i, j] * vel
+
+class Stuck(da.KernelController):
+    kernel = stuck_step
+
+    def initial_state(self):
+        import numpy as np
+        return np.zeros(1)
+"""
+SIDE_EFFECT = """
+from pathlib import Path
+import numpy as np
+import delta_arc as da
+
+Path(__file__).with_name("IMPORTED").write_text("the scenario's code ran")
+
+class Marked(da.Controller):
+    def compute(self, observation, dt):
+        return np.zeros(3)
+"""
+
+
+@dataclass
+class Fault:
+    """One row: the command (``{tmp}`` is the row's directory), its exit status, the line."""
+
+    name: str
+    argv: list[str]
+    status: int
+    says: str
+    files: dict[str, str] = field(default_factory=dict)  # written into {tmp} first
+    env: dict[str, str] = field(default_factory=dict)
+    shell: str | None = None  # run through bash: {cli} is the command line
+    check: Callable[[Path], None] | None = None  # more to assert on {tmp}
+    setup: Callable[[Path], None] | None = None
+    send: int | None = None  # a signal sent once {tmp}/out's log stream has rows
+
+
+def controller(kind: str) -> list[str]:
+    return ["--set", f"controller.kind={kind}", "--set", "run.plant=mujoco-lumped"]
+
+
+QUICK = [*SHORT, "--no-rrd", "--no-figures", "--quiet"]
+
+
+def untouched(name: str, content: str) -> Callable[[Path], None]:
+    def check(tmp: Path) -> None:
+        assert (tmp / name).read_text() == content
+
+    return check
+
+
+def run_with_log(diverged_by: str) -> Callable[[Path], None]:
+    def check(tmp: Path) -> None:
+        summary = json.loads((tmp / "out" / "summary.json").read_text())
+        assert summary["diverged"] and diverged_by in summary["divergence_reason"]
+        RunLog.load(tmp / "out")  # the log is there, readable
+        assert beside(tmp / "out") == []
+
+    return check
+
+
+def make_fifo(tmp: Path) -> None:
+    os.mkfifo(tmp / "path.csv")
+
+
+def partial_rrd(tmp: Path) -> None:
+    out = tmp / "out"
+    assert RunLog.load(out).size == 400  # the log is whole (the compiled kernel, 440 kB, fits)
+    assert json.loads((out / "summary.json").read_text())["output_errors"]
+    assert not (out / "run.rrd").exists() and (out / "run.rrd.partial").is_file()
+
+
+def replay_log(tmp: Path, *, backward: bool = False, nan: bool = False) -> None:
+    """A short log of the lumped robot at rest, its time running backward or a pose NaN."""
+    import mujoco
+
+    from delta_arc.robot import mjcf
+
+    model = mujoco.MjModel.from_xml_path(str(mjcf.model_path("lumped")))
+    log = RunLog.allocate(20, model.nq, {"variant": "lumped", "plant": "mujoco-lumped"})
+    log.size = 20
+    log.arrays["t"][:] = np.arange(20) * 0.01
+    log.arrays["qpos"][:] = model.qpos0
+    for name in ("delta", "delta_d", "platform_pos", "platform_pos_d", "tau"):
+        log.arrays[name][:] = 0.0
+    if backward:
+        log.arrays["t"][10] = 0.05
+    if nan:
+        log.arrays["qpos"][12] = np.nan
+    (tmp / "run").mkdir()
+    log.save(tmp / "run" / "log.npz")
+
+
+def committed_partial_run(tmp: Path) -> None:
+    summary = json.loads((tmp / "out" / "summary.json").read_text())
+    assert summary["interrupted"] and 0 < RunLog.load(tmp / "out").size < 120000
+    assert beside(tmp / "out") == []  # no temporary directory left
+
+
+def stream_kept(tmp: Path) -> None:
+    assert not (tmp / "out").exists()
+    (kept,) = [name for name in beside(tmp / "out") if ".tmp-" in name]
+    assert RunLog.load(tmp / kept).size > 0  # the stream, readable
+
+
+def nothing_imported(tmp: Path) -> None:
+    assert not (tmp / "IMPORTED").exists()
+
+
+FAULTS = [
+    # --- hangs ---
+    Fault(
+        "absurd step count asks first",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            "--set",
+            "run.physics_dt=1e-9",
+            "--set",
+            "run.control_rate_hz=4000",
+        ],
+        2,
+        "physics steps",
+    ),  # fmt: skip
+    Fault(
+        "trajectory file is a device",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK,
+            "--set",
+            "trajectory.kind=waypoints",
+            "--set",
+            "trajectory.file=/dev/zero",
+        ],
+        2,
+        "a regular CSV file",
+    ),  # fmt: skip
+    Fault(
+        "trajectory file is a FIFO",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK,
+            "--set",
+            "trajectory.kind=waypoints",
+            "--set",
+            "trajectory.file={tmp}/path.csv",
+        ],
+        2,
+        "a regular CSV file",
+        setup=make_fifo,
+    ),  # fmt: skip
+    Fault(
+        "rrd past ulimit -f fails fast",
+        [],
+        1,
+        "ulimit -f",
+        shell="ulimit -f 900; {cli} simulate --out {tmp}/out --no-figures --quiet "
+        "--set run.duration=0.1 --set run.physics_dt=0.00025 --no-video",
+        check=partial_rrd,
+    ),  # fmt: skip
+    Fault(
+        "a kernel stuck in a loop ignores Ctrl-C",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK[4:],
+            "--set",
+            "run.duration=2",
+            *controller("{tmp}/stuck.py:Stuck"),
+        ],
+        130,
+        "did not return",
+        files={"stuck.py": STUCK},
+        send=signal.SIGINT,
+        check=stream_kept,
+    ),  # fmt: skip
+    # --- lost or corrupted data ---
+    Fault(
+        "SIGTERM is handled like Ctrl-C",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            "--no-video",
+            "--no-figures",
+            "--quiet",
+            "--set",
+            "run.duration=30",
+            "--set",
+            "trajectory.descent=0",
+        ],
+        143,
+        "interrupted",
+        send=signal.SIGTERM,
+        check=committed_partial_run,
+    ),  # fmt: skip
+    Fault(
+        "SIGHUP is handled like Ctrl-C",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            "--no-video",
+            "--no-figures",
+            "--quiet",
+            "--set",
+            "run.duration=30",
+            "--set",
+            "trajectory.descent=0",
+        ],
+        129,
+        "interrupted",
+        send=signal.SIGHUP,
+        check=committed_partial_run,
+    ),  # fmt: skip
+    Fault(
+        "--overwrite of the working directory",
+        [],
+        2,
+        "working directory",
+        files={"notes.txt": "mine"},
+        shell="cd {tmp} && {cli} simulate --out . --overwrite " + " ".join(QUICK),
+        check=untouched("notes.txt", "mine"),
+    ),  # fmt: skip
+    Fault(
+        "--overwrite of a directory that holds no run",
+        ["simulate", "--out", "{tmp}/d", "--overwrite", *QUICK],
+        2,
+        "no delta-arc run wrote",
+        files={"d/thesis.tex": "x"},
+        check=untouched("d/thesis.tex", "x"),
+    ),  # fmt: skip
+    Fault(
+        "controller calls sys.exit(0)",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/exiting.py:Exiting")],
+        3,
+        "sys.exit(0)",
+        files={"exiting.py": EXITING},
+        check=run_with_log("sys.exit"),
+    ),  # fmt: skip
+    Fault(
+        "controller raises in every compute",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/raising.py:Raising")],
+        3,
+        "ValueError: always",
+        files={"raising.py": RAISING},
+        check=run_with_log("always"),
+    ),  # fmt: skip
+    Fault(
+        "controller kernel raises",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/kraising.py:KernelRaising")],
+        3,
+        "kernel gave up",
+        files={"kraising.py": KERNEL_RAISING},
+        check=run_with_log("kernel gave up"),
+    ),  # fmt: skip
+    # --- untranslated failures ---
+    Fault(
+        "controller raises in __init__",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/broken.py:Broken")],
+        2,
+        "no calibration file",
+        files={"broken.py": BAD_INIT},
+    ),  # fmt: skip
+    Fault(
+        "negative seed",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "run.seed=-1"],
+        2,
+        "run.seed",
+    ),  # fmt: skip
+    Fault(
+        "MUJOCO_GL=bogus with --no-video",
+        ["simulate", "--out", "{tmp}/out", *QUICK],
+        2,
+        "MUJOCO_GL",
+        env={"MUJOCO_GL": "bogus"},
+    ),  # fmt: skip
+    Fault(
+        "stderr closed", [], 2, "", shell="{cli} simulate --out {tmp}/out --set run.seed=-1 2>&-"
+    ),  # fmt: skip
+    Fault(
+        "stdout closed",
+        [],
+        0,
+        "",
+        shell="{cli} simulate --out {tmp}/out " + " ".join(QUICK) + " >&-",
+        check=lambda tmp: RunLog.load(tmp / "out"),
+    ),  # fmt: skip
+    Fault(
+        "printing controller into a closed pipe",
+        [],
+        141,
+        "broken pipe",
+        files={"printing.py": PRINTING},
+        shell="set -o pipefail; {cli} simulate --out {tmp}/out "
+        + " ".join(QUICK)
+        + " --set controller.kind={tmp}/printing.py:Printing | head -c 1 >/dev/null",
+    ),
+    Fault(
+        "waypoint times of 1e300",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK,
+            "--set",
+            "trajectory.kind=waypoints",
+            "--set",
+            "trajectory.file={tmp}/w.csv",
+        ],
+        2,
+        "times within",
+        files={"w.csv": "0,0,0,-0.4\n1e300,0,0,-0.4\n"},
+    ),  # fmt: skip
+    Fault(
+        "waypoint steps of 1e-300",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK,
+            "--set",
+            "trajectory.kind=waypoints",
+            "--set",
+            "trajectory.file={tmp}/w.csv",
+        ],
+        2,
+        "apart",
+        files={"w.csv": "0,0,0,-0.4\n1e-300,0,0,-0.4\n1,0,0,-0.4\n"},
+    ),  # fmt: skip
+    # --- accepted without a word ---
+    Fault(
+        "velocity cutoff with measured rates",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "sensing.velocity_cutoff_hz=100"],
+        2,
+        "no effect",
+    ),  # fmt: skip
+    Fault(
+        "delay longer than the run",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "sensing.delay_ticks=500"],
+        2,
+        "never see a measurement",
+    ),  # fmt: skip
+    Fault(
+        "Parameters field without a default",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/needs_k.py:NeedsK")],
+        2,
+        "give k a default",
+        files={"needs_k.py": NO_DEFAULT},
+    ),  # fmt: skip
+    Fault(
+        "scipy would raise ode_rtol",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK,
+            "--set",
+            "run.plant=ode",
+            "--set",
+            "run.ode_rtol=1e-300",
+        ],
+        2,
+        "scipy raises",
+    ),
+    Fault(
+        "CSV field with an underscore",
+        [
+            "simulate",
+            "--out",
+            "{tmp}/out",
+            *QUICK,
+            "--set",
+            "trajectory.kind=waypoints",
+            "--set",
+            "trajectory.file={tmp}/w.csv",
+        ],
+        2,
+        "plain decimals",
+        files={"w.csv": "0,0,0,-0.4\n1_0,0,0,-0.4\n"},
+    ),  # fmt: skip
+    Fault(
+        "controller info over the run's metadata",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/meta.py:Meta")],
+        2,
+        "model_path, variant",
+        files={"meta.py": META},
+    ),  # fmt: skip
+    Fault(
+        "render a log whose time runs backward",
+        ["render", "{tmp}/run", "--fps", "10"],
+        2,
+        "times that increase",
+        setup=lambda tmp: replay_log(tmp, backward=True),
+        check=lambda tmp: (
+            None if not (tmp / "run" / "video.mp4").exists() else pytest.fail("a video was written")
+        ),
+    ),  # fmt: skip
+    Fault(
+        "render a log with a NaN pose",
+        ["render", "{tmp}/run", "--fps", "10"],
+        2,
+        "not finite at row 12",
+        setup=lambda tmp: replay_log(tmp, nan=True),
+    ),  # fmt: skip
+    Fault(
+        "--viewer without a display",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--viewer"],
+        2,
+        "xvfb-run",
+        env={"DISPLAY": "", "WAYLAND_DISPLAY": ""},
+        check=lambda tmp: None if not beside(tmp / "out") else pytest.fail("left behind"),
+    ),
+    Fault(
+        "view without a display",
+        ["view", "{tmp}/run"],
+        2,
+        "xvfb-run",
+        env={"DISPLAY": "", "WAYLAND_DISPLAY": ""},
+        setup=replay_log,
+    ),  # fmt: skip
+    # --- security ---
+    Fault(
+        "scenario code runs only after the --out check",
+        ["simulate", "--out", "{tmp}/full", *QUICK, *controller("{tmp}/marked.py:Marked")],
+        2,
+        "not empty",
+        files={"marked.py": SIDE_EFFECT, "full/keep.txt": "x"},
+        check=nothing_imported,
+    ),  # fmt: skip
+]
+
+
+def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProcess:
+    """Runs command, sends signum once its log stream has rows, and waits (at most 60 s)."""
+    proc = subprocess.Popen(command, cwd=tmp, env=env, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and proc.poll() is None:
+        if any(p.stat().st_size >= 8 * 200 for p in tmp.glob(".out.tmp-*/log.stream/t.f8")):
+            break
+        time.sleep(0.05)
+    time.sleep(1.0)  # into the run (or into the stuck kernel)
+    proc.send_signal(signum)
+    try:
+        out, err = proc.communicate(timeout=60)  # no hang: the watchdog's grace is 3 s
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail(f"still running 60 s after {signal.Signals(signum).name}")
+    return subprocess.CompletedProcess(command, proc.returncode, out, err)
+
+
+@pytest.mark.parametrize("fault", FAULTS, ids=[f.name for f in FAULTS])
+def test_fault(fault: Fault, tmp_path):
+    for name, text in fault.files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    if fault.setup is not None:
+        fault.setup(tmp_path)
+    env = {**ENV, **fault.env}
+    if fault.shell is not None:
+        cli = " ".join(CLI)
+        command = ["bash", "-c", fault.shell.format(tmp=tmp_path, cli=cli)]
+    else:
+        command = [*CLI, *(a.format(tmp=tmp_path) for a in fault.argv)]
+    if fault.send is None:
+        done = subprocess.run(
+            command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240,
+            stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+    else:
+        done = signalled(command, tmp_path, env, fault.send)
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == fault.status, done.stderr
+    assert "Traceback" not in done.stderr and "a bug" not in done.stderr, done.stderr
+    if fault.says:
+        problems = [line for line in lines if "error" in line or "interrupted" in line]
+        assert len(problems) == 1 and fault.says in problems[0], lines
+        assert "--set" in problems[0] or ";" in problems[0] or "(" in problems[0]  # a hint
+    if fault.check is not None:
+        fault.check(tmp_path)
+
+
+# --- the fault table through the API: what no single command shows ------------------------------
+
+
+DASK_PROBE = """
+import json, sys, urllib.request
+import distributed, psutil
+from delta_arc.studies import sweep
+
+if __name__ == "__main__":
+    cluster, client = sweep.dask_client(None, 1)
+    assert client.submit(sum, [1, 2]).result() == 3
+    procs = [psutil.Process()] + psutil.Process().children(recursive=True)
+    ports = [c.laddr for p in procs for c in p.net_connections("inet") if c.status == "LISTEN"]
+    served = []
+    for ip, port in ports:
+        try:
+            with urllib.request.urlopen(f"http://{ip}:{port}/json/identity.json", timeout=2) as r:
+                served.append(r.read().decode()[:80])
+        except Exception:
+            pass
+    try:
+        distributed.Client(cluster.scheduler_address, timeout="3s").close()
+        foreign = "connected"
+    except Exception as exc:
+        foreign = type(exc).__name__
+    hosts = sorted({ip for ip, _ in ports})
+    print(json.dumps({"address": cluster.scheduler_address, "hosts": hosts,
+                      "identity": served, "foreign": foreign}))
+    client.close()
+    cluster.close()
+"""
+
+
+def dask_is_private(tmp: Path) -> None:
+    (tmp / "probe.py").write_text(DASK_PROBE)
+    done = subprocess.run([sys.executable, "probe.py"], cwd=tmp, env=ENV, capture_output=True,
+                          text=True, timeout=240)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout.splitlines()[-1])
+    assert found["address"].startswith("tls://127.0.0.1:")  # TLS, loopback
+    assert found["hosts"] == ["127.0.0.1"]  # nothing listens beyond loopback
+    assert found["identity"] == []  # no HTTP endpoint names the scheduler (no dashboard)
+    assert found["foreign"] != "connected"  # a client without this run's certificate is refused
+
+
+def caches_are_private(tmp: Path) -> None:
+    from delta_arc import _cache
+
+    env = {"XDG_CACHE_HOME": "relative/cache", "HOME": str(tmp / "home")}
+    with pytest.MonkeyPatch.context() as mp:
+        for key, value in env.items():
+            mp.setenv(key, value)
+        mp.chdir(tmp)
+        made = _cache.user_cache_dir("numba")
+        assert made == tmp / "home" / ".cache" / "delta_arc" / "numba"  # relative XDG ignored
+        assert not (tmp / "relative").exists()
+        for d in (made, made.parent):
+            assert d.stat().st_mode & 0o777 == 0o700
+        made.chmod(0o777)  # planted by another user's process, say
+        with pytest.raises(_cache.CacheError, match="writable by others"):
+            _cache.user_cache_dir("numba")
+        from delta_arc import _jit
+        from delta_arc.sim.sensing import sense
+
+        # A kernel the package directory cannot hold is refused, not cached in $TMPDIR.
+        fn = sense.py_func
+        with pytest.raises(_cache.CacheError, match="writable by others"):
+            _jit._UserWideLocator.from_function(fn, fn.__code__.co_filename)
+        (tmp / "ro").mkdir(mode=0o500)
+        mp.setenv("HOME", str(tmp / "ro"))
+        if os.geteuid() != 0:  # root writes anywhere
+            with pytest.raises(_cache.CacheError, match="XDG_CACHE_HOME"):
+                _cache.user_cache_dir("models")
+
+
+def cached_model_is_checked(tmp: Path) -> None:
+    from delta_arc.robot import mjcf
+    from delta_arc.robot.geometry import DeltaGeometry
+
+    geometry = DeltaGeometry(la=0.21)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("XDG_CACHE_HOME", str(tmp / "cache"))
+        first = mjcf.generated_models_dir(geometry)
+        robot = first / "delta.xml"
+        text = robot.read_text()
+        robot.write_text(text.replace('gravity="0 0 -9.8"', 'gravity="0 0 0"', 1))
+        again = mjcf.generated_models_dir(geometry)
+        assert (again / "delta.xml").read_text() == text  # regenerated, not used as edited
+
+
+def full_disk_keeps_the_previous_run(tmp: Path) -> None:
+    import errno
+
+    from delta_arc.errors import OutputError
+    from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
+    from delta_arc.sim import scenario as sc
+
+    out = tmp / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"previous": true}')
+    real = Path.write_text
+
+    def full(self, *args, **kwargs):
+        if self.name == "summary.json" and ".tmp-" in str(self.parent):
+            real(self, "")  # the 0-byte summary a full disk leaves
+            raise OSError(errno.ENOSPC, "No space left on device", str(self))
+        return real(self, *args, **kwargs)
+
+    s = sc.load("paper").with_overrides({"run.duration": 0.01, "run.physics_dt": 0.00025})
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Path, "write_text", full)
+        with pytest.raises(OutputError, match="No space left on device") as info:
+            simulate_to_directory(s, out, Outputs(figures=False, rrd=False), overwrite=True)
+    assert "\n" not in str(info.value)
+    assert (out / "summary.json").read_text() == '{"previous": true}'  # not replaced
+    (kept,) = beside(out)
+    assert RunLog.load(tmp / kept).size == 40  # the new run's log, kept beside
+
+
+API_FAULTS = {
+    "local Dask cluster: loopback, TLS, no dashboard": dask_is_private,
+    "caches: private 0700, relative XDG ignored, no shared fallback": caches_are_private,
+    "an edited cached model is regenerated": cached_model_is_checked,
+    "a full disk keeps the previous run and the new log": full_disk_keeps_the_previous_run,
+}
+
+
+@pytest.mark.parametrize("check", list(API_FAULTS.values()), ids=list(API_FAULTS))
+def test_fault_through_the_api(check, tmp_path):
+    check(tmp_path)

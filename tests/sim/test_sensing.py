@@ -1,7 +1,5 @@
-"""The sensing stage: ideal by default (bit for bit), each effect as specified, both loops alike."""
+"""The sensing stage: ideal by default (the stored log; both loops alike), each effect as set."""
 
-import hashlib
-import json
 import math
 from pathlib import Path
 
@@ -14,13 +12,15 @@ from delta_arc.sim import runner
 from delta_arc.sim import scenario as sc
 from delta_arc.sim.sensing import Sensing, sense
 
-GOLDEN = Path(__file__).parent / "data" / "ideal_loop_main_c906c3f.json"
+GOLDEN = Path(__file__).parent / "data" / "paper_lumped_400_ticks.npz"
+GOLDEN_RTOL = 1e-7  # of a channel's largest magnitude (see the golden-log test)
+GOLDEN_ATOL = 1e-11  # in the channel's units, for channels near zero (loop_closure_error)
 DT = 1 / 4000
 
 
 def paper(**overrides):
     # The closed-form nominal model, whose kernel both loops run (bit for bit), and the model of
-    # the stored main-branch hashes (commit c906c3f: the paper scenario's default then).
+    # the stored golden log (commit c906c3f: the paper scenario's default then).
     return sc.load("paper").with_overrides({"controller.nominal_model": "lumped", **overrides})
 
 
@@ -35,22 +35,44 @@ def measure_sequence(settings: sc.SensingSettings, delta, rate, noise=None):
 # --- the default is today's ideal loop -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("loop", ["compiled", "python"])
-def test_default_scenario_log_is_bit_for_bit_the_main_branch_log(loop):
-    # Hashes of the first 400 ticks of the paper scenario's log written by the main branch before
-    # the sensing and actuation stages existed (commit c906c3f; scripts in the issue 15 report).
-    # Bit for bit holds for the MuJoCo the hashes were recorded with (pyproject pins its minor
-    # version); another one steps differently in the last bits, and this test says so.
-    golden = json.loads(GOLDEN.read_text())
-    log = runner.run(paper(**{"run.duration": 0.1, "run.loop": loop})).log
-    assert log.size == golden["ticks"]
-    versions = f"recorded with mujoco {golden['mujoco']}, running {mujoco.__version__}"
-    for name, digest in golden["loops"][loop].items():
-        data = np.ascontiguousarray(log[name], "<f8").tobytes()
-        assert hashlib.sha256(data).hexdigest() == digest, f"{name} ({versions})"
-    np.testing.assert_array_equal(log["delta_meas"], log["delta"])
-    np.testing.assert_array_equal(log["delta_dot_meas"], log["delta_dot"])
-    np.testing.assert_array_equal(log["tau_applied"], log["tau"])
+def test_default_scenario_log_is_the_stored_log_within_rounding_and_both_loops_bit_for_bit():
+    # The stored log: the first 400 ticks of the paper scenario (closed-form nominal model), the
+    # run the main branch hashed at c906c3f, written by `python scripts/golden_log.py --write`.
+    # Bit for bit holds only on one machine: another CPU (MuJoCo's SIMD paths) or another MuJoCo
+    # steps differently in the last bits, which the stiff loop closures amplify. Measured by
+    # `python scripts/golden_log.py` against the stored log: NUMBA_CPU_NAME=generic 0 in every
+    # channel; MuJoCo 4.1.0 at most 7.0e-9 N m in tau, 1.1e-10 rad/s in delta_dot, 3.3e-14 rad in
+    # delta, 6.8e-14 m in loop_closure_error (2.8e-10 of a channel's largest magnitude at most).
+    # The tolerance, GOLDEN_RTOL of the magnitude plus GOLDEN_ATOL, is over 100 x that and still
+    # far below anything physical (an encoder count at 2^17 counts/rev is 4.8e-5 rad).
+    with np.load(GOLDEN) as stored:
+        golden = {name: stored[name] for name in stored.files if name != "recorded_on"}
+        recorded_on = str(stored["recorded_on"])
+    compiled, python = (
+        runner.run(paper(**{"run.duration": 0.1, "run.loop": loop})).log
+        for loop in ("compiled", "python")
+    )
+    assert compiled.size == python.size == 400
+    where = f"stored on {recorded_on}, running mujoco {mujoco.__version__}"
+    for name, expected in golden.items():
+        np.testing.assert_array_equal(compiled[name], python[name], err_msg=name)
+        scale = float(np.abs(expected).max())
+        np.testing.assert_allclose(
+            compiled[name], expected, rtol=0, atol=GOLDEN_RTOL * scale + GOLDEN_ATOL,
+            err_msg=f"{name} ({where})",
+        )  # fmt: skip
+    for log in (compiled, python):
+        np.testing.assert_array_equal(log["delta_meas"], log["delta"])
+        np.testing.assert_array_equal(log["delta_dot_meas"], log["delta_dot"])
+        np.testing.assert_array_equal(log["tau_applied"], log["tau"])
+
+
+def test_the_golden_tolerance_sees_a_change_the_size_of_a_physical_effect():
+    # The tolerance is no blanket: a 1 % change of one bound (dm 0.8 -> 0.808) breaks it.
+    with np.load(GOLDEN) as stored:
+        tau = stored["tau"]
+    log = runner.run(paper(**{"run.duration": 0.1, "uncertainty.dm": 0.808})).log
+    assert np.abs(log["tau"] - tau).max() > GOLDEN_RTOL * np.abs(tau).max() + GOLDEN_ATOL
 
 
 def test_ideal_sensor_passes_the_state_through_unchanged():
@@ -199,4 +221,5 @@ def test_rate_filter_cutoff_at_or_above_nyquist_is_refused_before_the_run():
                 "sensing.velocity_cutoff_hz": 500.0,
             }
         )
-    paper(**{"run.control_rate_hz": 1000.0, "sensing.velocity_cutoff_hz": 900.0})  # unused: ok
+    with pytest.raises(ConfigError, match=r"velocity_cutoff_hz.*no effect.*'filtered'"):
+        paper(**{"run.control_rate_hz": 1000.0, "sensing.velocity_cutoff_hz": 900.0})  # unused
