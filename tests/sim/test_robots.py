@@ -135,15 +135,14 @@ def test_an_observation_of_the_wrong_size_is_refused_by_a_python_step():
 
 
 def test_the_examples_sliding_mode_runs_on_the_five_bar_in_the_compiled_loop():
-    import importlib.util
     from pathlib import Path
 
+    from delta_arc.control import controller_class
+
     path = Path(__file__).resolve().parents[2] / "examples" / "sliding_mode.py"
-    spec = importlib.util.spec_from_file_location("sliding_mode_example", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    sliding_mode = controller_class(f"{path}:SlidingMode")
     scenario = five_bar()
-    controller = module.SlidingMode(runner.build_nominal(scenario), lam=20.0, k=0.02, phi=0.5)
+    controller = sliding_mode(runner.build_nominal(scenario), lam=20.0, k=0.02, phi=0.5)
     s = da.run(scenario, controller=controller).summary
     assert s["loop"] == "compiled" and not s["diverged"], s["divergence_reason"]
     assert s["max_joint_error_rad_after_1s"] < 1e-3

@@ -107,7 +107,7 @@ def test_user_file_loads_and_unknown_names_are_refused(tmp_path):
     s = sc.load(path)
     assert s.name == "mine" and s.run.duration == 2.5 and s.controller.kind == "pd"
     assert s.uncertainty.dm == 0.8  # defaults fill the rest
-    with pytest.raises(UnknownNameError, match="valid: paper"):
+    with pytest.raises(UnknownNameError, match="valid: five_bar, paper, stewart"):
         sc.load("no_such_scenario")
     bad = tmp_path / "bad.toml"
     bad.write_text("[run\nduration = 1")
