@@ -20,6 +20,10 @@ _ = (
     _.data_address,
     _.offsamples,  # MuJoCo model.vis.quality field, set for the fast render quality
     _.fixedcamid,  # MuJoCo MjvCamera field, set to look through a scene camera
+    _.distance,  # MjvCamera fields, set to aim the free camera (delta-arc interact)
+    _.azimuth,
+    _.elevation,
+    _.no_callback_left,  # an autouse pytest fixture (tests/sim/test_callback.py)
     _.varpi,  # a field of the Theorem 1 result (analysis.UltimateBound), read by users
     _.ParametersNotADataclass,  # tests/test_docs_facts.py names it in a string (module:Class)
     # Layout tables that document the compiled plant's offsets beside the F_/I_ constants.

@@ -93,7 +93,7 @@ class DeltaArcTrackEnv(gymnasium.Env):
         self.initial_delta_std = v.non_negative("initial_delta_std", initial_delta_std)
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.scenario = sc.with_overrides(overrides) if overrides else sc
-        self.action_kind, self.period, self.keep_log = action, action_period_ticks, keep_log
+        self.period, self.keep_log = action_period_ticks, keep_log
         geometry = self.scenario.robot()
         robot = self.scenario.mechanism()  # None: the Delta
         self.n = 3 if robot is None else int(robot.n_actuated)

@@ -49,11 +49,8 @@ STATE_FIELDS = ("last_step", "ticks", "status", "status_time", "status_value", "
 LAST_STEP, TICKS, STATUS, STATUS_TIME, STATUS_VALUE, ERROR, T_CONTROL = range(7)
 #: The held torque (n entries) starts here, then the controller's signals.
 HELD = len(STATE_FIELDS)
-#: Layout of the float settings.
-SETTING_FIELDS = (
-    "physics_dt", "substeps", "control_dt", "torque_limit", "max_torque", "max_joint_speed",
-    "max_loop_closure_error", "mass0", "inertia0_x", "inertia0_y", "inertia0_z",
-)  # fmt: skip
+#: The float settings, in this order: physics_dt, substeps, control_dt, torque_limit, max_torque,
+#: max_joint_speed, max_loop_closure_error, mass0, inertia0 (3).
 #: The integer settings: n, the platform body, the number of loops, then n qpos addresses, n dof
 #: addresses, n actuators, the loops' rod-end sites and their anchor sites.
 INT_HEAD = 3
@@ -370,6 +367,7 @@ class ControlCallback:
         self._reference()
         self._compiled = self._compiled_form()
         self._previous: Any = None
+        self._bound: dict[str, np.ndarray] = {}
         self.reset(plant_state=False)
 
     @classmethod
@@ -536,6 +534,7 @@ class ControlCallback:
             return
         _SLOT[0] = 0
         mujoco.set_mjcb_control(self._previous)
+        self._bound.clear()  # the slot no longer points at these arrays
         self._previous = None
         _ACTIVE.clear()
 
@@ -609,7 +608,7 @@ class ControlCallback:
         model_form = model.compiled() if model is not None else None
         if model_form is None:
             model_form = CompiledNominal(cl.zero_terms, np.zeros(1), np.zeros(1, np.int64))
-        self._form, self._model_form = form, model_form
+        self._form = form
         self._c_params = np.array(form.params, dtype=np.float64)
         self._nom_f = np.array(model_form.fparams, dtype=np.float64)
         self._nom_i = np.array(model_form.iparams, dtype=np.int64)

@@ -91,7 +91,7 @@ def test_a_push_through_xfrc_applied_is_corrected_by_the_controller():
     labels = [scene.geoms[k].label for k in range(scene.ngeom)]
     assert any(label.startswith("t 3.00 s  |r|") for label in labels)
     assert scene.ngeom > 200  # the reference path's segments
-    assert handles[0].closed
+    assert handles[0].closed and handles[0].syncs == session.frames
     assert mujoco.get_mjcb_control() is None  # the callback is uninstalled
 
 
