@@ -1,28 +1,42 @@
-"""Compiled kernels: the ``kernel`` decorator and a disk cache that notices edits in any file.
+"""Compiled kernels: ``kernel``, a disk cache that notices edits, and `compose` for composed ones.
 
 Every compiled function of delta_arc is declared with `kernel` (numba ``njit`` with
 ``cache=True``) in the module of the Python class it speeds up. numba keys a cached function on
 its own file only: a caller in one file that inlines a callee from another would keep loading a
 stale machine code after the callee's file changed. This module registers a cache locator for
 the package's functions whose source stamp is a digest of *every* Python file of the package,
-plus the files of the compiled functions a composed kernel captures (the runner builds its
-loop as a closure over the controller's and the nominal model's kernels, which may be the
-user's). Any edit therefore recompiles what depends on it (tests/test_jit.py edits a copy of a
-kernel and checks the change is picked up).
+plus the files of the compiled functions a kernel calls. Any edit therefore recompiles what
+depends on it (tests/test_jit.py edits a copy of a kernel and checks the change is picked up).
+
+A kernel composed at run time (the runner's block of ticks over the controller's ``step`` and
+the nominal model's ``terms``, built-in or the user's) is a closure over other kernels, and numba
+cannot cache a closure across processes: it keys the cache on the pickled closure cells, and a
+pickled dispatcher carries a fresh id in every process, so each process compiled it again and
+added one more cache file. `compose` turns such a closure into a small generated module, named
+by a digest of what it composes, whose globals are the closure's kernels: numba's own cache then
+loads it in every later process (see `compose`).
 
 Cache files go to ``__pycache__`` beside the source when it is writable, else to a per-user
 directory (``$XDG_CACHE_HOME/delta_arc/numba`` or ``~/.cache/delta_arc/numba``), else the
-temporary directory.
+temporary directory; composed modules and their cache files to ``composed/`` in the per-user
+directory (or in ``$NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.util
+import inspect
 import os
+import re
+import sys
 import tempfile
+import textwrap
+import time
 from collections.abc import Callable
 from pathlib import Path
+from types import CodeType, ModuleType
 from typing import Any
 
 from numba import njit
@@ -30,6 +44,11 @@ from numba.core import caching, config
 from numba.core.registry import CPUDispatcher
 
 PACKAGE_DIR = Path(__file__).resolve().parent
+
+#: The most composed kernels kept on disk; the least recently used beyond it are pruned.
+MAX_COMPOSED = 32
+#: A composed kernel used this recently is never pruned (another process may be running it) [s].
+PRUNE_GRACE_S = 3600.0
 
 
 @functools.cache
@@ -51,12 +70,114 @@ def _digest_of(paths: list[Path]) -> str:
 
 
 def package_sources() -> list[Path]:
-    """Every Python file of the package (what a package kernel's cache depends on)."""
+    """Every Python file of the package."""
     return sorted(PACKAGE_DIR.rglob("*.py"))
 
 
-def _captured_files(py_func: Any) -> list[Path]:
-    """Source files of the compiled functions a closure captures (recursively)."""
+_BLOCKS = (b"if", b"try", b"else", b"elif", b"except", b"finally", b"with")
+
+
+def _module_imports(text: bytes) -> list[tuple[str, list[str]]]:
+    """``(module, names)`` of the import statements run at a module's import (not in a function).
+
+    A line scan, not a parse (a parse of the package costs a few tenths of a second): an import
+    counts at the top level or in a top-level ``if`` / ``try`` / ``with`` block, except
+    ``if TYPE_CHECKING:``.
+    """
+    found: list[tuple[str, list[str]]] = []
+    lines = text.splitlines()
+    top = b""
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        i += 1
+        stripped = line.strip()
+        if not stripped or stripped.startswith(b"#"):
+            continue
+        if not line[:1].isspace():
+            top = stripped.split(b" ", 1)[0].rstrip(b":")
+            if stripped.startswith(b"if TYPE_CHECKING"):  # for type checkers only: never runs
+                top = b""
+        elif top not in _BLOCKS:
+            continue
+        words = stripped.split(b"#", 1)[0].split()
+        if len(words) >= 4 and words[0] == b"from" and words[2] == b"import":
+            rest = b" ".join(words[3:])
+            if rest.startswith(b"(") and b")" not in rest:
+                while i < len(lines) and b")" not in rest:
+                    rest += b" " + lines[i].split(b"#", 1)[0]
+                    i += 1
+            names = re.findall(rb"\w+", rest.replace(b" as ", b" "))
+            found.append((words[1].decode(), [n.decode() for n in names]))
+        elif len(words) >= 2 and words[0] == b"import":
+            for name in b" ".join(words[1:]).split(b","):
+                found.append((name.split()[0].decode(), []))
+    return found
+
+
+@functools.cache
+def _imported_files(path: Path, mtime_ns: int, size: int) -> tuple[Path, ...]:
+    """The package's files a package file imports, with the ``__init__`` of their packages."""
+    found: list[Path] = []
+
+    def add(module: str) -> None:
+        parts = module.split(".")
+        if parts[0] != PACKAGE_DIR.name:
+            return
+        for depth in range(1, len(parts)):  # the packages it passes through
+            found.append(PACKAGE_DIR.joinpath(*parts[1:depth], "__init__.py"))
+        base = PACKAGE_DIR.joinpath(*parts[1:])
+        found.extend((base.with_suffix(".py"), base / "__init__.py"))
+
+    for module, names in _module_imports(path.read_bytes()):
+        if module.startswith("."):  # relative: from the file's own package
+            level = len(module) - len(module.lstrip("."))
+            anchor = path.parent.relative_to(PACKAGE_DIR.parent).parts
+            module = ".".join([*anchor[: len(anchor) - level + 1], module.lstrip(".")])
+        module = module.rstrip(".")
+        add(module)
+        for name in names:  # a name may be a submodule (``from delta_arc.robot import mjcf``)
+            add(f"{module}.{name}")
+    return tuple(dict.fromkeys(f for f in found if f.is_file()))
+
+
+def package_dependencies(paths: list[Path]) -> list[Path]:
+    """The package's files these files depend on: themselves and what they import, recursively.
+
+    A compiled function's machine code depends only on values its module can see: its own and
+    those it imports (whose modules may import them from further ones). So a package kernel's
+    cache depends on its module's import closure, not on the whole package: an edit of the
+    runner, the command line or the figures recompiles no kernel.
+    """
+    seen: set[Path] = set()
+    stack = [p for p in paths if _in_package(p)]
+    while stack:
+        path = stack.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        stack += _imported_files(path, st.st_mtime_ns, st.st_size)
+    return sorted(seen)
+
+
+def _referenced_names(code: CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, CodeType):
+            names |= _referenced_names(const)
+    return names
+
+
+def _kernel_files(py_func: Any) -> list[Path]:
+    """Source files of a function and of the compiled functions it calls (recursively).
+
+    Followed through the closure cells and the globals the code names; a function without a
+    source file (typed at a prompt) contributes its placeholder name, which `compose` refuses.
+    """
     files: list[Path] = []
     seen: set[int] = set()
     stack = [py_func]
@@ -65,18 +186,20 @@ def _captured_files(py_func: Any) -> list[Path]:
         if id(fn) in seen:
             continue
         seen.add(id(fn))
+        files.append(Path(fn.__code__.co_filename).resolve())
+        values = []
         for cell in getattr(fn, "__closure__", None) or ():
             try:
-                value = cell.cell_contents
+                values.append(cell.cell_contents)
             except ValueError:  # an empty cell
                 continue
-            if isinstance(value, CPUDispatcher):
-                files.append(Path(value.py_func.__code__.co_filename).resolve())
-                stack.append(value.py_func)
+        scope = getattr(fn, "__globals__", {})
+        values += [scope[name] for name in _referenced_names(fn.__code__) if name in scope]
+        stack += [value.py_func for value in values if isinstance(value, CPUDispatcher)]
     return files
 
 
-def _in_package(py_file: str) -> bool:
+def _in_package(py_file: str | Path) -> bool:
     try:
         Path(py_file).resolve().relative_to(PACKAGE_DIR)
     except ValueError:
@@ -85,12 +208,17 @@ def _in_package(py_file: str) -> bool:
 
 
 class _PackageStampMixin:
-    """Source stamp = digest of the package's files and the captured kernels' files."""
+    """Source stamp = digest of the files the kernel's module imports, and the called kernels'."""
 
     _py_func: Any
 
     def get_source_stamp(self) -> str:
-        return _digest_of(package_sources() + _captured_files(self._py_func))
+        return _stamp(self._py_func)
+
+
+def _stamp(py_func: Any) -> str:
+    files = _kernel_files(py_func)
+    return _digest_of(files + package_dependencies(files))
 
 
 class _InTreeLocator(_PackageStampMixin, caching.InTreeCacheLocator):
@@ -141,9 +269,32 @@ class _TempLocator(_UserWideLocator):
         return Path(tempfile.gettempdir()) / "delta_arc-numba-cache"
 
 
+def composed_dir() -> Path:
+    """Where `compose` writes its modules, each with its cache files beside it."""
+    return _UserWideLocator.root() / "composed"
+
+
+class _ComposedLocator(caching.InTreeCacheLocator):
+    """A composed module's cache files lie beside it (so pruning one removes all of it).
+
+    Its source stamp is numba's own, the module's content: the module is named by the digest
+    of everything it depends on, so a changed dependency is a different module.
+    """
+
+    def __init__(self, py_func: Any, py_file: str) -> None:
+        super().__init__(py_func, py_file)
+        self._cache_path = os.path.dirname(py_file)
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str):  # type: ignore[override]
+        if Path(py_file).resolve().parent != composed_dir().resolve():
+            return None
+        return super().from_function(py_func, py_file)
+
+
 def _install() -> None:
     classes = caching.CacheImpl._locator_classes  # numba's ordered list of locators
-    for cls in (_TempLocator, _UserWideLocator, _InTreeLocator):
+    for cls in (_TempLocator, _UserWideLocator, _InTreeLocator, _ComposedLocator):
         if cls not in classes:
             classes.insert(0, cls)
 
@@ -156,14 +307,138 @@ kernel: Callable[..., Any] = functools.partial(njit, cache=True)  # typed loosel
 # type a decorated function as a dispatcher that takes no arguments
 
 
+def compose(fn: Any) -> Any:
+    """Compiles a closure over kernels as one kernel, cached on disk across processes.
+
+    ``fn`` is a plain (undecorated) nested function whose free variables are compiled functions
+    (a controller's ``step``, a nominal model's ``terms``: the package's or a user's) or plain
+    constants. Its source is written once into a module of `composed_dir`, named by a digest of
+    the source, the bound names, each bound kernel's module and name, and the files the machine
+    code depends on (the package's, every file of a user's kernel and the kernels it calls);
+    the module's globals are the closure's globals plus the bound kernels, handed in when it is
+    loaded, so nothing is imported by name (a user's file loaded by path works as well). The
+    first process compiles it; every later one loads it from numba's cache. An edit of a user's
+    file makes another digest: only the compositions over that file compile again. The
+    `MAX_COMPOSED` most recently used compositions are kept, older ones pruned.
+
+    A closure that cannot be cached (a kernel typed at a prompt, with no source file; a bound
+    value that is not a kernel or a constant; no writable cache directory) is compiled in the
+    process with plain ``njit``, as before.
+
+    Returns:
+        The composed kernel (a numba dispatcher).
+    """
+    cells = [cell.cell_contents for cell in fn.__closure__ or ()]
+    bound = dict(zip(fn.__code__.co_freevars, cells, strict=True))
+    digest = _composition_digest(fn, bound)
+    if digest is None:
+        return njit(fn)
+    name = f"composed_{digest[:24]}"
+    directory = composed_dir()
+    path = directory / f"{name}.py"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        if not path.exists():
+            _write_atomically(path, _composed_source(fn, bound))
+        os.utime(path)  # its last use, for pruning (numba's stamp is the content, not the time)
+    except OSError:
+        return njit(fn)
+    namespace = {k: v for k, v in fn.__globals__.items() if not k.startswith("__")}
+    module = _load_module(name, path, {**namespace, **bound})
+    _prune(directory, keep=path)
+    return getattr(module, fn.__name__)
+
+
+def _composition_digest(fn: Any, bound: dict[str, Any]) -> str | None:
+    """The digest that names a composition, or None if it cannot be cached."""
+    try:
+        h = hashlib.sha256(textwrap.dedent(inspect.getsource(fn)).encode())
+    except (OSError, TypeError):  # no source file
+        return None
+    files = _kernel_files(fn)
+    for key, value in sorted(bound.items()):
+        if isinstance(value, CPUDispatcher):
+            py_func = value.py_func
+            h.update(f"{key}={py_func.__module__}:{py_func.__qualname__};".encode())
+            files += _kernel_files(py_func)
+        elif value is None or isinstance(value, bool | int | float | str):
+            h.update(f"{key}={value!r};".encode())
+        else:
+            return None
+    if not all(f.is_file() for f in files):
+        return None
+    h.update(_digest_of(files + package_dependencies(files)).encode())
+    return h.hexdigest()
+
+
+def _composed_source(fn: Any, bound: dict[str, Any]) -> str:
+    source = textwrap.dedent(inspect.getsource(fn))
+    if not source.startswith("def "):
+        raise TypeError(f"compose takes an undecorated nested function, not {fn.__qualname__}")
+
+    def origin(value: Any) -> str:
+        if isinstance(value, CPUDispatcher):
+            py_func = value.py_func
+            return f"{py_func.__module__}.{py_func.__qualname__} ({py_func.__code__.co_filename})"
+        return repr(value)
+
+    lines = "".join(f"    {key} = {origin(value)}\n" for key, value in sorted(bound.items()))
+    return (
+        f'"""Generated by delta_arc._jit.compose: do not edit.\n\n'
+        f"{fn.__module__}.{fn.__qualname__} with\n{lines}"
+        f'"""\n\nfrom delta_arc._jit import kernel as _kernel\n\n\n'
+        f"{source}\n\n{fn.__name__} = _kernel({fn.__name__})\n"
+    )
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)  # the same content whoever wins: numba's stamp is the content
+
+
+def _load_module(name: str, path: Path, namespace: dict[str, Any]) -> ModuleType:
+    module = sys.modules.get(name)
+    if module is not None and getattr(module, "__file__", None) == str(path):
+        return module
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    module.__dict__.update(namespace)
+    spec.loader.exec_module(module)
+    sys.modules[name] = module
+    return module
+
+
+def _prune(directory: Path, keep: Path) -> None:
+    """Removes compositions beyond the `MAX_COMPOSED` most recently used (with their caches)."""
+    now = time.time()
+    try:
+        used = sorted(
+            ((p.stat().st_mtime, p) for p in directory.glob("composed_*.py")), reverse=True
+        )
+    except OSError:
+        return
+    for mtime, path in used[MAX_COMPOSED:]:
+        if path == keep or now - mtime < PRUNE_GRACE_S:
+            continue
+        for stale in directory.glob(f"{path.stem}.*"):  # the module, its cache, its marker
+            stale.unlink(missing_ok=True)
+
+
 def warm_marker(dispatcher: Any) -> Path:
     """A file whose existence says this kernel's current version was compiled on this machine.
 
     Keyed on the same digest as the cache, so an edit (or a new user kernel) makes the next run
     say that it compiles first.
     """
-    stamp = _digest_of(package_sources() + _captured_files(dispatcher.py_func))
-    name = f"{dispatcher.py_func.__qualname__}-{stamp[:16]}".replace("<", "").replace(">", "")
+    py_func = dispatcher.py_func
+    own = Path(py_func.__code__.co_filename)
+    if own.parent == composed_dir():  # named by its digest already; pruned with it
+        return own.with_suffix(".warm")
+    stamp = _stamp(py_func)
+    name = f"{py_func.__module__}.{py_func.__qualname__}-{stamp[:16]}"
+    name = name.replace("<", "").replace(">", "")
     for root in (_user_cache_root(), Path(tempfile.gettempdir()) / "delta_arc-numba-cache"):
         try:
             (root / "warm").mkdir(parents=True, exist_ok=True)

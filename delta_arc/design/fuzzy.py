@@ -30,7 +30,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import integrate, special
 
 from delta_arc import _validate as v
 from delta_arc.errors import ConfigError, ShapeError
@@ -101,6 +100,8 @@ class FuzzySet(abc.ABC):
             Points x (m,) and weights w (m,), w >= 0, sum(w) = 1; both read-only.
         """
         n = _node_count(nodes)
+        from scipy import special  # scipy loads on first use, not at import
+
         t, wt = special.roots_legendre(n)
         xs, ws = [], []
         pts = self.breakpoints
@@ -118,6 +119,8 @@ class FuzzySet(abc.ABC):
 
     def area(self) -> float:
         """Integral of mu over the line (the set's cardinality) [units of x]."""
+        from scipy import integrate
+
         pts = self.breakpoints
         return float(
             sum(
@@ -345,6 +348,8 @@ class TruncatedGaussian(FuzzySet):
     def area(self) -> float:
         """Integral of mu: ``sigma sqrt(pi/2) [erf(z_high) - erf(z_low)]``."""
         z = np.array([self.low, self.high]) - self.peak
+        from scipy import special
+
         erf = special.erf(z / (math.sqrt(2.0) * self.sigma))
         return float(self.sigma * math.sqrt(math.pi / 2.0) * (erf[1] - erf[0]))
 
@@ -521,6 +526,8 @@ def _scalar_result(f: Callable[[np.ndarray], np.ndarray | float], x: np.ndarray)
 
 
 def _d_quad(f: Callable[[np.ndarray], np.ndarray | float], fuzzy_set: FuzzySet) -> float:
+    from scipy import integrate
+
     pts = fuzzy_set.breakpoints
     num = den = 0.0
     for lo, hi in zip(pts[:-1], pts[1:], strict=True):
@@ -539,6 +546,8 @@ def _d_alpha_cuts(
     # integral f mu dx = int_0^1 (int_{cut(alpha)} f dx) d alpha  (decomposition theorem), and
     # integral mu dx = int_0^1 |cut(alpha)| d alpha; alpha in [0, 1] is split where a cut's end
     # has a kink so that the outer Gauss rule sees smooth pieces.
+    from scipy import special
+
     t, wt = special.roots_legendre(nodes)
     levels = (0.0, *fuzzy_set._alpha_breakpoints(), 1.0)
     num = den = 0.0

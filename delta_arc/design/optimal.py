@@ -44,7 +44,6 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from scipy import optimize
 
 from delta_arc import _validate as v
 from delta_arc.design.fuzzy import DEFAULT_NODES, FuzzySet, Triangular, d_operation
@@ -608,6 +607,64 @@ def theorem4_bound(weights: Weights | Sequence[float], omegas: Omegas) -> float:
     return math.cbrt(max(linear, 0.0) / (8.0 * b.beta3))
 
 
+def brentq(
+    f: Callable[[float], float], a: float, b: float, xtol: float, rtol: float, maxiter: int = 100
+) -> float:
+    """A root of ``f`` in the bracket [a, b]: Brent's method as ``scipy.optimize.brentq`` does it.
+
+    The same steps in the same order as SciPy's C ``brentq`` (so the same root, bit for bit:
+    tested), here because importing ``scipy.optimize`` costs about half a second of every run's
+    start, for one call.
+
+    Raises:
+        ValueError: If f(a) and f(b) have the same sign, or f is NaN somewhere on the way.
+        RuntimeError: If it has not converged in ``maxiter`` iterations.
+    """
+    def value(x: float) -> float:
+        fx = f(x)
+        if math.isnan(fx):  # as SciPy's wrapper does
+            raise ValueError(f"the function value at x={x} is NaN")
+        return fx
+
+    xpre, xcur = float(a), float(b)
+    xblk = fblk = spre = scur = 0.0
+    fpre, fcur = value(xpre), value(xcur)
+    if fpre == 0:
+        return xpre
+    if fcur == 0:
+        return xcur
+    if math.copysign(1.0, fpre) == math.copysign(1.0, fcur):
+        raise ValueError("f(a) and f(b) must have different signs")
+    for _ in range(maxiter):
+        if fpre != 0 and fcur != 0 and math.copysign(1.0, fpre) != math.copysign(1.0, fcur):
+            xblk, fblk = xpre, fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = (xtol + rtol * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:  # interpolate
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:  # extrapolate
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):  # a good short step
+                spre, scur = scur, stry
+            else:  # bisect
+                spre = scur = sbis
+        else:  # bisect
+            spre = scur = sbis
+        xpre, fpre = xcur, fcur
+        xcur += scur if abs(scur) > delta else (delta if sbis > 0 else -delta)
+        fcur = value(xcur)
+    raise RuntimeError(f"brentq did not converge in {maxiter} iterations")
+
+
 def optimal_gain(
     weights: Weights | Sequence[float], omegas: Omegas, *, method: str = "brentq"
 ) -> float:
@@ -643,7 +700,7 @@ def optimal_gain(
             high = 1.0 + max(abs(linear), constant) / lead  # Cauchy bound: every root below
             finite = np.all(np.isfinite(coeffs)) and np.all(np.isfinite([low, high]))
             gamma = (
-                float(optimize.brentq(quartic, low, high, xtol=1e-14, rtol=4 * np.finfo(float).eps))
+                brentq(quartic, low, high, xtol=1e-14, rtol=4 * np.finfo(float).eps)
                 if finite
                 else math.nan
             )

@@ -44,10 +44,54 @@ def save_figure(fig: plt.Figure, png_path: str | Path, dpi: int = PNG_DPI) -> Pa
         The PNG path.
     """
     png_path = Path(png_path)
+    decimate_lines(fig, dpi)
     fig.savefig(png_path, dpi=dpi)
     fig.savefig(png_path.with_suffix(".pdf"))
     plt.close(fig)
     return png_path
+
+
+def decimate_lines(fig: plt.Figure, dpi: float = PNG_DPI, oversample: float = 2.0) -> None:
+    """Thins every long 2-D line of ``fig`` to what its axes can show, keeping each peak.
+
+    A line plot cannot show more points than its axes have pixel columns: per column (at
+    ``dpi``, times ``oversample`` for the vector PDF) a line keeps its first, lowest, highest
+    and last point, in order (min/max-preserving, "M4"), so the drawn envelope, every peak and
+    the ends stay as they were; only points that fall on the same column go. Lines with few
+    points, markers only, x not increasing (a path in space) or non-finite values are kept
+    whole. The figures of a 10 s run at 4 kHz draw about 1/20 of the points.
+    """
+    scale = dpi / fig.dpi * oversample
+    for ax in fig.axes:
+        if getattr(ax, "name", "") != "rectilinear":
+            continue
+        ax.get_xlim()  # settles the autoscaled limits the pixels come from
+        for line in ax.get_lines():
+            x = np.asarray(line.get_xdata(), dtype=float)
+            y = np.asarray(line.get_ydata(), dtype=float)
+            if len(x) < 64 or line.get_linestyle() in ("None", "", " ") or len(x) != len(y):
+                continue
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.diff(x) >= 0)):
+                continue
+            columns = ax.transData.transform(np.column_stack([x, y]))[:, 0] * scale
+            keep = _m4(np.floor(columns).astype(np.int64), y)
+            if len(keep) < len(x):
+                line.set_data(x[keep], y[keep])
+
+
+def _m4(column: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Indices (sorted) of the first, min, max and last point of each run of equal ``column``."""
+    starts = np.flatnonzero(np.r_[True, column[1:] != column[:-1]])
+    ends = np.r_[starts[1:], len(column)] - 1
+    lo = np.minimum.reduceat(y, starts)
+    hi = np.maximum.reduceat(y, starts)
+    group = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(column)]))
+    first_lo = np.full(len(starts), len(y))
+    first_hi = np.full(len(starts), len(y))
+    idx = np.arange(len(y))
+    np.minimum.at(first_lo, group[y == lo[group]], idx[y == lo[group]])
+    np.minimum.at(first_hi, group[y == hi[group]], idx[y == hi[group]])
+    return np.unique(np.concatenate([starts, ends, first_lo, first_hi]))
 
 
 def _window(t: np.ndarray, lo: float, hi: float) -> np.ndarray:

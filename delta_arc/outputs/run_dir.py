@@ -21,6 +21,7 @@ import os
 import secrets
 import shutil
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -406,7 +407,8 @@ def simulate_to_directory(
         tmp = run_dir.path
         (tmp / SCENARIO_FILE).write_text(rerunnable(scenario).to_toml())
         writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
-        sinks: list = [writer]
+        timed = {"log_file_s": _TimedSink(writer)}
+        sinks: list = [timed["log_file_s"]]
         needs_qpos = (
             outputs.rrd
             or outputs.video
@@ -416,7 +418,8 @@ def simulate_to_directory(
         )
         recorder = _recorder(tmp, outputs)
         if recorder is not None:
-            sinks.append(recorder)
+            timed["recording_s"] = _TimedSink(recorder)
+            sinks.append(timed["recording_s"])
         if viewer is not None:
             sinks.append(viewer.viewer)
         keep_rows = kept_rows(scenario)
@@ -443,9 +446,11 @@ def simulate_to_directory(
         run_dir.abort()
         raise
     written: dict[str, Path] = {"log": writer.path, "scenario": tmp / SCENARIO_FILE}
+    timing = result.summary.setdefault("timing", {})
+    timing.update({key: sink.seconds for key, sink in timed.items()})
+    summary_path = tmp / "summary.json"
     try:
         with display.phase("log"):
-            summary_path = tmp / "summary.json"
             provenance = result.summary.setdefault("provenance", {})
             provenance["command_line"] = list(sys.argv)
             # What scenario.toml does not hold: objects passed instead of its sections.
@@ -454,34 +459,65 @@ def simulate_to_directory(
                 for name, obj in (("controller", controller), ("trajectory", trajectory))
                 if obj is not None
             ]
-            summary_path.write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
+            _write_summary(summary_path, result.summary)
             written["summary"] = summary_path
         if recorder is not None and recorder.path is not None:
             written["rrd"] = recorder.path
         if result.log.size:
-            _write_artefacts(result.log, tmp, outputs, display, written)
+            _write_artefacts(result.log, tmp, outputs, display, written, timing)
+            _write_summary(summary_path, result.summary)  # with the artefacts' timing
     finally:  # diverged, interrupted or failing artefacts: what was written is kept
         display.close()
         out = run_dir.commit()
     return result, {name: out / path.relative_to(tmp) for name, path in written.items()}
 
 
+def _write_summary(path: Path, summary: dict[str, Any]) -> None:
+    path.write_text(json.dumps(jsonable(summary), indent=2) + "\n")
+
+
+class _TimedSink:
+    """A sink as it is, with the wall time its ``append`` and ``close`` took (``seconds``)."""
+
+    def __init__(self, sink: Any) -> None:
+        self.sink, self.seconds = sink, 0.0
+
+    def append(self, block: RunLog) -> None:
+        start = time.perf_counter()
+        try:
+            self.sink.append(block)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def close(self, summary: dict[str, Any]) -> None:
+        start = time.perf_counter()
+        try:
+            self.sink.close(summary)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+
 def _write_artefacts(
-    log: RunLog, tmp: Path, outputs: Outputs, display: Progress, written: dict[str, Path]
-) -> None:
+    log: RunLog, tmp: Path, outputs: Outputs, display: Progress, written: dict[str, Path],
+    timing: dict[str, float],
+) -> None:  # fmt: skip
     if outputs.figures:
+        start = time.perf_counter()
         from delta_arc.outputs.plots import write_run_figures
 
         with display.phase("figures"):
             for path in write_run_figures(log, tmp):
                 written[path.stem] = path
+        timing["figures_s"] = time.perf_counter() - start
     if outputs.video:
+        start = time.perf_counter()
         from delta_arc.outputs.render import VideoSettings, render_video
 
         with display.phase("video"):
             written["video"] = render_video(
                 log, tmp / "video.mp4", VideoSettings(**outputs.video_settings)
             )
+        timing["video_s"] = time.perf_counter() - start
 
 
 def _recorder(tmp: Path, outputs: Outputs):

@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from delta_arc import status
-from delta_arc._jit import kernel
+from delta_arc._jit import compose, kernel
 from delta_arc.control import Controller, Observation
 from delta_arc.dynamics.plants import base as plants
 from delta_arc.dynamics.plants import mujoco as mp
@@ -77,7 +77,6 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
         s_noise, a_params, a_state, a_noise, st, scratch)``: one call of MuJoCo's callback.
     """
 
-    @cl._block_decorator(controller_step, nominal_terms)
     def on_step(
         time, qpos, qvel, ctrl, qfrc_applied, body_mass, body_inertia, site_xpos, ci, cf,
         u_plant, ref, nom_f, nom_i, c_params, c_state, c_state0, s_params, s_state, s_noise,
@@ -176,7 +175,7 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
         apply_uncertainty(time + physics_dt, qvel, dadr, u_plant, platform, cf[7], inertia0,
                           body_mass, body_inertia, scratch)  # fmt: skip
 
-    return on_step
+    return compose(on_step)  # cached across processes, as the compiled loop is
 
 
 # --- the compiled callback: a numba cfunc reading its arrays from one slot ---------------------

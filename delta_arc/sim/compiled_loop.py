@@ -25,19 +25,19 @@ same log bit for bit.
 
 It stops early with a status code (`delta_arc.status`: the plant's range, ``STATUS_TORQUE``
 of the loop's, or the nominal model's) the runner turns into the divergence's reason. The
-closure is cached on disk like every kernel; its source stamp includes the captured kernels'
-files (`delta_arc._jit`), so an edit of a user's controller recompiles it.
+closure is compiled by `delta_arc._jit.compose`: once per composition, then loaded from the
+disk cache in every later process; an edit of a user's controller file recompiles only the
+compositions over it.
 """
 
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 import numpy as np
 
 from delta_arc import status
-from delta_arc._jit import kernel
+from delta_arc._jit import compose, kernel
 from delta_arc.control.base import OBS_Q, OBS_Q_D, OBS_Q_DOT, obs_offset, obs_size
 from delta_arc.dynamics.plants import base as plant_base
 from delta_arc.sim.actuation import actuate
@@ -109,24 +109,6 @@ def zero_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no co
     return 0
 
 
-def _block_decorator(*captured):
-    """``kernel`` (cached on disk) when every captured kernel is the package's, else ``njit``.
-
-    A user's kernel may live in a module another process cannot import under the same name
-    (a file loaded by path, a script's ``sys.path``); a cached closure over it would poison the
-    shared cache index for those processes. So a loop over a user's kernel compiles per process
-    (about a second), and the built-ins' loops load from the cache.
-    """
-    import numba
-
-    from delta_arc._jit import PACKAGE_DIR
-
-    def in_package(fn) -> bool:
-        return Path(fn.py_func.__code__.co_filename).resolve().is_relative_to(PACKAGE_DIR)
-
-    return kernel if all(in_package(fn) for fn in captured) else numba.njit
-
-
 @functools.cache
 def block_runner(controller_step, nominal_terms, plant_kernels):
     """The compiled block kernel for this controller step, nominal model and plant (memoised).
@@ -146,7 +128,6 @@ def block_runner(controller_step, nominal_terms, plant_kernels):
     """
     observe, set_control, step, check, record, configuration = plant_kernels
 
-    @_block_decorator(controller_step, nominal_terms, *plant_kernels)
     def run_block(
         k0, n_ticks, pa, pi, pf, limits, ref, nom_f, nom_i, c_params, c_state, c_signals,
         n_signals, s_params, s_state, s_noise, a_params, a_state, a_noise, dt, substeps, lp,
@@ -209,7 +190,7 @@ def block_runner(controller_step, nominal_terms, plant_kernels):
             step(pa, pi, pf, substeps)
         return STATUS_OK
 
-    return run_block
+    return compose(run_block)
 
 
 __all__ = [

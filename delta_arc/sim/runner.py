@@ -363,6 +363,12 @@ SUMMARY_KEYS = (
 )
 
 
+#: The parts of a run's ``summary["timing"]`` the runner measures, besides ``setup_s`` and
+#: ``compile_s`` (before the clock) and ``close_s`` (the sinks' close, after it): their sum is
+#: ``wall_time_s`` up to the progress display's share.
+TIMING_PARTS = ("reference_s", "stages_s", "block_s", "metrics_s", "log_s", "sinks_s")
+
+
 class _Divergence(Exception):
     def __init__(self, time: float, reason: str) -> None:
         self.time, self.reason = time, reason
@@ -447,6 +453,7 @@ class _Run:
             raise ConfigError("trajectory", trajectory, "a delta_arc.Trajectory")
         if plant is not None and not isinstance(plant, Plant):
             raise ConfigError("plant", plant, "a delta_arc.Plant")
+        self.created = _time.perf_counter()  # the setup's time starts here
         self.scenario, self.sinks, self.progress = scenario, list(sinks), progress
         self.record_qpos = record_qpos
         rs = self.rs = scenario.run
@@ -550,7 +557,12 @@ class _Run:
         q0 = np.array(initial.delta) if initial.delta else self._home()
         plant.reset(q=q0, q_dot=np.array(initial.delta_dot) if initial.delta_dot else None)
         engine = _CompiledEngine(self) if self.loop == "compiled" else _PythonEngine(self)
+        clock = _time.perf_counter
+        timing = self.timing = {"setup_s": clock() - self.created, "compile_s": 0.0}
+        timing.update(dict.fromkeys(TIMING_PARTS, 0.0))
+        start = clock()
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
+        timing["compile_s"] = clock() - start
         if self.progress is not None:  # set up: the clock starts (a live viewer opens now)
             self.progress("simulate", 0, self.ticks)
         metrics = Metrics(1.0, self.dt)
@@ -563,30 +575,35 @@ class _Run:
         divergence: SimulationDiverged | None = None
         interrupted = False
         done = 0
-        wall = 0.0
+        start = clock()  # the simulate phase: everything per block, the sinks included
         try:
             for k0 in range(0, self.ticks, BLOCK_TICKS):
                 n = min(BLOCK_TICKS, self.ticks - k0)
+                t0 = clock()
                 ref = self.trajectory.reference((k0 + np.arange(n)) * self.dt, self.kinematics)
+                t1 = clock()
                 noise = (self.sensing.draw(n), self.actuation.draw(n))
-                wall0 = _time.perf_counter()
+                t2 = clock()
+                timing["reference_s"] += t1 - t0
+                timing["stages_s"] += t2 - t1
                 try:
                     engine.block(k0, ref, *noise)
                 except (_Divergence, KeyboardInterrupt):
-                    wall += _time.perf_counter() - wall0
+                    timing["block_s"] += clock() - t2
                     done = self._emit(engine, k0, ref, metrics, kept, keep_every)
                     raise
-                wall += _time.perf_counter() - wall0
+                timing["block_s"] += clock() - t2
                 done = self._emit(engine, k0, ref, metrics, kept, keep_every)
                 if self.progress is not None:
                     self.progress("simulate", done, self.ticks)
-            wall0 = _time.perf_counter()
+            t0 = clock()
             engine.final_check(self.ticks)
-            wall += _time.perf_counter() - wall0
+            timing["block_s"] += clock() - t0
         except _Divergence as exc:
             divergence = SimulationDiverged(exc.time, exc.reason)
         except KeyboardInterrupt:
             interrupted = True
+        wall = clock() - start
         engine.finish()
         final_time = done * self.dt if divergence is None else divergence.time
         summary = {
@@ -603,6 +620,7 @@ class _Run:
             **metrics.result(),
             "wall_time_s": wall,
             "realtime_factor": final_time / wall if wall > 0 else math.nan,
+            "timing": timing,
             "diverged": divergence is not None,
             "diverged_at_s": divergence.time if divergence else None,
             "divergence_reason": divergence.reason if divergence else None,
@@ -610,11 +628,13 @@ class _Run:
             "mujoco_warnings": plant.warnings(),
             "provenance": _provenance(scenario),
         }
+        start = clock()
         for sink in self.sinks:  # every sink closes, whatever another one does
             try:
                 sink.close(summary)
             except DeltaArcError as exc:
                 summary.setdefault("output_errors", []).append(str(exc))
+        timing["close_s"] = clock() - start  # after the log's copy of the summary was packed
         log = kept.log() if kept is not None else self._allocate(0)
         if kept is not None and keep_every > 1:
             log.meta["kept_every"] = keep_every
@@ -629,15 +649,24 @@ class _Run:
         rows = engine.rows_written
         if not rows:
             return k0
+        clock, timing = _time.perf_counter, self.timing
+        t0 = clock()
         block = self._block_log(engine.rows[:rows], ref, rows)
+        t1 = clock()
         metrics.update(block)
+        t2 = clock()
+        timing["metrics_s"] += t2 - t1
         stored = block.every(self.log_every, offset=(-k0) % self.log_every)
         if stored.size:
             for sink in self.sinks:
                 sink.append(stored)
+            t3 = clock()
+            timing["sinks_s"] += t3 - t2
             if kept is not None:
                 every = self.log_every * keep_every
                 kept.append(stored if keep_every == 1 else block.every(every, (-k0) % every))
+            t2 = t3
+        timing["log_s"] += (t1 - t0) + (clock() - t2)
         return k0 + rows
 
     def _home(self) -> np.ndarray:

@@ -88,7 +88,7 @@ STATUSES = ("ok", "diverged", "failed", "interrupted")
 
 #: Columns that depend on the machine and its load, not on the scenario: they are kept in the
 #: table but differ between otherwise identical executions.
-WALL_CLOCK_COLUMNS = ("wall_time_s", "realtime_factor")
+WALL_CLOCK_COLUMNS = ("wall_time_s", "realtime_factor", "timing")
 
 #: Keys a stored point summary must hold for the point to count as done on resume.
 REQUIRED_SUMMARY_KEYS = (

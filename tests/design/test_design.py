@@ -245,6 +245,28 @@ def test_brentq_and_numpy_roots_agree(beta, constants) -> None:
     assert by_bracket == pytest.approx(by_roots, rel=1e-10)
 
 
+def test_own_brentq_finds_scipys_root_bit_for_bit() -> None:
+    from scipy import optimize
+
+    from delta_arc.design.optimal import brentq
+
+    rng = np.random.default_rng(7)
+    eps4 = 4 * np.finfo(float).eps
+    for i in range(2000):  # quartics like eq. 71's over six decades, tight and loose tolerances
+        lead, linear, constant = 10 ** rng.uniform(-3, 3, 3)
+
+        def f(g, lead=lead, linear=linear, constant=constant):
+            return lead * g**4 - linear * g - constant
+
+        low = 0.0 if i % 3 == 0 else math.cbrt(linear / (4 * lead)) * rng.uniform(0, 1)
+        high = 1.0 + max(linear, constant) / lead
+        xtol, rtol = ((1e-14, eps4), (2e-12, eps4), (1e-6, 1e-3))[i % 3]
+        theirs = optimize.brentq(f, low, high, xtol=xtol, rtol=rtol)
+        assert brentq(f, low, high, xtol=xtol, rtol=rtol) == theirs
+    with pytest.raises(ValueError, match="different signs"):
+        brentq(lambda x: x * x + 1.0, -1.0, 1.0, xtol=1e-12, rtol=eps4)
+
+
 def test_design_result_parts_add_up_and_serialise_to_json() -> None:
     result = dz.design((1.0, 2.0, 3.0))
     b1, b2, b3 = result.weights.as_tuple()

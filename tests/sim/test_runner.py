@@ -167,7 +167,8 @@ def test_compiled_loop_gives_the_python_loops_log_bit_for_bit(overrides):
     assert_same_logs(compiled.log, python.log)
     if "actuation.torque_limit" in overrides:
         assert np.abs(compiled.log["tau"]).max() == 5.0
-    keys = sorted(set(compiled.summary) - {"wall_time_s", "realtime_factor", "loop", "provenance"})
+    wall_clock = {"wall_time_s", "realtime_factor", "timing", "loop", "provenance"}
+    keys = sorted(set(compiled.summary) - wall_clock)
     same = [json.dumps(r.summary[k]) for k in keys for r in (compiled, python)]  # nan == nan
     assert same[0::2] == same[1::2]
 

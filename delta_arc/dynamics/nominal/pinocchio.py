@@ -28,7 +28,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import lapack as _lapack
 
 from delta_arc import _validate as v
 from delta_arc.dynamics.nominal import pinocchio_twin as twin
@@ -461,6 +460,8 @@ class DeltaPinocchioNominal(PinocchioNominal):
         Returns:
             ``(q, S, S_dot)`` with q_dot = S delta_dot and q_ddot = S delta_ddot + S_dot delta_dot.
         """
+        from scipy.linalg import lapack as _lapack  # scipy loads on first use, not at import
+
         if q is None:
             q = self.configuration(delta)
         act, pas = self._active_v, self._passive_v

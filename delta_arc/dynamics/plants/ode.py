@@ -18,7 +18,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from delta_arc import _validate as v
 from delta_arc.dynamics.nominal import DynamicsTerms, LumpedNominal, NominalModel, PinocchioNominal
@@ -223,6 +222,8 @@ class OdePlant(Plant):
         it stall for good).
         """
         t0 = self._t
+        from scipy.integrate import solve_ivp  # scipy loads on first use, not at import
+
         sol = solve_ivp(
             self._rhs,
             (t0, t0 + period),
