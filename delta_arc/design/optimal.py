@@ -620,6 +620,7 @@ def brentq(
         ValueError: If f(a) and f(b) have the same sign, or f is NaN somewhere on the way.
         RuntimeError: If it has not converged in ``maxiter`` iterations.
     """
+
     def value(x: float) -> float:
         fx = f(x)
         if math.isnan(fx):  # as SciPy's wrapper does
