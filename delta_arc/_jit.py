@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.util
 import inspect
 import os
 import re
@@ -398,14 +397,14 @@ def _write_atomically(path: Path, text: str) -> None:
 
 
 def _load_module(name: str, path: Path, namespace: dict[str, Any]) -> ModuleType:
+    """Runs the generated module with ``namespace`` as its globals (no bytecode file left)."""
     module = sys.modules.get(name)
     if module is not None and getattr(module, "__file__", None) == str(path):
         return module
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
+    module = ModuleType(name)
     module.__dict__.update(namespace)
-    spec.loader.exec_module(module)
+    module.__file__ = str(path)
+    exec(compile(path.read_text(), str(path), "exec"), module.__dict__)
     sys.modules[name] = module
     return module
 

@@ -1,43 +1,48 @@
-"""Speed of the simulation: bare mj_step against the closed loop, per component and loop.
+"""Speed of the simulation: the whole loop of `delta_arc.run` against bare physics on its path.
 
-Prints, in one run on this machine (one core): physics steps per second of ``mj_step`` alone on
-the scene at the default timestep (``mujoco.mj_step(m, d, nstep)``, best of three); then, for
-the paper scenario at the default rates, the closed loop of each case as simulated seconds per
-wall second (realtime factor), as the ratio to bare physics, and per tick:
+For each case (the paper scenario at the default rates, 4 kHz over two 0.125 ms physics steps):
 
-- the built-in ARC with each nominal model (the scenario's default first), compiled and Python;
-- the compiled loop's floor: a bare compiled PD without a model (what the loop, the
-  uncertainty and ``mj_step`` cost with next to no control arithmetic);
-- a user's controllers written only through the public protocol (examples/sliding_mode.py): the
-  compiled `SlidingMode` and its pure-Python twin `PySlidingMode` (which runs in the Python loop).
+- **whole loop**: the marginal wall time of ``delta_arc.run`` per simulated second, a
+  ``--long`` run minus a ``--short`` one (so setting up, compiling and loading cancel out):
+  everything a user waits for per simulated second (the reference, the stages' noise, the
+  block of ticks, the metrics, the log; no sink);
+- **bare physics on the same path**: a compiled loop of MuJoCo's ``mj_step`` alone, replaying
+  the long run's applied torques with the plant's uncertainty, so it follows the run's path bit
+  for bit (checked), timed over the same marginal stretch, in the same process;
+- **block only**: the marginal of the summary's ``timing.block_s`` (the compiled block, or the
+  Python loop's ticks), what the former figures timed;
+- **summary**: how far the summary's own ``wall_time_s`` / ``final_time_s`` of the long run is
+  from the whole-loop measurement.
 
-Each case is run ``--repeats`` times and the best is kept (this machine is shared).
-
-Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
-of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
-compiled loop) as the marginal wall time per simulated second (a long run minus a short one, so
-the compile and setup cancel), against bare ``mj_step`` on the same plant model stepped for the
-same simulated time in the same process; the ratio is bare / loop (1 = the loop costs nothing
-beyond physics).
+Cases: the built-in ARC with each nominal model (the scenario's default first), compiled and
+Python; the compiled loop's floor (a bare compiled PD without a model); a user's controllers
+written only through the public protocol (examples/sliding_mode.py): the compiled
+`SlidingMode` and the pure-Python `PySlidingMode`. Each run is repeated ``--repeats`` times and
+the fastest kept (this machine is shared). Also printed: ``mj_step`` alone at a constant torque
+(``mujoco.mj_step(m, d, nstep)``), the former reference.
 
 Usage:
-    python scripts/bench_sim.py [--duration 2] [--repeats 3] [--five-bar | --five-bar-only]
+    python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 3] [--cases REGEX]
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import re
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numba
 import numpy as np
 
 import delta_arc as da
+from delta_arc.dynamics.mujoco_c import mj_step
+from delta_arc.dynamics.uncertainty import apply_uncertainty
 from delta_arc.robot import mjcf
+from delta_arc.sim import compiled_loop as cl
 from delta_arc.sim import runner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
@@ -59,12 +64,62 @@ class NoOp(da.KernelController):
     kernel = noop_step
 
 
-def bare_physics_steps_per_second(physics_dt: float, seconds: float = 2.0) -> float:
+@numba.njit(cache=True)
+def replay(m, d, ctrl, qvel, qfrc, body_mass, body_inertia, pi, pf, u, tau, substeps, t):
+    """Holds each row of ``tau`` over ``substeps`` physics steps, the uncertainty before each."""
+    dadr = pi[3:6]
+    for i in range(tau.shape[0]):
+        for j in range(3):
+            ctrl[pi[9 + j]] = tau[i, j]
+        for _ in range(substeps):
+            apply_uncertainty(
+                t, qvel, dadr, u, pi[12], pf[0], pf[1:4], body_mass, body_inertia, qfrc
+            )
+            mj_step(m, d)
+            t += pf[11]
+    return t
+
+
+def _check_layout() -> None:
+    """The replay reads the plant's arrays by position: refuse a changed layout loudly."""
+    expected = {"dadr0": 3, "ctrl0": 9, "platform_body": 12}
+    floats = {"mass0": 0, "inertia0_x": 1, "physics_dt": 11}
+    for fields, want in ((cl.PLANT_INT_FIELDS, expected), (cl.PLANT_FLOAT_FIELDS, floats)):
+        for name, index in want.items():
+            if fields.index(name) != index:
+                raise SystemExit(f"bench_sim.replay: plant field {name} moved; update replay")
+
+
+def bare_on_path(scenario: da.Scenario, log: da.RunLog, short: float) -> float:
+    """Wall seconds of bare physics per simulated second along ``log``'s path (marginal)."""
+    plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
+    assert isinstance(plant, da.DeltaPlant)
+    initial = scenario.initial
+    plant.reset(delta=np.array(initial.delta), delta_dot=np.array(initial.delta_dot))
+    m, d = plant.model, plant.data
+    rs = scenario.run
+    pi, pf, _ = plant.compiled_arrays(
+        record_qpos=False, max_torque=np.inf, max_joint_speed=np.inf,
+        max_loop_closure_error=np.inf, torque_limit=np.inf,
+    )  # fmt: skip
+    tau = np.ascontiguousarray(log["tau_applied"])
+    n0, n = int(round(short / rs.control_dt)), len(tau) - 1
+    args = (m._address, d._address, d.ctrl, d.qvel, d.qfrc_applied, m.body_mass, m.body_inertia)
+    u = plant.uncertainty.params
+    t = replay(*args, pi, pf, u, tau[:n0], rs.substeps(), d.time)
+    start = time.perf_counter()
+    t = replay(*args, pi, pf, u, tau[n0:n], rs.substeps(), t)
+    seconds = time.perf_counter() - start
+    if not np.array_equal(d.qpos, log["qpos"][n]):
+        raise SystemExit("bench_sim: the replay left the run's path (not bit for bit)")
+    return seconds / ((n - n0) * rs.control_dt)
+
+
+def constant_torque_steps_per_second(physics_dt: float, seconds: float = 2.0) -> float:
+    """``mj_step`` alone, torques held constant (``mujoco.mj_step(m, d, nstep)``), best of 3."""
     model = da.DeltaPlant("distributed").model  # the plant's model, its invweight0 scale applied
     model.opt.timestep = physics_dt
     data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key(mjcf.HOME_KEY).id)
-    data.ctrl[:] = -0.9
     n = int(seconds / physics_dt)
     best = 0.0
     for _ in range(3):
@@ -76,106 +131,91 @@ def bare_physics_steps_per_second(physics_dt: float, seconds: float = 2.0) -> fl
     return best
 
 
-def five_bar_whole_loop(
-    repeats: int, short: float = 2.0, long: float = 12.0, rate_hz: float | None = None
-) -> None:
-    """Prints the five-bar's whole-loop figures (see the module docstring)."""
-    scenario = da.load_scenario("five_bar")
-    if rate_hz is not None:
-        scenario = scenario.with_overrides({"run.control_rate_hz": rate_hz})
-    da.run(scenario.with_overrides({"run.duration": 0.01}))  # compile (or load) outside timing
-    walls = {}
-    for duration in (short, long):
-        s = scenario.with_overrides({"run.duration": duration})
-        best = math.inf
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            summary = da.run(s, keep_log=False).summary
-            best = min(best, time.perf_counter() - t0)
-            if summary["diverged"]:
-                raise SystemExit(f"five-bar: diverged: {summary['divergence_reason']}")
-        walls[duration] = best
-    loop_per_s = (walls[long] - walls[short]) / (long - short)
-    plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
-    model, data = plant.model, plant.data
-    n = int(round((long - short) / model.opt.timestep))
-    bare = math.inf
+def timed_run(scenario: da.Scenario, make) -> tuple[float, dict, da.RunLog]:
+    controller = make() if make else None
+    start = time.perf_counter()
+    result = runner.run(scenario, controller=controller, record_qpos=True)
+    seconds = time.perf_counter() - start
+    if result.summary["diverged"]:
+        raise SystemExit(f"diverged: {result.summary['divergence_reason']}")
+    return seconds, result.summary, result.log
+
+
+def measure(base: da.Scenario, make, short: float, long: float, repeats: int) -> dict:
+    """The case's whole-loop, block-only and bare-physics figures (wall s per simulated s)."""
+    timed_run(base.with_overrides({"run.duration": 0.01}), make)  # compiles or loads the loop
+    best: dict[float, tuple[float, dict]] = {}
     for _ in range(repeats):
-        plant.reset()
-        t0 = time.perf_counter()
-        mujoco.mj_step(model, data, n)
-        bare = min(bare, time.perf_counter() - t0)
-    bare_per_s = bare / (long - short)
-    rs = scenario.run
-    print(
-        f"\nfive-bar ({scenario.n_actuated} actuated joints), {rs.control_rate_hz:g} Hz control, "
-        f"{rs.physics_dt * 1e3:g} ms physics, controller {scenario.controller.kind!r} on "
-        f"{scenario.controller.nominal_model!r}, whole loop of da.run ({long:g} s minus "
-        f"{short:g} s runs, best of {repeats}):"
-    )
-    print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
-    print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s")
-    print(f"  whole loop / bare physics = {bare_per_s / loop_per_s:.3f}")
+        for duration in (short, long):
+            s = base.with_overrides({"run.duration": duration})
+            seconds, summary, log = timed_run(s, make)
+            if duration not in best or seconds < best[duration][0]:
+                best[duration] = (seconds, summary)
+                if duration == long:
+                    long_log, long_scenario = log, s
+    span = long - short
+    (t_short, s_short), (t_long, s_long) = best[short], best[long]
+    bare = min(bare_on_path(long_scenario, long_log, short) for _ in range(repeats))
+    return {
+        "whole": (t_long - t_short) / span,
+        "block": (s_long["timing"]["block_s"] - s_short["timing"]["block_s"]) / span,
+        "summary": s_long["wall_time_s"] / s_long["final_time_s"],
+        "bare": bare,
+        "loop": s_long["loop"],
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per case (best kept)")
-    parser.add_argument("--five-bar", action="store_true", help="also the five-bar's figures")
-    parser.add_argument("--five-bar-only", action="store_true", help="only the five-bar's")
-    parser.add_argument(
-        "--five-bar-rate", type=float, default=None, help="the five-bar's control rate [Hz]"
-    )
+    parser.add_argument("--short", type=float, default=2.0, help="the shorter run [s]")
+    parser.add_argument("--long", type=float, default=12.0, help="the longer run [s]")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per case (fastest kept)")
+    parser.add_argument("--cases", default="", help="only the cases whose name matches")
     args = parser.parse_args()
-    if args.five_bar_only:
-        five_bar_whole_loop(args.repeats, rate_hz=args.five_bar_rate)
-        return
-    base = da.load_scenario("paper").with_overrides({"run.duration": args.duration})
+    _check_layout()
+    base = da.load_scenario("paper")
     rs = base.run
     geometry = base.robot()
-    steps = bare_physics_steps_per_second(rs.physics_dt)
-    bare_rtf = steps * rs.physics_dt
-    bare_tick = rs.substeps() / steps * 1e6
+    steps = constant_torque_steps_per_second(rs.physics_dt)
     default = base.controller.nominal_model
     print(
         f"control {rs.control_rate_hz:g} Hz, physics {rs.physics_dt * 1e3:g} ms "
-        f"({rs.substeps()} steps per tick), paper scenario {args.duration:g} s, "
-        f"default nominal model {default!r}, best of {args.repeats}"
+        f"({rs.substeps()} steps per tick), paper scenario, {args.long:g} s minus {args.short:g} s "
+        f"runs, default nominal model {default!r}, fastest of {args.repeats}"
     )
     print(
-        f"mj_step alone: {steps:,.0f} steps/s = {bare_rtf:.2f} x real time "
-        f"= {bare_tick:.1f} us per tick\n"
+        f"mj_step alone at a constant torque: {steps:,.0f} steps/s = "
+        f"{steps * rs.physics_dt:.2f} x real time = {rs.substeps() / steps * 1e6:.1f} us per tick\n"
     )
     models = [default] + [m for m in ("lumped", "pinocchio-lumped", "pinocchio-distributed")
                           if m != default]  # fmt: skip
-    cases: list[tuple[str, str, object, object]] = []
+    cases: list[tuple[str, Any, Any]] = []
     for nominal in models:
         for loop in ("compiled", "python"):
             s = base.with_overrides({"controller.nominal_model": nominal, "run.loop": loop})
-            cases.append((f"ARC, {nominal}", loop, s, None))
-    cases.append(("bare PD, no model (loop floor)", "compiled", base, lambda: NoOp(None)))
+            cases.append((f"ARC, {nominal}, {loop}", s, None))
+    cases.append(("bare PD, no model (loop floor)", base, lambda: NoOp(None)))
     for nominal in ("pinocchio-lumped", "lumped"):
         s = base.with_overrides({"controller.nominal_model": nominal})
         model = runner.build_nominal(s, geometry)
-        cases.append((f"user SlidingMode, {nominal}", "auto", s, lambda m=model: SlidingMode(m)))
+        cases.append((f"user SlidingMode, {nominal}", s, lambda m=model: SlidingMode(m)))
     model = runner.build_nominal(base, geometry)
-    cases.append((f"user PySlidingMode, {default}", "auto", base, lambda: PySlidingMode(model)))
-    print(f"{'case':>38} {'loop':>9} {'realtime factor':>16} {'vs bare physics':>16}"
-          f" {'us per tick':>12}")  # fmt: skip
-    for name, _loop, s, make in cases:
-        best = 0.0
-        for _ in range(args.repeats):
-            controller = make() if make else None
-            summary = runner.run(s, controller=controller, record_qpos=True).summary
-            if summary["diverged"]:
-                raise SystemExit(f"{name}: diverged: {summary['divergence_reason']}")
-            best = max(best, summary["realtime_factor"])
-            used = summary["loop"]
-        per_tick = 1e6 / (best * rs.control_rate_hz)
-        print(f"{name:>38} {used:>9} {best:16.2f} {best / bare_rtf:16.3f} {per_tick:12.1f}")
-    if args.five_bar:
-        five_bar_whole_loop(args.repeats, rate_hz=args.five_bar_rate)
+    cases.append((f"user PySlidingMode, {default}", base, lambda: PySlidingMode(model)))
+    header = (
+        f"{'case':>38} {'loop':>9} {'us/tick':>8} {'bare us/tick':>12} {'whole/bare':>10}"
+        f" {'block/bare':>10} {'realtime':>8} {'summary vs whole':>16}"
+    )
+    print(header)
+    tick = rs.control_dt * 1e6
+    for name, s, make in cases:
+        if not re.search(args.cases, name):
+            continue
+        f = measure(s, make, args.short, args.long, args.repeats)
+        print(
+            f"{name:>38} {f['loop']:>9} {f['whole'] * tick:8.1f} {f['bare'] * tick:12.1f}"
+            f" {f['bare'] / f['whole']:10.3f} {f['bare'] / f['block']:10.3f}"
+            f" {1 / f['whole']:8.2f} {f['summary'] / f['whole'] - 1:+16.1%}"
+        )
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
-"""numba's disk cache: an edit in any kernel file reaches every kernel that calls it."""
+"""numba's disk cache: an edit reaches every kernel depending on it; composed loops stay cached."""
 
+import importlib.util
 import json
 import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import delta_arc
@@ -52,3 +54,117 @@ def test_an_edited_kernel_in_another_file_is_recompiled_not_loaded_stale(tmp_pat
     moving_weight = (0.3 + 1.5 * 0.2) * 9.8  # G_0 gains (mo + 3/2 mp) g x 1
     assert abs(after["g"][0] - first["g"][0] - moving_weight) < 1e-9
     assert after["g"][1:] == first["g"][1:]
+
+
+# --- the composed loop: compiled once per composition, then loaded in every process ---------------
+
+# Runs the scenario's ARC and each given controller kind for 10 ms; prints their peak torques.
+RUNS = """
+import json, sys
+import delta_arc as da
+base = da.load_scenario("paper").with_overrides({"run.duration": 0.01})
+peaks = {}
+for spec in [None, *map(json.loads, sys.argv[1:])]:
+    s = base if spec is None else base.with_overrides(spec)
+    peaks[json.dumps(spec)] = da.run(s).summary["max_abs_torque_nm"]
+print(json.dumps(peaks))
+"""
+
+
+def run_controllers(cache: Path, *specs: dict) -> tuple[dict, list[str]]:
+    """Runs `RUNS` in a new process with its own user cache: the peaks and numba's cache log."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(cache), "NUMBA_DEBUG_CACHE": "1"}
+    env.pop("NUMBA_CACHE_DIR", None)
+    argv = [sys.executable, "-c", RUNS, *(json.dumps(s) for s in specs)]
+    out = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    return json.loads(lines[-1]), [line for line in lines if line.startswith("[cache]")]
+
+
+def cache_files(*roots: Path) -> set[Path]:
+    return {p for root in roots for p in root.rglob("*.nb[ic]")}
+
+
+def test_a_composed_loop_is_compiled_once_then_loaded_and_an_edit_recompiles_only_it(tmp_path):
+    user = tmp_path / "user" / "user_smc.py"
+    user.parent.mkdir()
+    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "sliding_mode.py", user)
+    kind = {"controller.kind": f"{user}:SlidingMode"}
+    doubled = {**kind, "controller.k": 24.0}
+    cache = tmp_path / "cache"
+    composed = cache / "delta_arc" / "numba" / "composed"
+    first, _ = run_controllers(cache, kind, doubled)  # compiles both compositions
+
+    roots = (cache, user.parent, PACKAGE)
+    before = cache_files(*roots)
+    again, log = run_controllers(cache, kind, doubled)
+    assert again == first  # same process inputs, same peaks
+    assert cache_files(*roots) == before  # a warm run adds no cache file
+    assert not [line for line in log if "saved" in line]
+    loaded = [line for line in log if "data loaded" in line and str(composed) in line]
+    assert len(loaded) == 2  # the built-in ARC's loop and the user's, from disk
+
+    text = user.read_text()  # the user doubles the switching gain in the kernel's own code
+    old = "lam, k, phi = params[0], params[1], params[2]"
+    user.write_text(text.replace(old, "lam, k, phi = params[0], 2.0 * params[1], params[2]"))
+    edited, log = run_controllers(cache, kind)
+    saved = [line for line in log if "data saved" in line]
+    assert saved and all(str(user.parent) in line or str(composed) in line for line in saved)
+    assert any(str(composed) in line for line in saved)  # the user's loop, compiled again
+    arc_loop = [line for line in log if "data loaded" in line and str(composed) in line]
+    assert len(arc_loop) == 1  # the built-in ARC's loop did not depend on the user's file
+    spec = json.dumps(kind)
+    assert edited[spec] == first[json.dumps(doubled)] != first[spec]  # k = 2 x 12 in the code
+    assert edited["null"] == first["null"]
+
+
+def test_stale_compositions_are_pruned_to_the_most_recent(tmp_path, monkeypatch):
+    from delta_arc import _jit
+
+    monkeypatch.setattr(_jit, "composed_dir", lambda: tmp_path / "composed")
+    monkeypatch.setattr(_jit, "MAX_COMPOSED", 2)
+    monkeypatch.setattr(_jit, "PRUNE_GRACE_S", 0.0)
+    module = tmp_path / "parts.py"
+    module.write_text(
+        "import numba\n"
+        + "".join(f"@numba.njit\ndef part{i}(x):\n    return x + {i}\n" for i in range(3))
+    )
+    spec = importlib.util.spec_from_file_location("parts_for_pruning", module)
+    parts = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(parts)
+
+    def loop_over(part):
+        def total(n):
+            s = 0
+            for i in range(n):
+                s += part(i)
+            return s
+
+        return _jit.compose(total)
+
+    results = []
+    for i in range(3):
+        fn = loop_over(getattr(parts, f"part{i}"))
+        results.append(fn(3))
+        stamp = time.time() - 100 + i  # oldest first
+        for path in (tmp_path / "composed").glob(f"{fn.py_func.__module__}*"):
+            os.utime(path, (stamp, stamp))
+    assert results == [3, 6, 9]
+    kept = {p.stem for p in (tmp_path / "composed").glob("composed_*.py")}
+    assert len(kept) == 2 and fn.py_func.__module__ in kept  # the last two compositions
+    assert {p.name.split(".")[0] for p in (tmp_path / "composed").iterdir()} == kept
+
+
+def test_a_closure_over_something_else_than_kernels_still_compiles_in_the_process():
+    import numpy as np
+
+    from delta_arc import _jit
+
+    table = np.arange(4.0)
+
+    def lookup(i):
+        return table[i]
+
+    fn = _jit.compose(lookup)
+    assert fn(2) == 2.0 and not fn.py_func.__module__.startswith("composed_")
