@@ -39,10 +39,8 @@ import numba
 import numpy as np
 
 import delta_arc as da
-from delta_arc.dynamics.mujoco_c import mj_step
-from delta_arc.dynamics.uncertainty import apply_uncertainty
+from delta_arc._jit import compose
 from delta_arc.robot import mjcf
-from delta_arc.sim import compiled_loop as cl
 from delta_arc.sim import runner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
@@ -64,55 +62,42 @@ class NoOp(da.KernelController):
     kernel = noop_step
 
 
-@numba.njit(cache=True)
-def replay(m, d, ctrl, qvel, qfrc, body_mass, body_inertia, pi, pf, u, tau, substeps, t):
-    """Holds each row of ``tau`` over ``substeps`` physics steps, the uncertainty before each."""
-    dadr = pi[3:6]
-    for i in range(tau.shape[0]):
-        for j in range(3):
-            ctrl[pi[9 + j]] = tau[i, j]
-        for _ in range(substeps):
-            apply_uncertainty(
-                t, qvel, dadr, u, pi[12], pf[0], pf[1:4], body_mass, body_inertia, qfrc
-            )
-            mj_step(m, d)
-            t += pf[11]
-    return t
+def replay_runner(set_control, step):
+    """A compiled loop of the plant's own kernels: each row of ``tau`` held over ``substeps``."""
 
+    def replay(arrays, ints, floats, tau, substeps):  # pragma: no cover - compiled
+        for i in range(tau.shape[0]):
+            set_control(arrays, ints, floats, tau[i])
+            step(arrays, ints, floats, substeps)
 
-def _check_layout() -> None:
-    """The replay reads the plant's arrays by position: refuse a changed layout loudly."""
-    expected = {"dadr0": 3, "ctrl0": 9, "platform_body": 12}
-    floats = {"mass0": 0, "inertia0_x": 1, "physics_dt": 11}
-    for fields, want in ((cl.PLANT_INT_FIELDS, expected), (cl.PLANT_FLOAT_FIELDS, floats)):
-        for name, index in want.items():
-            if fields.index(name) != index:
-                raise SystemExit(f"bench_sim.replay: plant field {name} moved; update replay")
+    return compose(replay)
 
 
 def bare_on_path(scenario: da.Scenario, log: da.RunLog, short: float) -> float:
-    """Wall seconds of bare physics per simulated second along ``log``'s path (marginal)."""
+    """Wall seconds of bare physics per simulated second along ``log``'s path (marginal).
+
+    The plant's compiled ``set_control`` and ``step`` (``mj_step`` with the uncertainty before
+    each step) replay the run's applied torques from its initial state: the run's own path, bit
+    for bit (checked against the logged configuration).
+    """
     plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
-    assert isinstance(plant, da.DeltaPlant)
     initial = scenario.initial
-    plant.reset(delta=np.array(initial.delta), delta_dot=np.array(initial.delta_dot))
-    m, d = plant.model, plant.data
-    rs = scenario.run
-    pi, pf, _ = plant.compiled_arrays(
-        record_qpos=False, max_torque=np.inf, max_joint_speed=np.inf,
-        max_loop_closure_error=np.inf, torque_limit=np.inf,
-    )  # fmt: skip
+    plant.reset(q=np.array(initial.delta), q_dot=np.array(initial.delta_dot))
+    form = plant.compiled()
+    if form is None:
+        raise SystemExit(f"the {scenario.run.plant} plant has no compiled form to replay")
+    substeps = plant.steps_per_period(scenario.run.control_dt)
     tau = np.ascontiguousarray(log["tau_applied"])
-    n0, n = int(round(short / rs.control_dt)), len(tau) - 1
-    args = (m._address, d._address, d.ctrl, d.qvel, d.qfrc_applied, m.body_mass, m.body_inertia)
-    u = plant.uncertainty.params
-    t = replay(*args, pi, pf, u, tau[:n0], rs.substeps(), d.time)
+    n0, n = int(round(short / scenario.run.control_dt)), len(tau) - 1
+    replay = replay_runner(form.set_control, form.step)
+    args = (form.arrays, form.ints, form.floats)
+    replay(*args, tau[:n0], substeps)
     start = time.perf_counter()
-    t = replay(*args, pi, pf, u, tau[n0:n], rs.substeps(), t)
+    replay(*args, tau[n0:n], substeps)
     seconds = time.perf_counter() - start
-    if not np.array_equal(d.qpos, log["qpos"][n]):
+    if not np.array_equal(plant.qpos(), log["qpos"][n]):
         raise SystemExit("bench_sim: the replay left the run's path (not bit for bit)")
-    return seconds / ((n - n0) * rs.control_dt)
+    return seconds / ((n - n0) * scenario.run.control_dt)
 
 
 def constant_torque_steps_per_second(physics_dt: float, seconds: float = 2.0) -> float:
@@ -172,7 +157,6 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs per case (fastest kept)")
     parser.add_argument("--cases", default="", help="only the cases whose name matches")
     args = parser.parse_args()
-    _check_layout()
     base = da.load_scenario("paper")
     rs = base.run
     geometry = base.robot()
