@@ -6,10 +6,10 @@ Prints, in one command on this machine:
   pays; on a loaded machine these grow too, which is how to read the rest);
 - **warm run**: ``delta-arc simulate --duration 0.1 --no-figures --no-rrd --no-video`` as a
   whole process (wall and CPU seconds, fastest of ``--repeats``), after one run that warms the
-  caches;
-- **cache files added by a warm run**: numba cache files (``*.nbi``, ``*.nbc``) under the
-  package and the per-user cache before and after one more warm run, and the cache saves numba
-  reports (``NUMBA_DEBUG_CACHE=1``);
+  caches (with a per-user cache of its own, so no other process on the machine writes to it);
+- **cache files added by a warm run**: numba's files (``*.nbi``, ``*.nbc``) under the package
+  and every file of that per-user cache, before and after one more warm run, and the cache saves
+  numba reports (``NUMBA_DEBUG_CACHE=1``);
 - **first run in a fresh cache**: the same command on a copy of the package and its models in a
   temporary directory, with a temporary ``XDG_CACHE_HOME`` (so every kernel compiles, nothing
   is reused), the whole process (compiling included);
@@ -18,7 +18,7 @@ Prints, in one command on this machine:
   marginal of a ``--long`` minus a ``--short`` run against ``mj_step`` on the same path).
 
 Usage:
-    python scripts/bench_startup.py [--repeats 3] [--short 2] [--long 12] [--no-fresh]
+    python scripts/bench_startup.py [--repeats 3] [--short 2] [--long 12] [--no-fresh] [--no-loop]
 """
 
 from __future__ import annotations
@@ -67,6 +67,7 @@ def main() -> None:
     parser.add_argument("--short", type=float, default=2.0, help="shorter run of the loop [s]")
     parser.add_argument("--long", type=float, default=12.0, help="longer run of the loop [s]")
     parser.add_argument("--no-fresh", action="store_true", help="skip the first-run figure")
+    parser.add_argument("--no-loop", action="store_true", help="skip the whole-loop figures")
     args = parser.parse_args()
     python = sys.executable
     script = Path(python).with_name("delta-arc")  # the console script, as a user runs it
@@ -80,16 +81,19 @@ def main() -> None:
         wall, cpu = fastest([python, "-c", "import numpy, numba, mujoco"], args.repeats)
         print(f"baseline  import numpy, numba, mujoco: {wall:.2f} s wall, {cpu:.2f} s CPU")
 
-        timed([*cli, *out])  # warms every cache this configuration uses
-        wall, cpu = fastest([*cli, *out], args.repeats)
+        # A user cache of its own (warmed by a first run), so that no other process on the
+        # machine adds files to the one counted; the package's own caches stay where they are.
+        env = {**os.environ, "XDG_CACHE_HOME": str(tmp / "user-cache")}
+        env.pop("NUMBA_CACHE_DIR", None)
+        timed([*cli, *out], env=env)  # warms every cache this configuration uses
+        wall, cpu = fastest([*cli, *out], args.repeats, env=env)
         print(f"warm      delta-arc {' '.join(SIMULATE[:-1])}: {wall:.2f} s wall, {cpu:.2f} s CPU")
 
         from delta_arc import _jit
 
-        caches = [_jit._UserWideLocator.root(), _jit._TempLocator.root()]
+        caches = [tmp / "user-cache", _jit._TempLocator.root()]
         before = cache_files(_jit.PACKAGE_DIR, caches)
-        env = {**os.environ, "NUMBA_DEBUG_CACHE": "1"}
-        _, _, log = timed([*cli, *out], env=env)
+        _, _, log = timed([*cli, *out], env={**env, "NUMBA_DEBUG_CACHE": "1"})
         added = cache_files(_jit.PACKAGE_DIR, caches) - before
         saves = [line for line in log.splitlines() if line.startswith("[cache] data saved")]
         print(f"cache     files added by a warm run: {len(added)}; numba cache saves: {len(saves)}")
@@ -106,6 +110,8 @@ def main() -> None:
             wall, cpu, _ = timed([python, "-m", "delta_arc", *out], env=env, cwd=copy)
             print(f"fresh     first run, fresh cache: {wall:.1f} s wall, {cpu:.1f} s CPU")
 
+    if args.no_loop:
+        return
     sys.path.insert(0, str(ROOT / "scripts"))
     from bench_sim import measure
 
