@@ -21,13 +21,20 @@ written only through the public protocol (examples/sliding_mode.py): the compile
 the fastest kept (this machine is shared). Also printed: ``mj_step`` alone at a constant torque
 (``mujoco.mj_step(m, d, nstep)``), the former reference.
 
+Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
+of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
+compiled loop), the same marginal, against bare ``mj_step`` on the same plant model stepped for
+the same simulated time in the same process; the ratio is bare / loop.
+
 Usage:
     python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 3] [--cases REGEX]
+                                [--five-bar | --five-bar-only] [--five-bar-rate HZ]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 import time
@@ -116,6 +123,48 @@ def constant_torque_steps_per_second(physics_dt: float, seconds: float = 2.0) ->
     return best
 
 
+def five_bar_whole_loop(
+    repeats: int, short: float = 2.0, long: float = 12.0, rate_hz: float | None = None
+) -> None:
+    """Prints the five-bar's whole-loop figures (see the module docstring)."""
+    scenario = da.load_scenario("five_bar")
+    if rate_hz is not None:
+        scenario = scenario.with_overrides({"run.control_rate_hz": rate_hz})
+    da.run(scenario.with_overrides({"run.duration": 0.01}))  # compile (or load) outside timing
+    walls = {}
+    for duration in (short, long):
+        s = scenario.with_overrides({"run.duration": duration})
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            summary = da.run(s, keep_log=False).summary
+            best = min(best, time.perf_counter() - t0)
+            if summary["diverged"]:
+                raise SystemExit(f"five-bar: diverged: {summary['divergence_reason']}")
+        walls[duration] = best
+    loop_per_s = (walls[long] - walls[short]) / (long - short)
+    plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
+    model, data = plant.model, plant.data  # type: ignore[attr-defined]
+    n = int(round((long - short) / model.opt.timestep))
+    bare = math.inf
+    for _ in range(repeats):
+        plant.reset()
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, n)
+        bare = min(bare, time.perf_counter() - t0)
+    bare_per_s = bare / (long - short)
+    rs = scenario.run
+    print(
+        f"\nfive-bar ({scenario.n_actuated} actuated joints), {rs.control_rate_hz:g} Hz control, "
+        f"{rs.physics_dt * 1e3:g} ms physics, controller {scenario.controller.kind!r} on "
+        f"{scenario.controller.nominal_model!r}, whole loop of da.run ({long:g} s minus "
+        f"{short:g} s runs, best of {repeats}):"
+    )
+    print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
+    print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s")
+    print(f"  whole loop / bare physics = {bare_per_s / loop_per_s:.3f}")
+
+
 def timed_run(scenario: da.Scenario, make) -> tuple[float, dict, da.RunLog]:
     controller = make() if make else None
     start = time.perf_counter()
@@ -156,7 +205,15 @@ def main() -> None:
     parser.add_argument("--long", type=float, default=12.0, help="the longer run [s]")
     parser.add_argument("--repeats", type=int, default=3, help="runs per case (fastest kept)")
     parser.add_argument("--cases", default="", help="only the cases whose name matches")
+    parser.add_argument("--five-bar", action="store_true", help="also the five-bar's figures")
+    parser.add_argument("--five-bar-only", action="store_true", help="only the five-bar's")
+    parser.add_argument(
+        "--five-bar-rate", type=float, default=None, help="the five-bar's control rate [Hz]"
+    )
     args = parser.parse_args()
+    if args.five_bar_only:
+        five_bar_whole_loop(args.repeats, args.short, args.long, rate_hz=args.five_bar_rate)
+        return
     base = da.load_scenario("paper")
     rs = base.run
     geometry = base.robot()
@@ -200,6 +257,9 @@ def main() -> None:
             f" {f['bare'] / f['whole']:10.3f} {f['bare'] / f['block']:10.3f}"
             f" {1 / f['whole']:8.2f} {f['summary'] / f['whole'] - 1:+16.1%}"
         )
+
+    if args.five_bar:
+        five_bar_whole_loop(args.repeats, args.short, args.long, rate_hz=args.five_bar_rate)
 
 
 if __name__ == "__main__":
