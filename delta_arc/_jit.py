@@ -68,11 +68,6 @@ def _digest_of(paths: list[Path]) -> str:
     return h.hexdigest()
 
 
-def package_sources() -> list[Path]:
-    """Every Python file of the package."""
-    return sorted(PACKAGE_DIR.rglob("*.py"))
-
-
 _BLOCKS = (b"if", b"try", b"else", b"elif", b"except", b"finally", b"with")
 
 

@@ -11,6 +11,7 @@ _ = (
     _.__dir__,  # module protocol: dir(delta_arc) lists them
     _.mtime_ns,  # _jit._file_digest: part of the functools.cache key, so an edited file is re-read
     _.get_source_stamp,  # numba's cache locator interface, overridden in _jit
+    _.pytest_configure,  # pytest's hook in tests/conftest.py
     _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
     _._lineno,
     _._cache_path,
