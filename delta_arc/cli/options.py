@@ -44,6 +44,7 @@ VOCABULARY = {
     "--executor": "where many runs go: serial, process or dask",
     "--dask": "the Dask cluster: local or tcp://HOST:PORT",
     "--workers": "processes or local Dask workers",
+    "--yes": "goes ahead without asking where the command would ask for confirmation",
 }
 
 #: How a library message names an argument -> what the command line calls it. The library
@@ -427,3 +428,8 @@ def executor_from_args(args: argparse.Namespace) -> tuple[str, str | None, int |
     if workers is not None and workers < 1:
         raise ConfigError("--workers", workers, ">= 1")
     return executor, address, workers
+
+
+def add_yes_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--yes``: go ahead with ``what`` without asking (and without a terminal to ask on)."""
+    p.add_argument("--yes", action="store_true", help=f"{what} without asking")

@@ -9,6 +9,7 @@ import sys
 from delta_arc.cli.options import (
     add_run_output_options,
     add_scenario_options,
+    add_yes_option,
     check_png_path,
     outputs_from_args,
     scenario_from_args,
@@ -33,11 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_scenario_options(p)
     add_run_output_options(p)
-    p.add_argument(
-        "--yes",
-        action="store_true",
-        help="run a very long simulation (over ~1 h of physics steps) without asking",
-    )
+    add_yes_option(p, "run a very long simulation (over ~1 h of physics steps)")
     p.set_defaults(func=run)
 
 

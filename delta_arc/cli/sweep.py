@@ -13,6 +13,7 @@ from delta_arc.cli.options import (
     add_overwrite_option,
     add_quiet_option,
     add_scenario_options,
+    add_yes_option,
     executor_from_args,
     in_flags,
     scenario_overrides,
@@ -53,12 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_executor_options(p)
     p.add_argument("--resume", action="store_true", help="skip the points already done in --out")
     add_overwrite_option(p, "an --out that holds another sweep (start over)")
-    p.add_argument(
-        "--yes",
-        action="store_true",
-        help="run a large sweep without asking (for scripts; without a terminal and without "
-        "--yes a large sweep is refused)",
-    )
+    add_yes_option(p, "run a large sweep (without a terminal and without --yes it is refused)")
     p.add_argument("--save-logs", action="store_true", help="keep each point's log.npz")
     add_quiet_option(p, "no progress, no summary")
     add_deprecated_alias(p, "--base", "--scenario")
