@@ -17,7 +17,8 @@ def test_the_random_search_example_runs_beside_arc():
     args = ["--iterations", "2", "--directions", "1", "--seconds", "0.1"]
     done = subprocess.run([*command, *args], capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
-    returns = [float(x) for x in re.findall(r"return\s+(-?[\d.]+)", done.stdout)]
+    rows = re.findall(r"^(?:ARC alone|iteration +\d+) +return +(-?[\d.]+)", done.stdout, re.M)
+    returns = [float(x) for x in rows]
     assert len(returns) == 3  # ARC alone, then each iteration
     best = re.search(r"best: .*return (-?[\d.]+) against ARC's (-?[\d.]+)", done.stdout)
     assert best is not None

@@ -140,9 +140,7 @@ def test_bad_input_is_refused_before_any_window():
         interactive.Push((1.0, float("nan"), 0.0))
     with pytest.raises(da.ConfigError, match="speed"):
         interactive.interact(da.load_scenario("paper"), speed=0.0, launch=_Handle)
-    done = subprocess.run(
-        [sys.executable, "-m", "delta_arc", "interact", "--plant", "ode"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert done.returncode == 2 and "invalid choice" in done.stderr
+    with pytest.raises(da.ConfigError, match="run.plant"):  # the callback needs MuJoCo
+        ode = da.load_scenario("paper").with_overrides({"run.plant": "ode"})
+        interactive.interact(ode, launch=_Handle)
     assert [PUSH.active(t) for t in (1.49, 1.5, 1.69, 1.7)] == [False, True, True, False]
