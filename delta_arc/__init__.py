@@ -34,6 +34,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from delta_arc.errors import (  # noqa: E402
+    CacheError,
     ConfigError,
     ConfigurationOutsideWorkspace,
     DeltaArcError,
@@ -110,6 +111,7 @@ __all__ = [
     "ARC",
     "ARCParameters",
     "BuildContext",
+    "CacheError",
     "CompiledController",
     "CompiledNominal",
     "CompiledPlant",

@@ -14,11 +14,9 @@ import os
 import stat
 from pathlib import Path
 
-from delta_arc.errors import DeltaArcError
+from delta_arc.errors import CacheError
 
-
-class CacheError(DeltaArcError):
-    """No private, writable per-user cache directory (the message says why and what to set)."""
+__all__ = ["CacheError", "user_cache_base", "user_cache_dir"]
 
 
 def user_cache_base() -> Path:

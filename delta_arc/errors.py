@@ -267,3 +267,7 @@ def _bytes(n: float) -> str:
             return f"{n:.3g} {unit}"
         n /= 1000
     return f"{n:.3g} TB"  # pragma: no cover
+
+
+class CacheError(DeltaArcError):
+    """No private, writable per-user cache directory (the message says why and what to set)."""

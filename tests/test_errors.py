@@ -27,6 +27,12 @@ FOREIGN_RAISES = {
     ("studies/sweep.py", "KeyboardInterrupt"): "the user's Ctrl-C, passed on from a serial point",
     ("outputs/render.py", "SystemExit"): "the exit status of the render worker subprocess",
     ("__main__.py", "SystemExit"): "python -m delta_arc: the command's exit status",
+    ("cli/__init__.py", "KeyboardInterrupt"): "SIGTERM/SIGHUP handled as the user's Ctrl-C is",
+    ("_jit.py", "TypeError"): "a programming error in the package's own use of compose",
+    ("design/optimal.py", "ValueError"): "scipy.optimize.brentq's contract, kept by its port",
+    ("design/optimal.py", "RuntimeError"): "scipy.optimize.brentq's contract, kept by its port",
+    ("outputs/run_dir.py", "ValueError"): "caught by check_written, raised as an OutputError",
+    ("sim/callback.py", "ValueError"): "caught at once: the user's controller failing",
 }
 
 

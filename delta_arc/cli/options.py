@@ -57,6 +57,8 @@ ARGUMENT_FLAGS = {
     "`resume=True`": "--resume",
     "`sliding_mode=": "`--sliding-mode ",
     "format=": "--format ",
+    "`Outputs(rrd=False)`": "--no-rrd",
+    '`executor="process"`': "--executor process",
 }
 #: ``ConfigError.field`` / ``UnknownNameError.kind`` of a library error -> the flag that set it.
 FIELD_FLAGS = {

@@ -11,6 +11,7 @@ from delta_arc.cli.options import (
     add_scenario_options,
     add_yes_option,
     check_png_path,
+    in_flags,
     outputs_from_args,
     scenario_from_args,
     video_settings,
@@ -94,7 +95,7 @@ def report_run(command: str, args: argparse.Namespace, result, written: dict) ->
         for name, path in written.items():
             print(f"  {name:>{width}}: {path}")
     for problem in result.summary.get("output_errors", []):  # e.g. run.rrd on a full disk
-        print(f"delta-arc {command}: error: {' '.join(str(problem).split())}", file=sys.stderr)
+        print(f"delta-arc {command}: error: {' '.join(in_flags(problem).split())}", file=sys.stderr)
     if result.interrupted:
         print(f"delta-arc {command}: interrupted; what was logged is written", file=sys.stderr)
         return 130

@@ -1027,7 +1027,8 @@ class _Streams:
         self.file = None
         self.streams = [s for s in (self.file, self.viewer) if s is not None]
         raise RecordingError(
-            self.path, f"cannot be written ({problem}); free space, or pass --no-rrd"
+            self.path,
+            f"cannot be written ({problem}); free space, or leave it out with `Outputs(rrd=False)`",
         )
 
     def _flush_file(self) -> None:

@@ -787,7 +787,7 @@ def _local_tls():
     if openssl is None:
         raise DependencyError(
             "the local Dask cluster secures its connections with TLS and needs the openssl "
-            "command (apt-get install openssl); or use --executor process"
+            'command (apt-get install openssl); or use `executor="process"`'
         )
     with tempfile.TemporaryDirectory(prefix="delta_arc-tls-") as tmp:  # mode 0700
         key, cert = Path(tmp) / "key.pem", Path(tmp) / "cert.pem"

@@ -145,7 +145,9 @@ def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path):
     def streamed_bytes() -> int:  # the stream's time channel, once the run has appended
         return sum(p.stat().st_size for p in tmp_path.glob(".prev.tmp-*/log.stream/t.f8"))
 
-    while streamed_bytes() < 8 * 4000 and time.monotonic() < deadline:  # a second streamed
+    # Three blocks of t streamed: the second block is then complete in every channel (a kill
+    # while a block's channels are being written keeps the blocks before it).
+    while streamed_bytes() < 8 * 6000 and time.monotonic() < deadline:
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)

@@ -104,21 +104,21 @@ def test_diverging_run_exits_non_zero_and_keeps_its_outputs(tmp_path, capsys):
 
 
 def test_interrupted_run_exits_130_and_leaves_a_readable_recording(tmp_path, monkeypatch):
-    import mujoco
+    from delta_arc.dynamics.plants.mujoco import MujocoPlant
 
     calls = {"n": 0}
-    original = mujoco.mj_step
+    original = MujocoPlant.step
 
-    def step(m, d, nstep=1):
+    def step(plant, n_steps=1):
         calls["n"] += 1
         if calls["n"] == 100:
             raise KeyboardInterrupt  # as Ctrl-C would, mid-run
-        original(m, d, nstep)
+        original(plant, n_steps)
 
-    monkeypatch.setattr(mujoco, "mj_step", step)
+    monkeypatch.setattr(MujocoPlant, "step", step)
     out = tmp_path / "run"
     args = ["--duration", "1", "--no-video", "--quiet", "--set", "run.loop=python", *FAST]
-    code = main(["simulate", "--out", str(out), *args])  # python: the loop that calls mj_step
+    code = main(["simulate", "--out", str(out), *args])  # python: the loop that calls step()
     assert code == 130
     assert RunLog.load(out / "log.npz").size == 100
     assert recording.read_recording(out / "run.rrd").entity("plots/torque/tau").rows == 100

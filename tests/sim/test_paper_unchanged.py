@@ -5,6 +5,11 @@ plant protocol and the generic loop (commit 8abf36f, this machine, MuJoCo 4.0.1)
 changes no arithmetic: on the machine they were recorded on they agree bit for bit; the test
 allows 1e-9 relative, what issue 19 promises, since another CPU rounds the last bits of a 10 s
 closed-loop run differently (a nan stays a nan).
+
+One figure gets an absolute floor as well: ``max_loop_closure_error_m`` is a residual of about
+1e-7 m computed from positions of about 0.3 m, whose last bits are 5.6e-17 m; MuJoCo 4.1.0
+moves it by 5e-16 m (6e-9 of itself) where every other metric stays within 6e-12 relative.
+``LOOP_CLOSURE_ATOL`` (about 100 ulps of such a position) covers that and nothing larger.
 """
 
 import json
@@ -17,6 +22,7 @@ import delta_arc as da
 
 DATA = json.loads((Path(__file__).parent / "data" / "paper_summary_before_plants.json").read_text())
 RTOL = 1e-9
+LOOP_CLOSURE_ATOL = 1e-14  # [m]
 
 
 def _assert_same(summary, expected):
@@ -25,7 +31,8 @@ def _assert_same(summary, expected):
         if isinstance(want, float) and math.isnan(want):
             assert math.isnan(got), key
         else:
-            assert got == pytest.approx(want, rel=RTOL, abs=0.0), key
+            floor = LOOP_CLOSURE_ATOL if key == "max_loop_closure_error_m" else 0.0
+            assert got == pytest.approx(want, rel=RTOL, abs=floor), key
 
 
 def test_paper_scenario_summary_metrics_are_those_before_the_plant_protocol():
