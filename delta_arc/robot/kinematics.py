@@ -168,6 +168,69 @@ def jacobians(delta, rate, geo, check, p, rows, jac, jac_dot):  # pragma: no cov
     return STATUS_OK
 
 
+@kernel
+def path_reference(p, p_dot, p_ddot, geo, delta, delta_dot, delta_ddot):  # pragma: no cover
+    """The joint reference of a sampled platform path, each (T, 3), into the given arrays.
+
+    Closed-form IK (the elbow-out branch of `DeltaGeometry.inverse_kinematics`), then, from
+    ``|s_i|^2 = lp^2`` with ``s_i = p - c_i(delta_i)`` and ``b_i = dc_i / d delta_i``:
+    ``delta_dot_i = s_i . p_dot / (s_i . b_i)`` and
+    ``delta_ddot_i = (|s_dot_i|^2 + s_i . p_ddot - delta_dot_i^2 s_i . db_i) / (s_i . b_i)``,
+    the rows of ``J^-1 p_dot`` and ``J^-1 (p_ddot - J_dot delta_dot)``.
+
+    Returns:
+        -1, or the index of the first sample outside the workspace (no real IK in the joint
+        range, or within the singularity margin: `DeltaGeometry.is_reachable`); the samples
+        before it are written.
+    """
+    la, off, lp2 = geo[0], geo[1], geo[2]
+    rows, b = np.empty((3, 3)), np.empty((3, 3))
+    for t in range(p.shape[0]):
+        px, py, pz = p[t, 0], p[t, 1], p[t, 2]
+        for k in range(3):
+            ca, sa = geo[3 + k], geo[6 + k]
+            big_x = ca * px + sa * py - off  # the arm frame: x' = R_i^T p
+            y = -sa * px + ca * py
+            a, bb = -2.0 * la * big_x, 2.0 * la * pz
+            r = math.hypot(a, bb)
+            ratio = (lp2 - big_x * big_x - y * y - pz * pz - la * la) / r if r > 0.0 else math.inf
+            if not abs(ratio) <= 1.0:
+                return t
+            d = math.atan2(bb, a) + math.acos(ratio)
+            d = (d + math.pi) % (2.0 * math.pi) - math.pi
+            if not geo[9] <= d <= geo[10]:
+                return t
+            delta[t, k] = d
+            s, c = math.sin(d), math.cos(d)
+            radial = off + la * c
+            rows[k, 0], rows[k, 1], rows[k, 2] = px - ca * radial, py - sa * radial, pz + la * s
+            b[k, 0], b[k, 1], b[k, 2] = -la * s * ca, -la * s * sa, -la * c
+        det = (
+            rows[0, 0] * (rows[1, 1] * rows[2, 2] - rows[1, 2] * rows[2, 1])
+            + rows[0, 1] * (rows[1, 2] * rows[2, 0] - rows[1, 0] * rows[2, 2])
+            + rows[0, 2] * (rows[1, 0] * rows[2, 1] - rows[1, 1] * rows[2, 0])
+        )
+        if not abs(det) > geo[12]:
+            return t
+        for k in range(3):
+            sb = rows[k, 0] * b[k, 0] + rows[k, 1] * b[k, 1] + rows[k, 2] * b[k, 2]
+            if not abs(sb) > geo[11]:
+                return t
+            d = delta[t, k]
+            s, c, ca, sa = math.sin(d), math.cos(d), geo[3 + k], geo[6 + k]
+            rate = (
+                rows[k, 0] * p_dot[t, 0] + rows[k, 1] * p_dot[t, 1] + rows[k, 2] * p_dot[t, 2]
+            ) / sb
+            e0 = p_dot[t, 0] - b[k, 0] * rate
+            e1 = p_dot[t, 1] - b[k, 1] * rate
+            e2 = p_dot[t, 2] - b[k, 2] * rate
+            sdb = -la * c * (rows[k, 0] * ca + rows[k, 1] * sa) + la * s * rows[k, 2]
+            spdd = rows[k, 0] * p_ddot[t, 0] + rows[k, 1] * p_ddot[t, 1] + rows[k, 2] * p_ddot[t, 2]
+            delta_dot[t, k] = rate
+            delta_ddot[t, k] = (e0 * e0 + e1 * e1 + e2 * e2 + spdd - rate * rate * sdb) / sb
+    return -1
+
+
 class ScalarKinematics:
     """FK, J and J_dot of one configuration, computed by the compiled kernels above.
 

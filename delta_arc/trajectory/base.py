@@ -57,16 +57,17 @@ class Trajectory(ABC):
         Raises:
             UnreachablePath: With the first unreachable time and point.
         """
+        from delta_arc.robot.kinematics import path_reference
+
         geometry = geometry or DeltaGeometry()
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        p, p_dot, p_ddot = self.platform(t)
-        ok = geometry.is_reachable(p)
-        if not np.all(ok):
-            k = int(np.flatnonzero(~ok)[0])
+        p, p_dot, p_ddot = (_samples(x, len(t)) for x in self.platform(t))
+        delta, delta_dot, delta_ddot = (np.empty((len(t), 3)) for _ in range(3))
+        k = path_reference(
+            p, p_dot, p_ddot, geometry.scalar().params, delta, delta_dot, delta_ddot
+        )  # the closed forms, compiled: one pass over the samples
+        if k >= 0:
             raise UnreachablePath(p[k], geometry.workspace_description, t[k])
-        delta = geometry.inverse_kinematics(p)
-        delta_dot = geometry.joint_rates(delta, p, p_dot)
-        delta_ddot = geometry.joint_accelerations(delta, delta_dot, p, p_ddot)
         return JointReference(t, p, delta, delta_dot, delta_ddot)
 
     def reference(self, t, geometry: DeltaGeometry) -> JointReference:
@@ -76,6 +77,14 @@ class Trajectory(ABC):
         protocol (there is no per-tick call, so any Python code may compute it).
         """
         return self.joints(t, geometry)
+
+
+def _samples(x, n: int) -> np.ndarray:
+    """A path's (T, 3) samples as the contiguous float64 array the kernels take."""
+    arr = np.ascontiguousarray(x, dtype=np.float64)
+    if arr.shape != (n, 3):
+        raise ShapeError("Trajectory.platform", arr.shape, f"({n}, 3)")
+    return arr
 
 
 class JointTrajectory(Trajectory):

@@ -67,12 +67,14 @@ class PickAndPlace(Trajectory):
         """See `Trajectory.platform`."""
         t = np.asarray(t, dtype=float) % self.period
         p, p_dot, p_ddot = (np.zeros((t.size, 3)) for _ in range(3))
-        start = 0.0
-        for a, b, duration in self._waypoints:
-            if duration <= 0.0:
-                continue
-            mask = (t >= start) & (t < start + duration)
-            tau = (t[mask] - start) / duration
+        legs = [leg for leg in self._waypoints if leg[2] > 0.0]
+        starts = np.cumsum([0.0] + [duration for *_, duration in legs])
+        # The leg of each time; a time the modulo leaves just past the last start's rounded
+        # sum belongs to the last leg, at its end (tau clipped to 1).
+        which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(legs) - 1)
+        for i, (a, b, duration) in enumerate(legs):
+            mask = which == i
+            tau = np.minimum((t[mask] - starts[i]) / duration, 1.0)
             s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
             ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
             dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
@@ -80,5 +82,4 @@ class PickAndPlace(Trajectory):
             p[mask] = a + s[:, None] * delta
             p_dot[mask] = ds[:, None] * delta
             p_ddot[mask] = dds[:, None] * delta
-            start += duration
         return p, p_dot, p_ddot

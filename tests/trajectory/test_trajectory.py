@@ -26,6 +26,48 @@ def test_joint_rates_and_accelerations_are_exact_derivatives_of_the_ik(trajector
     np.testing.assert_allclose(ref.delta_ddot, accel, atol=2e-3)
 
 
+@pytest.mark.parametrize("trajectory", [Helix(), PickAndPlace(), FixedPoint()])
+def test_compiled_reference_equals_the_batched_closed_forms(trajectory):
+    """The runner's compiled pass equals geometry's numpy IK, J^-1 p_dot and J_dot, to rounding."""
+    t = np.linspace(0.0, 12.0, 2001)
+    ref = trajectory.joints(t, GEOMETRY)
+    p, p_dot, p_ddot = trajectory.platform(t)
+    delta = GEOMETRY.inverse_kinematics(p)
+    delta_dot = GEOMETRY.joint_rates(delta, p, p_dot)
+    delta_ddot = GEOMETRY.joint_accelerations(delta, delta_dot, p, p_ddot)
+    np.testing.assert_allclose(ref.delta, delta, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ref.delta_dot, delta_dot, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.delta_ddot, delta_ddot, rtol=0, atol=1e-10)
+    assert np.array_equal(ref.p, p)
+
+
+def test_compiled_reference_refuses_where_is_reachable_does():
+    """Points in and out of the workspace: the first refused sample is the first unreachable."""
+    rng = np.random.default_rng(3)
+    points = rng.uniform([-0.35, -0.35, -0.65], [0.35, 0.35, -0.05], (4000, 3))
+    ok = GEOMETRY.is_reachable(points)
+    assert 0.2 < ok.mean() < 0.9  # both kinds are sampled
+    for start in range(0, 4000, 400):
+        chunk = points[start : start + 400]
+        first_bad = int(np.flatnonzero(~ok[start : start + 400])[0])
+        with pytest.raises(UnreachablePath) as info:
+            _Points(chunk).joints(np.arange(len(chunk), dtype=float), GEOMETRY)
+        assert info.value.time == first_bad
+        np.testing.assert_array_equal(info.value.point, chunk[first_bad])
+
+
+class _Points(Helix):
+    """A 'path' through given points, one per unit of time, at rest."""
+
+    def __init__(self, points):
+        super().__init__()
+        object.__setattr__(self, "_points", points)
+
+    def platform(self, t):
+        p = self._points[np.asarray(t, dtype=int)]
+        return p, np.zeros_like(p), np.zeros_like(p)
+
+
 def test_paper_helix_starts_where_the_paper_says():
     ref = Helix().joints(np.array([0.0, math.pi / 2]))
     np.testing.assert_allclose(ref.p[0], [0.1, 0.0, -0.4])
@@ -101,3 +143,14 @@ def test_fixed_point_holds_still():
 def test_invalid_trajectory_is_named(make, field):
     with pytest.raises((ConfigError, ValueError), match=field.split(".")[1]):
         make()
+
+
+def test_pick_and_place_covers_the_end_of_every_cycle():
+    """Times the modulo leaves a rounding short of a cycle's end are the last leg's end, not 0."""
+    trajectory = PickAndPlace()
+    t = np.concatenate([np.linspace(0.0, 12.0, 2001), np.nextafter(np.arange(1, 5) * 2.8, 0.0)])
+    p, p_dot, _ = trajectory.platform(t)
+    np.testing.assert_allclose(np.min(np.abs(p[:, 2])), 0.40, atol=1e-12)  # never the origin
+    at_a = np.isclose(t % trajectory.period, 0.0) | np.isclose(t % trajectory.period, 2.8)
+    np.testing.assert_allclose(p[at_a], np.tile(trajectory.pick, (at_a.sum(), 1)), atol=1e-12)
+    np.testing.assert_allclose(p_dot[at_a], 0.0, atol=1e-9)
