@@ -59,10 +59,13 @@ def test_an_edited_kernel_in_another_file_is_recompiled_not_loaded_stale(tmp_pat
 # --- the composed loop: compiled once per composition, then loaded in every process ---------------
 
 # Runs the scenario's ARC and each given controller kind for 10 ms; prints their peak torques.
+# The closed-form model keeps each composition small to compile (what is checked is the cache).
 RUNS = """
 import json, sys
 import delta_arc as da
-base = da.load_scenario("paper").with_overrides({"run.duration": 0.01})
+base = da.load_scenario("paper").with_overrides(
+    {"run.duration": 0.01, "controller.nominal_model": "lumped"}
+)
 peaks = {}
 for spec in [None, *map(json.loads, sys.argv[1:])]:
     s = base if spec is None else base.with_overrides(spec)
