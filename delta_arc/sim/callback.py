@@ -26,9 +26,15 @@ import functools
 import math
 from typing import Any, cast
 
+import llvmlite.binding as llvm
 import mujoco
 import numpy as np
+from llvmlite import ir
+from numba import carray, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
+import delta_arc.dynamics.plants.mujoco_c  # noqa: F401  (loads MuJoCo's library: mj_getState)
 from delta_arc import status
 from delta_arc._jit import compose, kernel
 from delta_arc.control import Controller, Observation
@@ -185,85 +191,96 @@ _ARRAYS = (
     "s_noise", "a_params", "a_state", "a_noise", "st", "scratch", "time",
 )  # fmt: skip
 _SLOT = np.zeros(3 + 3 * len(_ARRAYS), dtype=np.int64)
+#: The slot reaches the machine code as a symbol the JIT linker resolves in each process (not as
+#: a constant address), so the compiled callback is cached on disk like the compiled loop.
+_SLOT_SYMBOL = "delta_arc_control_callback_slot"
+llvm.add_symbol(_SLOT_SYMBOL, _SLOT.ctypes.data)
 
 
-def _intrinsics():
-    """``(f64_ptr, i64_ptr, address, get_time)`` numba intrinsics (built on first use)."""
-    from llvmlite import ir
-    from numba import types
-    from numba.core import cgutils
-    from numba.extending import intrinsic
-
-    import delta_arc.dynamics.plants.mujoco_c  # noqa: F401  (loads MuJoCo's library)
-
-    def pointer_to(dtype):
-        @intrinsic
-        def to_pointer(typingctx, address):  # pragma: no cover - compiled
-            ptr = types.CPointer(dtype)
-
-            def codegen(context, builder, signature, args):
-                return builder.inttoptr(args[0], context.get_value_type(ptr))
-
-            return ptr(types.int64), codegen
-
-        return to_pointer
-
+def _pointer_to(dtype):
     @intrinsic
-    def address(typingctx, pointer):  # pragma: no cover - compiled
-        def codegen(context, builder, signature, args):
-            return builder.ptrtoint(args[0], ir.IntType(64))
-
-        return types.int64(types.voidptr), codegen
-
-    @intrinsic
-    def get_time(typingctx, model, data, out):  # pragma: no cover - compiled
-        """``mj_getState(m, d, out, mjSTATE_TIME)``: d.time into out[0]."""
+    def to_pointer(typingctx, address):  # pragma: no cover - compiled
+        ptr = types.CPointer(dtype)
 
         def codegen(context, builder, signature, args):
-            ptr = ir.IntType(8).as_pointer()
-            fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr, ir.IntType(32)])
-            fn = cgutils.get_or_insert_function(builder.module, fnty, "mj_getState")
-            out_ptr = builder.bitcast(args[2], ptr)
-            flag = ir.Constant(ir.IntType(32), int(mujoco.mjtState.mjSTATE_TIME))
-            builder.call(fn, [args[0], args[1], out_ptr, flag])
-            return context.get_dummy_value()
+            return builder.inttoptr(args[0], context.get_value_type(ptr))
 
-        return types.void(types.voidptr, types.voidptr, types.CPointer(types.float64)), codegen
+        return ptr(types.int64), codegen
 
-    return pointer_to(types.float64), pointer_to(types.int64), address, get_time
+    return to_pointer
+
+
+f64_ptr, i64_ptr = _pointer_to(types.float64), _pointer_to(types.int64)
+
+
+@intrinsic
+def slot_pointer(typingctx):  # pragma: no cover - compiled
+    """The address of `_SLOT`, through the symbol `_SLOT_SYMBOL`."""
+
+    def codegen(context, builder, signature, args):
+        module = builder.module
+        slot = module.globals.get(_SLOT_SYMBOL)
+        if slot is None:
+            slot = ir.GlobalVariable(module, ir.IntType(64), name=_SLOT_SYMBOL)
+            slot.linkage = "external"
+        return slot  # an i64*: the slot's first entry
+
+    return types.CPointer(types.int64)(), codegen
+
+
+@intrinsic
+def address(typingctx, pointer):  # pragma: no cover - compiled
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], ir.IntType(64))
+
+    return types.int64(types.voidptr), codegen
+
+
+@intrinsic
+def get_time(typingctx, model, data, out):  # pragma: no cover - compiled
+    """``mj_getState(m, d, out, mjSTATE_TIME)``: d.time into out[0]."""
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr, ir.IntType(32)])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "mj_getState")
+        out_ptr = builder.bitcast(args[2], ptr)
+        flag = ir.Constant(ir.IntType(32), int(mujoco.mjtState.mjSTATE_TIME))
+        builder.call(fn, [args[0], args[1], out_ptr, flag])
+        return context.get_dummy_value()
+
+    return types.void(types.voidptr, types.voidptr, types.CPointer(types.float64)), codegen
+
+
+@kernel(inline="always")
+def vec(slot, j):  # pragma: no cover - compiled
+    return carray(f64_ptr(slot[j]), (slot[j + 1],))
+
+
+@kernel(inline="always")
+def mat(slot, j):  # pragma: no cover - compiled
+    return carray(f64_ptr(slot[j]), (slot[j + 1], slot[j + 2]))
+
+
+@kernel(inline="always")
+def ivec(slot, j):  # pragma: no cover - compiled
+    return carray(i64_ptr(slot[j]), (slot[j + 1],))
 
 
 @functools.cache
 def _cfunc(on_step: Any) -> tuple[Any, Any]:
     """The ``cfunc`` for a tick kernel and its ctypes pointer for ``set_mjcb_control``.
 
-    Compiled once per process: the slot's address is a constant of the machine code.
+    Composed like the compiled loop (`delta_arc._jit.compose`): compiled once per tick kernel,
+    then loaded from the disk cache in every later process.
     """
-    from numba import carray, cfunc, types
-
-    f64_ptr, i64_ptr, address, get_time = _intrinsics()
-    slot_address = int(_SLOT.ctypes.data)
     size = _SLOT.size
-
-    from numba import njit
-
-    def vec(slot, j):  # pragma: no cover - compiled
-        return carray(f64_ptr(slot[j]), (slot[j + 1],))
-
-    def mat(slot, j):  # pragma: no cover - compiled
-        return carray(f64_ptr(slot[j]), (slot[j + 1], slot[j + 2]))
-
-    def ivec(slot, j):  # pragma: no cover - compiled
-        return carray(i64_ptr(slot[j]), (slot[j + 1],))
-
-    vec, mat, ivec = (njit(inline="always")(f) for f in (vec, mat, ivec))
     idx = [3 + 3 * i for i in range(len(_ARRAYS))]
     (qpos, qvel, ctrl, qfrc, bmass, binertia, sxpos, ci, cf, u, ref, nomf, nomi, cp, cs, cs0,
      sp, ss, sn, ap, ast, an, st, scratch, tbuf) = idx  # fmt: skip
 
-    @cfunc(types.void(types.voidptr, types.voidptr))
     def callback(m, d):  # pragma: no cover - compiled
-        slot = carray(i64_ptr(slot_address), (size,))
+        slot = carray(slot_pointer(), (size,))
         if slot[0] == 0 or address(d) != slot[2] or address(m) != slot[1]:
             return
         get_time(m, d, f64_ptr(slot[tbuf]))
@@ -277,9 +294,10 @@ def _cfunc(on_step: Any) -> tuple[Any, Any]:
             vec(slot, scratch),
         )  # fmt: skip
 
-    address_of: Any = callback.address
+    compiled = compose(callback, cfunc="void(voidptr, voidptr)")
+    address_of: Any = compiled.address
     pointer = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(address_of)
-    return callback, pointer
+    return compiled, pointer
 
 
 # --- the callback object -------------------------------------------------------------------------

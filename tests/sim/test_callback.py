@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import mujoco
 import numpy as np
 import pytest
@@ -55,6 +60,38 @@ def test_a_plain_mj_step_loop_gives_simulates_trajectory_bit_for_bit(overrides):
     np.testing.assert_array_equal(angles, ref["delta"])
     assert cb.ticks == len(ref) and cb.divergence is None
     np.testing.assert_array_equal(cb.torque, ref["tau_applied"][-1])
+
+
+# A new process installs the paper's compiled callback and steps it; reports what it ran.
+PROBE = """
+import json, mujoco
+import delta_arc as da
+cb = da.ControlCallback.from_scenario(
+    da.load_scenario("paper").with_overrides({"run.duration": 0.01})
+)
+with cb:
+    for _ in range(8):
+        mujoco.mj_step(cb.model, cb.data)
+print(json.dumps({"compiled": cb.compiled, "ticks": cb.ticks, "qpos": cb.data.qpos.tolist()}))
+"""
+
+
+def test_the_compiled_callback_is_loaded_from_the_disk_cache_in_a_new_process():
+    """The cfunc is composed like the compiled loop: a later process loads it, compiles nothing."""
+    env = {**os.environ, "NUMBA_DEBUG_CACHE": "1"}
+    runs = []
+    for _ in range(2):
+        out = subprocess.run(
+            [sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=600
+        )
+        assert out.returncode == 0, out.stderr
+        lines = out.stdout.strip().splitlines()
+        runs.append((json.loads(lines[-1]), [x for x in lines if x.startswith("[cache]")]))
+    (first, _), (second, log) = runs
+    assert second == first and second["compiled"] and second["ticks"] == 4
+    callback = [x for x in log if "composed" in x and ".callback-" in x]
+    assert any("data loaded" in x for x in callback), log
+    assert not [x for x in log if "saved" in x], log  # nothing compiled in the second process
 
 
 class PythonPD(da.Controller):
