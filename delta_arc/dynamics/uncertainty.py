@@ -262,8 +262,8 @@ def uncertainty_params(u) -> np.ndarray:
 
 
 @kernel
-def joint_load(t, rates, u, out):  # pragma: no cover - compiled
-    """Fe(t) + Mf(delta_dot, t) on the n actuated joints into ``out`` (n,) [N m]."""
+def disturbance_into(t, u, out):  # pragma: no cover - compiled
+    """Fe(t) (n,) into ``out`` [N m]; zeros when the disturbance is off."""
     n = out.shape[0]
     if u[U_DISTURBANCE_ON] != 0.0:
         scale = 1.0 + u[U_DFE] * math.cos(2.0 * t + u[U_PHASE_E])
@@ -272,8 +272,21 @@ def joint_load(t, rates, u, out):  # pragma: no cover - compiled
     else:
         for k in range(n):
             out[k] = 0.0
+
+
+@kernel
+def normal_force_of(t, u):  # pragma: no cover - compiled
+    """Fn(t) [N] (whether or not friction is on)."""
+    return u[U_NORMAL_FORCE] * (1.0 + u[U_DFN] * math.sin(t + u[U_PHASE_N]))
+
+
+@kernel
+def joint_load(t, rates, u, out):  # pragma: no cover - compiled
+    """Fe(t) + Mf(delta_dot, t) on the n actuated joints into ``out`` (n,) [N m]."""
+    n = out.shape[0]
+    disturbance_into(t, u, out)
     if u[U_FRICTION_ON] != 0.0:
-        fn = u[U_NORMAL_FORCE] * (1.0 + u[U_DFN] * math.sin(t + u[U_PHASE_N]))
+        fn = normal_force_of(t, u)
         coulomb, static = u[U_MU_D] * fn, u[U_MU_S] * fn
         inv_vs = 1.0 / u[U_STRIBECK_VELOCITY]
         for k in range(n):
@@ -285,25 +298,15 @@ def joint_load(t, rates, u, out):  # pragma: no cover - compiled
 
 
 @kernel
-def uncertainty_signals(t, u, mass, normal_force, disturbance):  # pragma: no cover - compiled
+def uncertainty_signals(t, u, mass, fn, disturbance):  # pragma: no cover - compiled
     """The log's signals mo(t), Fn(t) and Fe(t).
 
-    Into ``mass[0]``, ``normal_force[0]`` and ``disturbance`` (n,): the values
+    Into ``mass[0]``, ``fn[0]`` and ``disturbance`` (n,): the values
     `Uncertainty.platform_mass_at`, ``normal_force_at`` and ``disturbance_at`` give.
     """
     mass[0] = u[U_PLATFORM_MASS] * (1.0 + u[U_DM] * math.sin(t + u[U_PHASE_M]))
-    if u[U_FRICTION_ON] != 0.0:
-        normal_force[0] = u[U_NORMAL_FORCE] * (1.0 + u[U_DFN] * math.sin(t + u[U_PHASE_N]))
-    else:
-        normal_force[0] = 0.0
-    n = disturbance.shape[0]
-    if u[U_DISTURBANCE_ON] != 0.0:
-        scale = 1.0 + u[U_DFE] * math.cos(2.0 * t + u[U_PHASE_E])
-        for k in range(n):
-            disturbance[k] = u[U_FE + k] * scale
-    else:
-        for k in range(n):
-            disturbance[k] = 0.0
+    fn[0] = normal_force_of(t, u) if u[U_FRICTION_ON] != 0.0 else 0.0
+    disturbance_into(t, u, disturbance)
 
 
 @kernel
