@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from delta_arc.errors import ConfigError, RecordingError, first_line
-from delta_arc.robot import mjcf
+from delta_arc.robot import loading, mjcf
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
 from delta_arc.sim.runlog import RunLog
 
@@ -584,13 +584,7 @@ class RecordingWriter:
         if self._meta is None:
             self._meta = dict(block.meta)
         meta = self._meta
-        model_path = self._model_path or mjcf.run_scene(meta)
-        try:
-            self._model = mujoco.MjModel.from_xml_path(str(model_path))
-        except (ValueError, OSError) as exc:
-            from delta_arc.errors import ModelError
-
-            raise ModelError(model_path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
+        self._model, model_path = mjcf.run_model(meta, self._model_path)
         self._data = mujoco.MjData(self._model)
         nq = block.arrays["qpos"].shape[1]
         if nq != self._model.nq:
@@ -1400,8 +1394,6 @@ def synthetic_log(
     Returns:
         A full log with ``meta`` (controller ``"synthetic"``, variant, gamma, rates, summary).
     """
-    import mujoco
-
     geometry = geometry or DeltaGeometry()
     n = max(1, round(duration_s * control_rate_hz))
     dt = 1.0 / control_rate_hz
@@ -1412,7 +1404,7 @@ def synthetic_log(
     lag = 0.05
     delta_d = HOME_DELTA + amplitude_rad * np.sin(arg)
     delta = HOME_DELTA + amplitude_rad * (1 - 0.1 * np.exp(-t[:, None])) * np.sin(arg - lag)
-    model = mujoco.MjModel.from_xml_path(str(mjcf.model_path(variant)))
+    model = loading.load_model(mjcf.model_path(variant), "as-written")
     qpos = mjcf.qpos_from_configuration(model, mjcf.closed_chain_configuration(geometry, delta))
     summary = {
         "rms_joint_error_rad_after_1s": float(np.sqrt(np.mean((delta - delta_d) ** 2))),

@@ -72,12 +72,14 @@ class Outputs:
 
 
 class _ViewerAtStart:
-    """The live viewer of a run, its window opened when the run's clock starts.
+    """The live viewer of a run, its window opened first, before the run is built.
 
-    The runner reports ``("simulate", 0, ticks)`` once the components are built and the
-    kernels loaded; the window opens then, on a thread beside the first block, and shows the
-    robot at rest in the scenario's initial configuration until that block arrives. Opening it
-    earlier would put the window's drawing (a CPU core under Xvfb and Mesa) beside the set-up.
+    The window opens and shows the robot at rest in the scenario's initial configuration
+    before the run imports, builds and compiles anything; then, until the first block comes,
+    it draws at most one frame per `delta_arc.outputs.viewer.IDLE_FRAME_S` (`LiveViewer.open`
+    with ``idle``), so that the set-up has the CPU. Opened beside the set-up instead (on a
+    thread), the window and the set-up each took about twice as long on a 2-core machine with
+    CPU rendering: both need the cores, a window drawing as fast as it can most of them.
     """
 
     def __init__(self, scenario: Scenario, speed: float) -> None:
@@ -85,21 +87,26 @@ class _ViewerAtStart:
         from delta_arc.robot import mjcf
 
         self.viewer = LiveViewer(speed=speed)  # paced as the blocks arrive
-        self._meta = {
-            "scenario": scenario.to_dict(),
-            "variant": mjcf.plant_variant(scenario.run.plant),
-        }
-        self._delta = scenario.initial.delta
+        settings = scenario.robot_settings
+        meta = {"scenario": scenario.to_dict(), "variant": mjcf.plant_variant(scenario.run.plant)}
+        if not settings.is_delta:
+            meta["model_path"] = settings.mjcf
+        initial = scenario.initial.delta
 
-    def progress(self, display):
-        """``display``'s progress callable, opening the window when the clock starts."""
+        def at_rest(model):
+            """(nq,) qpos of the robot at its start: ``[initial]``, or its keyframe."""
+            import numpy as np
 
-        def report(phase: str, done: int, total: int) -> None:
-            if phase == "simulate":
-                self.viewer.open(self._meta, self._delta, background=True)  # once
-            display(phase, done, total)
+            robot = settings.build()  # the run's own robot (built once per settings)
+            if robot is not None:
+                return robot.complete(np.asarray(initial, float)) if initial else robot.home_qpos
+            from delta_arc.robot.geometry import HOME_DELTA
 
-        return report
+            delta = np.asarray(initial, float) if initial else np.full(3, HOME_DELTA)
+            config = mjcf.closed_chain_configuration(scenario.robot(), delta)
+            return mjcf.qpos_from_configuration(model, config)
+
+        self.viewer.open(meta, at_rest, idle=True)
 
 
 def jsonable(x: Any) -> Any:
@@ -327,18 +334,20 @@ def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
-def _robot_nq(scenario: Scenario) -> int:
-    import mujoco
-
-    from delta_arc.robot import mjcf
+def _row_bytes(scenario: Scenario) -> int:
+    """Bytes of one stored log row of the scenario's robot (its nq and actuated joints)."""
+    robot = scenario.robot_settings.build()  # the run's own robot: built once per settings
+    if robot is not None:
+        return bytes_per_tick(robot.model.nq, robot.n_actuated)
+    from delta_arc.robot import loading, mjcf
 
     path = mjcf.model_path("lumped", scene=False, geometry=scenario.robot())
-    return mujoco.MjModel.from_xml_path(str(path)).nq
+    return bytes_per_tick(loading.load_model(path, "as-written").nq)
 
 
 def log_bytes(scenario: Scenario) -> float:
     """Bytes of the run's whole stored log (rows at ``run.log_rate_hz`` times bytes per row)."""
-    return bytes_per_tick(_robot_nq(scenario)) * scenario.run.logged_rows()
+    return _row_bytes(scenario) * scenario.run.logged_rows()
 
 
 def keeps_log(outputs: Outputs) -> bool:
@@ -348,7 +357,7 @@ def keeps_log(outputs: Outputs) -> bool:
 
 def kept_rows(scenario: Scenario) -> int:
     """The most rows of the log kept in memory for the figures and the video."""
-    return max(1, int(KEEP_LOG_BYTES // bytes_per_tick(_robot_nq(scenario))))
+    return max(1, int(KEEP_LOG_BYTES // _row_bytes(scenario)))
 
 
 def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool = False) -> None:
@@ -362,7 +371,7 @@ def check_resources(scenario: Scenario, out_dir: str | Path, *, streaming: bool 
         ResourceError: With the estimate, what is available, and how to make the run fit.
     """
     rs = scenario.run
-    row = bytes_per_tick(_robot_nq(scenario))
+    row = _row_bytes(scenario)
     hint = "shorten run.duration or set run.log_rate_hz (e.g. 100)"
     disk_needed = DISK_LOG_FACTOR * row * rs.logged_rows()
     probe = Path(out_dir).absolute()
@@ -463,14 +472,14 @@ def simulate_to_directory(
         display = progress
     else:
         display = Progress("simulate", simulate_phases(outputs), quiet=not progress)
-    from delta_arc.sim import runner
-
     keep = keeps_log(outputs)
     run_dir = RunDirectory(out_dir, overwrite=overwrite)
     viewer = None
     try:
         check_resources(scenario, run_dir.out, streaming=not keep)
         viewer = _ViewerAtStart(scenario, outputs.viewer_speed) if outputs.viewer else None
+        from delta_arc.sim import runner  # MuJoCo, numba, Pinocchio: after the window is up
+
         tmp = run_dir.path
         (tmp / SCENARIO_FILE).write_text(rerunnable(scenario).to_toml())
         writer = LogWriter(tmp / "log.npz", {"scenario": scenario.to_dict()})
@@ -502,7 +511,7 @@ def simulate_to_directory(
                 controller=controller,
                 trajectory=trajectory,
                 sinks=sinks,
-                progress=display if viewer is None else viewer.progress(display),
+                progress=display,
                 record_qpos=needs_qpos,
                 keep_log=keep,
                 keep_rows=keep_rows,

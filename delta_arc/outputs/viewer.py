@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc.errors import ConfigError, DependencyError, ModelError, first_line
+from delta_arc.errors import ConfigError, DependencyError, first_line
 from delta_arc.robot import mjcf
 from delta_arc.sim.runlog import RunLog
 
@@ -40,6 +40,12 @@ MAX_PATH_SEGMENTS = 240  # per drawn path
 #: Shadow map of the window [px]: the scene's 4096 makes every frame of a CPU-rendered (Mesa)
 #: window, and the window's start, several times slower, and the window renders beside the run.
 SHADOW_SIZE = 1024
+#: A window opened before the run's first block (`LiveViewer.open` with ``idle``) draws freely
+#: this long [s] after the pose at rest (its first frames), then at most one frame per
+#: `IDLE_FRAME_S` until the block comes: a CPU-rendered window (Mesa, Xvfb) otherwise draws as
+#: fast as it can and takes the cores the run's set-up needs.
+IDLE_FIRST_S = 0.6
+IDLE_FRAME_S = 0.5
 _DESIRED_RGBA = np.array([0.2, 0.85, 0.35, 1.0], dtype=np.float32)
 _ACTUAL_RGBA = np.array([0.95, 0.45, 0.2, 1.0], dtype=np.float32)
 
@@ -137,6 +143,7 @@ class LiveViewer:
         self._closed = False
         self._opening: threading.Thread | None = None
         self._open_error: BaseException | None = None
+        self._idling: tuple[threading.Thread, threading.Event] | None = None
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -155,18 +162,27 @@ class LiveViewer:
         """Whether the window is open (False before the first block and after closing)."""
         return self._handle is not None and not self._closed and bool(self._handle.is_running())
 
-    def open(self, meta: Mapping[str, Any], delta: Any = None, *, background: bool = False) -> None:
-        """Opens the window now, before the first block, with the robot at rest at ``delta``.
+    def open(
+        self, meta: Mapping[str, Any], rest: Any = None, *, background: bool = False,
+        idle: bool = False,
+    ) -> None:  # fmt: skip
+        """Opens the window now, before the first block, with the robot at rest.
 
         A live run calls it before it builds and compiles anything, so that the window shows
-        the robot in its initial configuration at once instead of nothing until the first
-        block is computed. The blocks then take over as they arrive.
+        the robot in its initial configuration while the run sets up instead of nothing. The
+        blocks then take over as they arrive.
 
         Args:
-            meta: The run's parameters as far as known (``scenario``, ``variant``): the scene.
-            delta: (3,) arm angles to show [rad]; None shows the scene's ``qpos0``.
+            meta: The run's parameters as far as known (``scenario``, ``variant``,
+                ``model_path``): the scene.
+            rest: The pose to show: the Delta's (3,) arm angles [rad], or a callable taking
+                the scene's compiled model and returning the (nq,) qpos (called on the
+                window's thread); None shows the scene's ``qpos0``.
             background: Open it on a thread and return at once (the caller goes on setting
                 up the run); `append` and `close` wait for it, and raise what it raised.
+            idle: Until the first block, let the window draw at most one frame per
+                `IDLE_FRAME_S` once its first frames are drawn (`IDLE_FIRST_S`): the
+                run's set-up gets the CPU. It still answers the mouse and its close button.
 
         Raises:
             DependencyError: Without a display (at once, or from `append` with ``background``).
@@ -176,24 +192,56 @@ class LiveViewer:
             return
         self._meta = dict(meta)
         if not background:
-            self._open_at_rest(delta)
+            self._open_at_rest(rest, idle)
             return
         self._opening = threading.Thread(
-            target=self._open_at_rest, args=(delta, True), name="viewer-open", daemon=True
+            target=self._open_at_rest, args=(rest, idle, True), name="viewer-open", daemon=True
         )
         self._opening.start()
 
-    def _open_at_rest(self, delta: Any, keep_error: bool = False) -> None:
+    def _open_at_rest(self, rest: Any, idle: bool, keep_error: bool = False) -> None:
         try:
             self._start(self._meta or {}, None)
-            if delta is not None:
+            if callable(rest):
+                self._show(np.asarray(rest(self._model), float), None)
+            elif rest is not None:
                 geometry = mjcf.run_geometry(self._meta or {}) or _paper_geometry()
-                config = mjcf.closed_chain_configuration(geometry, np.asarray(delta, float))
+                config = mjcf.closed_chain_configuration(geometry, np.asarray(rest, float))
                 self._show(mjcf.qpos_from_configuration(self._model, config), None)
+            if idle:
+                stop = threading.Event()
+                thread = threading.Thread(
+                    target=self._idle, args=(stop,), name="viewer-idle", daemon=True
+                )
+                self._idling = (thread, stop)
+                thread.start()
         except BaseException as exc:
             if not keep_error:
                 raise
             self._open_error = exc
+
+    def _idle(self, stop: threading.Event) -> None:
+        """Until ``stop``: the first frames drawn, then the window's loop held between frames.
+
+        MuJoCo's window draws a frame after each time it has taken the viewer's lock, so holding
+        the lock pauses it (between frames, never inside one); each release lets it take the
+        lock once, handle its input and draw one frame.
+        """
+        if stop.wait(IDLE_FIRST_S):
+            return
+        while True:
+            with self._handle.lock():
+                if stop.wait(IDLE_FRAME_S):
+                    return
+            if stop.wait(0.02):  # the window's loop takes the lock now
+                return
+
+    def _stop_idle(self) -> None:
+        if self._idling is not None:
+            thread, stop = self._idling
+            stop.set()
+            thread.join()
+            self._idling = None
 
     def _wait_open(self) -> None:
         """Waits for a window opening on a thread; raises what the opening raised."""
@@ -208,13 +256,12 @@ class LiveViewer:
     def _start(self, meta: Mapping[str, Any], nq: int | None) -> None:
         import mujoco
 
-        path = self._model_path or mjcf.run_scene(dict(meta))
-        try:
-            self._model = mujoco.MjModel.from_xml_path(str(path))
-        except (ValueError, OSError) as exc:
-            raise ModelError(path, f"MuJoCo cannot load it: {exc}".splitlines()[0]) from None
+        from delta_arc.outputs.render import FREE_CAMERA, scene_camera
+
+        self._model, path = mjcf.run_model(dict(meta), self._model_path)
         if nq is not None and nq != self._model.nq:
             raise ConfigError("log qpos width", nq, f"nq = {self._model.nq} of {path}")
+        camera = scene_camera(self._model, self._camera or FREE_CAMERA)
         quality = self._model.vis.quality
         quality.shadowsize = min(quality.shadowsize, SHADOW_SIZE)
         self._data = mujoco.MjData(self._model)
@@ -226,12 +273,12 @@ class LiveViewer:
                 f"cannot open MuJoCo's viewer ({first_line(exc)}): it needs a display; "
                 "headless, run under xvfb-run (Debian: apt-get install xvfb)"
             ) from None
-        if self._camera is not None:
-            cam = mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_CAMERA, self._camera)
-            if cam >= 0:
-                with self._handle.lock():
-                    self._handle.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-                    self._handle.cam.fixedcamid = cam
+        if camera != FREE_CAMERA:
+            with self._handle.lock():
+                self._handle.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+                self._handle.cam.fixedcamid = mujoco.mj_name2id(
+                    self._model, mujoco.mjtObj.mjOBJ_CAMERA, camera
+                )
 
     # --- the sink interface ----------------------------------------------------------------------
 
@@ -251,6 +298,7 @@ class LiveViewer:
         if len(block) == 0:
             return 0
         self._wait_open()
+        self._stop_idle()
         nq = block.arrays["qpos"].shape[1]
         if self._handle is None:
             self._start(self._meta if self._meta is not None else block.meta, nq)
@@ -320,6 +368,7 @@ class LiveViewer:
         try:
             self._wait_open()
         finally:
+            self._stop_idle()
             if self._handle is not None:
                 self._handle.close()
 

@@ -828,10 +828,40 @@ def run_geometry(meta: dict) -> DeltaGeometry | None:
 def run_scene(meta: dict) -> Path:
     """The scene a run was simulated on, from its log's metadata.
 
-    The plant's own file when the run names one that exists, else the scene of the run's
-    variant and ``[geometry]`` (generated for a robot other than the paper's).
+    The plant's own file when the run names one that exists (for a robot's MJCF, the scene
+    beside it that includes it, ``NAME_scene.xml``, where there is one: its floor, lights and
+    cameras), else the scene of the run's variant and ``[geometry]`` (generated for a Delta
+    other than the paper's).
     """
     named = meta.get("model_path")
     if named and Path(named).is_file():
-        return Path(named)
+        path = Path(named)
+        scene = path.with_name(f"{path.stem}_scene.xml")
+        return scene if scene.is_file() else path
     return model_path(meta.get("variant", "distributed"), geometry=run_geometry(meta))
+
+
+def run_constraint_settings(meta: dict) -> str:
+    """The loop settings a run's plant loaded its model with (`loading.CONSTRAINT_SETTINGS`).
+
+    A robot from an MJCF: its ``[robot] constraint_settings`` (default ``"tuned"``); the Delta:
+    ``"as-written"`` (its files carry the project's settings).
+    """
+    robot = (meta.get("scenario") or {}).get("robot") or {}
+    if not robot.get("mjcf"):
+        return "as-written"
+    return str(robot.get("constraint_settings") or "tuned")
+
+
+def run_model(meta: dict, path: str | Path | None = None):
+    """``(model, path)``: the compiled scene of a run, through the project's one loader.
+
+    Args:
+        meta: The run's metadata (`RunLog.meta`, or ``scenario`` and ``variant`` before it runs).
+        path: A scene to use instead of the run's (`run_scene`).
+
+    Raises:
+        ModelError: If MuJoCo cannot load it.
+    """
+    path = Path(path) if path is not None else run_scene(meta)
+    return loading.load_model(path, run_constraint_settings(meta)), path

@@ -9,7 +9,7 @@ import numpy as np
 import delta_arc as da
 from delta_arc.outputs import run_dir
 from delta_arc.outputs.progress import Progress
-from delta_arc.sim.runlog import RunLog, bytes_per_tick
+from delta_arc.sim.runlog import RunLog
 
 
 def test_a_long_log_is_kept_decimated_for_the_figures_and_whole_on_disk(tmp_path, monkeypatch):
@@ -18,9 +18,7 @@ def test_a_long_log_is_kept_decimated_for_the_figures_and_whole_on_disk(tmp_path
     )
     rows = scenario.run.logged_rows()
     # Room for a fifth of the log: the figures get every 5th row.
-    monkeypatch.setattr(
-        run_dir, "KEEP_LOG_BYTES", bytes_per_tick(run_dir._robot_nq(scenario)) * rows / 5
-    )
+    monkeypatch.setattr(run_dir, "KEEP_LOG_BYTES", run_dir._row_bytes(scenario) * rows / 5)
     stream = io.StringIO()
     display = Progress("simulate", run_dir.simulate_phases(da.Outputs(rrd=False, video=False)),
                        live=False, stream=stream)  # fmt: skip

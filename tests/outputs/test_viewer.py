@@ -172,21 +172,65 @@ def test_simulate_opens_the_window_at_rest_before_the_runs_first_block(tmp_path,
         events.append(("window", threading.current_thread().name))
         return Recorded(model, data)
 
+    from delta_arc.sim import runner
+
+    run = runner.run
+
+    def recorded_run(*args, **kwargs):
+        events.append(("run", None))
+        return run(*args, **kwargs)
+
     monkeypatch.setattr(viewer, "_launch_passive", launch)
+    monkeypatch.setattr(runner, "run", recorded_run)
     rest = [0.3, 0.35, 0.4]
     scenario = da.load_scenario("paper").with_overrides(
         {"run.duration": 0.05, "initial.delta": rest}
     )
     outputs = da.Outputs(figures=False, rrd=False, viewer=True, viewer_speed=100.0)
     da.simulate_to_directory(scenario, tmp_path / "run", outputs)
-    # Opened when the clock started (on its thread, beside the first block), not by a block.
-    assert events[0] == ("window", "viewer-open")
+    # Opened first, the robot at rest on it, and only then the run built and started.
+    assert [kind for kind, _ in events[:3]] == ["window", "frame", "run"]
     frames = [qpos for kind, qpos in events if kind == "frame"]
     model = mujoco_model(mjcf.model_path("distributed"))
     config = mjcf.closed_chain_configuration(scenario.robot(), np.array(rest))
     at_rest = mjcf.qpos_from_configuration(model, config)
     np.testing.assert_allclose(frames[0], at_rest, atol=1e-9)  # the first frame: at rest
     assert len(frames) > 1 and not np.allclose(frames[-1], at_rest)  # then the run moves it
+
+
+def test_an_idle_window_is_held_between_frames_until_the_first_block(monkeypatch) -> None:
+    import threading
+
+    class Lockable(_FakeHandle):
+        def __init__(self, model, data) -> None:
+            super().__init__(model, data)
+            self.mutex = threading.Lock()
+
+        def lock(self):
+            return self.mutex
+
+    handles: list[Lockable] = []
+
+    def launch(model, data):
+        handles.append(Lockable(model, data))
+        return handles[-1]
+
+    monkeypatch.setattr(viewer, "IDLE_FIRST_S", 0.05)
+    monkeypatch.setattr(viewer, "IDLE_FRAME_S", 0.2)
+    live = viewer.LiveViewer(launch=launch)
+    live.open({"variant": "distributed"}, None, idle=True)
+    mutex = handles[0].mutex
+    assert not mutex.locked()  # the first frames: the window draws freely
+    deadline = time.monotonic() + 5.0
+    while not mutex.locked() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert mutex.locked()  # then held: the window's loop waits between frames
+    frames_before = len(handles[0].synced)
+    live.append(synthetic_log(0.05, 1000.0))  # the first block ends the hold
+    assert not mutex.locked()
+    assert len(handles[0].synced) > frames_before
+    assert not [t for t in threading.enumerate() if t.name == "viewer-idle"]
+    live.close()
 
 
 def mujoco_model(path):

@@ -24,7 +24,7 @@ from delta_arc.dynamics.nominal import DynamicsTerms, LumpedNominal, NominalMode
 from delta_arc.dynamics.plants import base
 from delta_arc.dynamics.plants.base import Plant
 from delta_arc.dynamics.uncertainty import Uncertainty
-from delta_arc.robot import mjcf
+from delta_arc.robot import loading, mjcf
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
 
 #: The reduced models the ode plant integrates (``run.ode_model``).
@@ -270,10 +270,8 @@ class OdePlant(Plant):
 
     def _mujoco_model(self):
         if self._mj_model is None:
-            import mujoco
-
             path = mjcf.model_path("lumped", scene=False, geometry=self.geometry)
-            self._mj_model = mujoco.MjModel.from_xml_path(str(path))
+            self._mj_model = loading.load_model(path, "as-written")
         return self._mj_model
 
     def qpos(self) -> np.ndarray:
@@ -289,9 +287,7 @@ def closed_chain_qpos(geometry: DeltaGeometry, delta: np.ndarray, model=None) ->
         delta: (T, 3) angles [rad].
         model: The lumped variant's compiled MJCF (loaded when omitted).
     """
-    import mujoco
-
     if model is None:
         path = mjcf.model_path("lumped", scene=False, geometry=geometry)
-        model = mujoco.MjModel.from_xml_path(str(path))
+        model = loading.load_model(path, "as-written")
     return mjcf.qpos_from_configuration(model, mjcf.closed_chain_configuration(geometry, delta))
