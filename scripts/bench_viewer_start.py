@@ -11,8 +11,8 @@ process is started (Python's start and every import included):
 and ``robot - window``, the wait from the window to the first frame of the robot. The commands:
 
 - ``bare``: MuJoCo's own ``mujoco.viewer.launch_passive`` on the same scene with the viewer's
-  settings (no side panels, 1024 px shadows, the overview camera), in a Python process that
-  imports nothing else: the floor of a first frame on this machine;
+  settings (no side panels, 1024 px shadows, no offscreen multisampling, the overview camera),
+  in a Python process that imports nothing else: the floor of a first frame on this machine;
 - ``simulate``: ``delta-arc simulate --viewer`` of the paper scenario;
 - ``view``: ``delta-arc view RUN --exit-at-end`` of a run written once beforehand.
 
@@ -47,6 +47,7 @@ import sys, threading, time
 import mujoco, mujoco.viewer
 model = mujoco.MjModel.from_xml_path(sys.argv[1])
 model.vis.quality.shadowsize = min(model.vis.quality.shadowsize, 1024)
+model.vis.quality.offsamples = 0
 data = mujoco.MjData(model)
 before = set(threading.enumerate())
 handle = mujoco.viewer.launch_passive(model, data, show_left_ui=False, show_right_ui=False)

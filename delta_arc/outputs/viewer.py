@@ -264,6 +264,7 @@ class LiveViewer:
         camera = scene_camera(self._model, self._camera or FREE_CAMERA)
         quality = self._model.vis.quality
         quality.shadowsize = min(quality.shadowsize, SHADOW_SIZE)
+        quality.offsamples = 0  # the window never renders offscreen: ~0.1 s less to open (Mesa)
         self._data = mujoco.MjData(self._model)
         mujoco.mj_forward(self._model, self._data)
         try:
