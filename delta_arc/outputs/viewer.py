@@ -6,9 +6,10 @@ shows them at ``speed`` x real time; ``close(summary)`` ends the view. The runne
 run into it as it computes; ``delta-arc view RUN_DIR`` replays a finished log through the same
 calls.
 
-Start-up: a live run opens the window before it builds and compiles anything (`LiveViewer.open`,
-on a thread beside the run's set-up) and shows the robot at rest in its initial configuration
-until the first block arrives; see ``scripts/bench_viewer_start.py``.
+Start-up: a live run opens the window before it builds and compiles anything (`LiveViewer.open`)
+and shows the robot at rest in its initial configuration until the first block arrives, the
+window's drawing held to a frame per `IDLE_FRAME_S` meanwhile (``idle``) so that the set-up has
+the CPU; see ``scripts/bench_viewer_start.py``.
 
 Pacing: the first tick shown fixes the clock; tick time ``t`` is shown at wall time
 ``wall0 + (t - t0) / speed``. Frames are taken at about `FRAME_RATE_HZ` of wall time. When the
@@ -182,7 +183,8 @@ class LiveViewer:
                 up the run); `append` and `close` wait for it, and raise what it raised.
             idle: Until the first block, let the window draw at most one frame per
                 `IDLE_FRAME_S` once its first frames are drawn (`IDLE_FIRST_S`): the
-                run's set-up gets the CPU. It still answers the mouse and its close button.
+                run's set-up gets the CPU. It handles the mouse and its close button at each
+                of those frames.
 
         Raises:
             DependencyError: Without a display (at once, or from `append` with ``background``).
