@@ -574,7 +574,7 @@ class _Run:
         start = clock()
         engine.prepare(self.progress)  # compiled (or loaded from cache) before the clock starts
         timing["compile_s"] = clock() - start
-        if self.progress is not None:  # set up: the clock starts (a live viewer starts its playback now)
+        if self.progress is not None:  # set up: the clock starts (a live viewer starts playing)
             self.progress("simulate", 0, self.ticks)
         metrics = Metrics(1.0, self.dt)
         stride = self.log_every * keep_every  # ticks per kept row
