@@ -715,8 +715,9 @@ class _Process:
 def dask_client(address: str | None, workers: int) -> tuple[Any, Any]:
     """The Dask ``(cluster, client)`` the sweeps and studies run on.
 
-    A `LocalCluster` of one-thread workers for ``None`` or ``"local"``, else a client of the
-    running scheduler at ``address`` (cluster ``None``).
+    A local cluster of one-thread worker processes for ``None`` or ``"local"`` (TLS on
+    127.0.0.1, no HTTP server), else a client of the running scheduler at ``address`` (cluster
+    ``None``).
 
     Raises:
         DependencyError: Without Dask distributed installed.
@@ -732,28 +733,25 @@ def dask_client(address: str | None, workers: int) -> tuple[Any, Any]:
     import logging
 
     if address in (None, "local"):
-        import dask
+        from delta_arc.studies._dask_local import NoHttpScheduler, NoHttpWorker
 
         security = _local_tls()
-        # No dashboard; the HTTP server Dask always starts listens on loopback and serves only
-        # the health check (no /json/identity.json naming the scheduler). The scheduler and the
-        # workers listen on 127.0.0.1 with mutual TLS: a client without this run's certificate
-        # cannot connect.
-        routes = {
-            "distributed.scheduler.http.routes": ["distributed.http.health"],
-            "distributed.worker.http.routes": ["distributed.http.health"],
-        }
-        with _sigint_ignored(), dask.config.set(routes):  # Ctrl-C is the parent's
-            cluster = distributed.LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                protocol="tls://",
+        # A LocalCluster's parts, with a scheduler and workers that start no HTTP server (Dask
+        # starts one in each, dashboard or not): the cluster listens only on its comm ports, on
+        # 127.0.0.1 with mutual TLS, so a client without this run's certificate cannot connect.
+        comms = {"host": "127.0.0.1", "protocol": "tls://", "security": security}
+        worker = {
+            "cls": distributed.Nanny,
+            "options": {**comms, "nthreads": 1, "worker_class": NoHttpWorker,
+                        "dashboard": False, "silence_logs": logging.ERROR,
+                        "memory_limit": 1 / workers},  # each its share, as in a LocalCluster
+        }  # fmt: skip
+        with _sigint_ignored():  # Ctrl-C is the parent's
+            cluster = distributed.SpecCluster(
+                scheduler={"cls": NoHttpScheduler, "options": {**comms, "dashboard": False}},
+                workers=dict.fromkeys(range(workers), worker),
+                worker=worker,
                 security=security,
-                dashboard_address="127.0.0.1:0",
-                worker_dashboard_address="127.0.0.1:0",
-                scheduler_kwargs={"dashboard": False},
                 silence_logs=logging.ERROR,
             )
         return cluster, distributed.Client(cluster, security=security)

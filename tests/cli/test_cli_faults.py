@@ -809,14 +809,16 @@ import distributed, psutil
 from delta_arc.studies import sweep
 
 if __name__ == "__main__":
-    cluster, client = sweep.dask_client(None, 1)
+    cluster, client = sweep.dask_client(None, 2)
     assert client.submit(sum, [1, 2]).result() == 3
     procs = [psutil.Process()] + psutil.Process().children(recursive=True)
     ports = [c.laddr for p in procs for c in p.net_connections("inet") if c.status == "LISTEN"]
+    comms = [cluster.scheduler_address, *(n.address for n in cluster.workers.values()),
+             *client.scheduler_info()["workers"]]
     served = []
     for ip, port in ports:
         try:
-            with urllib.request.urlopen(f"http://{ip}:{port}/json/identity.json", timeout=2) as r:
+            with urllib.request.urlopen(f"http://{ip}:{port}/health", timeout=2) as r:
                 served.append(r.read().decode()[:80])
         except Exception:
             pass
@@ -825,9 +827,8 @@ if __name__ == "__main__":
         foreign = "connected"
     except Exception as exc:
         foreign = type(exc).__name__
-    hosts = sorted({ip for ip, _ in ports})
-    print(json.dumps({"address": cluster.scheduler_address, "hosts": hosts,
-                      "identity": served, "foreign": foreign}))
+    print(json.dumps({"comms": comms, "listening": [f"{ip}:{port}" for ip, port in ports],
+                      "served": served, "foreign": foreign}))
     client.close()
     cluster.close()
 """
@@ -839,9 +840,12 @@ def dask_is_private(tmp: Path) -> None:
                           text=True, timeout=240)  # fmt: skip
     assert done.returncode == 0, done.stderr
     found = json.loads(done.stdout.splitlines()[-1])
-    assert found["address"].startswith("tls://127.0.0.1:")  # TLS, loopback
-    assert found["hosts"] == ["127.0.0.1"]  # nothing listens beyond loopback
-    assert found["identity"] == []  # no HTTP endpoint names the scheduler (no dashboard)
+    # scheduler, two nannies, two workers: each a TLS comm on loopback
+    assert len(set(found["comms"])) == 5
+    assert all(a.startswith("tls://127.0.0.1:") for a in found["comms"]), found["comms"]
+    # ... and nothing else listens: no dashboard, no HTTP health or metrics route
+    assert sorted(found["listening"]) == sorted(a.removeprefix("tls://") for a in found["comms"])
+    assert found["served"] == []  # no port answers plain HTTP
     assert found["foreign"] != "connected"  # a client without this run's certificate is refused
 
 
@@ -920,7 +924,7 @@ def full_disk_keeps_the_previous_run(tmp: Path) -> None:
 
 
 API_FAULTS = {
-    "local Dask cluster: loopback, TLS, no dashboard": dask_is_private,
+    "local Dask cluster: TLS comms on loopback, no HTTP port": dask_is_private,
     "caches: private 0700, relative XDG ignored, no shared fallback": caches_are_private,
     "an edited cached model is regenerated": cached_model_is_checked,
     "a full disk keeps the previous run and the new log": full_disk_keeps_the_previous_run,
