@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
         save_logs=True if args.save_logs else None,
     ).with_paths_resolved()  # paths on the command line: relative to the working directory
 
+    # The cheap checks, then the question: the spec's user code is imported only after both.
+    sweep.check_out_dir(args.out, resume=args.resume, overwrite=args.overwrite)
     _confirm_large_sweep(sweep.plan_sweep(spec, workers), args.yes, sweep.user_code(spec))
 
     def announce(plan) -> bool:

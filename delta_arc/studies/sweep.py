@@ -382,15 +382,13 @@ def _valid_keys(base: Any, tables: list[Mapping[str, Any]]) -> list[str]:
     """Every key a point may set: the scenario keys with the controllers' of every kind in play.
 
     The controller keys are those of the base scenario's kind and of every ``controller.kind``
-    the spec sets (each point's scenario is validated again when it is built).
+    the spec sets (each point's scenario is validated again when it is built). User code
+    (``module:Class``, ``file.py:Class``) is not imported here: with it in play any
+    ``controller.*`` key passes (`_ANY_CONTROLLER_KEY`), checked when the points are built.
     """
     kinds = set()
-    try:
-        kinds.add(
-            base.controller.kind if isinstance(base, sc.Scenario) else sc.load(base).controller.kind
-        )
-    except DeltaArcError:
-        kinds.add("arc")  # the base's own error surfaces when it is loaded
+    base_kind = _base_kind(base)
+    kinds.add(base_kind if isinstance(base_kind, str) else "arc")  # a bad base fails when loaded
     for table in tables:
         for key, value in table.items():
             values = value if key in tables[1] and isinstance(value, Sequence) else [value]
@@ -398,16 +396,59 @@ def _valid_keys(base: Any, tables: list[Mapping[str, Any]]) -> list[str]:
                 kinds.update(x for x in values if isinstance(x, str))
     keys: list[str] = []
     for kind in sorted(kinds):
-        keys += [k for k in sc.valid_keys(kind) if k not in keys]
+        if _is_user_code(kind):  # the other sections' keys, and any controller key
+            found = [k for k in sc.valid_keys() if not k.startswith("controller.")]
+            found.append(_ANY_CONTROLLER_KEY)
+        else:
+            found = sc.valid_keys(kind)
+        keys += [k for k in found if k not in keys]
     return keys
+
+
+#: In `_valid_keys`: every ``controller.*`` key passes (user code in play, not imported yet).
+_ANY_CONTROLLER_KEY = "controller.*"
+
+
+def _is_user_code(kind: Any) -> bool:
+    """Whether a ``controller.kind`` names user code (``module:Class``, ``file.py:Class``)."""
+    return isinstance(kind, str) and ":" in kind
 
 
 def _check_keys(keys: Mapping[str, Any], where: str, valid: list[str]) -> None:
     for key in keys:
-        if key not in valid:
-            section = key.partition(".")[0] + "."
-            in_section = [k for k in valid if k.startswith(section)]
-            raise UnknownNameError(f"{where} key", key, in_section or valid)
+        if key in valid or (key.startswith("controller.") and _ANY_CONTROLLER_KEY in valid):
+            continue
+        section = key.partition(".")[0] + "."
+        in_section = [k for k in valid if k.startswith(section) and k != _ANY_CONTROLLER_KEY]
+        raise UnknownNameError(f"{where} key", key, in_section or valid)
+
+
+def _base_table(base: Any) -> tuple[dict[str, Any], Path] | None:
+    """A base scenario file's TOML table and directory, read, not built (None if unreadable)."""
+    if not isinstance(base, str | Path) or not str(base):
+        return None
+    path = Path(base)
+    if not (path.suffix == ".toml" or path.is_file()):  # a shipped name, as `sc.load` reads it
+        if str(base) not in sc.shipped():
+            return None
+        path = Path(str(resources.files("delta_arc") / "scenarios" / f"{base}.toml"))
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8")), path.parent
+    except (OSError, ValueError):
+        return None
+
+
+def _base_kind(base: Any) -> Any:
+    """The base scenario's ``controller.kind`` (a file made absolute), without importing it."""
+    if isinstance(base, sc.Scenario):
+        return base.controller.kind
+    found = _base_table(base)
+    if found is None:
+        return None
+    table, root = found
+    controller = table.get("controller", {})
+    kind = controller.get("kind", "arc") if isinstance(controller, Mapping) else None
+    return sc.resolve_path("controller.kind", kind, root)
 
 
 def shipped_specs() -> list[str]:
@@ -1049,13 +1090,14 @@ def run_sweep(
     if max_workers is not None and (isinstance(max_workers, bool) or max_workers < 1):
         raise ConfigError("max_workers", max_workers, "an integer >= 1")
     out = Path(out_dir)
-    identity = spec_hash(spec)
     with _DirectoryLock(out) as lock:  # held until the table is written
         if out.is_dir():
             lock.acquire()  # before the directory is read: what resume skips stays true
-        start_over = _check_sweep_dir(out, spec, identity, resume=resume, overwrite=overwrite)
+        # The checks that need no scenario come first: a bad `out_dir` imports no user code.
+        start_over = _check_sweep_dir(out, spec, resume=resume, overwrite=overwrite)
         resume = resume and not start_over
         points = spec.expand()
+        identity = spec_hash(spec)
         plan = plan_sweep(spec, max_workers)
         if confirm is not None and not confirm(plan):
             raise NotConfirmed(plan.describe(), "nothing was run")
@@ -1173,25 +1215,20 @@ class SweepPlan:
 def user_code(spec: SweepSpec) -> list[str]:
     """The ``module:Class`` and ``file.py:Class`` controllers a sweep names (its user code).
 
-    Read from the spec's values and the base scenario's ``[controller] kind``, so that a sweep
-    can say what it imports before it asks to run.
+    Read from the spec's values and the base scenario's ``[controller] kind`` (nothing is
+    imported), so that a sweep can say what it imports before it asks to run.
     """
-    kinds: list[Any] = [spec.set.get("controller.kind")]
+    kinds: list[Any] = [spec.set.get("controller.kind"), _base_kind(spec.base)]
     kinds += list(spec.grid.get("controller.kind", []))
     kinds += [p.get("controller.kind") for p in spec.points]
-    base = spec.base
-    if isinstance(base, sc.Scenario):
-        kinds.append(base.controller.kind)
-    elif str(base).endswith(".toml") and Path(base).is_file():
-        try:
-            kinds.append(tomllib.loads(Path(base).read_text()).get("controller", {}).get("kind"))
-        except (OSError, ValueError, AttributeError):
-            pass
-    return sorted({k for k in kinds if isinstance(k, str) and ":" in k})
+    return sorted({k for k in kinds if _is_user_code(k)})
 
 
 def plan_sweep(spec: SweepSpec, max_workers: int | None = None) -> SweepPlan:
     """Points and estimated time of a sweep, from its first point (cheap: nothing expanded).
+
+    Imports no user code: the estimate takes the first point's run settings, its controller
+    left out (a base scenario naming user code is read with the default controller).
 
     Raises:
         UnknownNameError, ConfigError: For a bad base scenario or first point.
@@ -1199,7 +1236,16 @@ def plan_sweep(spec: SweepSpec, max_workers: int | None = None) -> SweepPlan:
     n = len(spec)
     first = next(iter(spec.points), {})
     combo = {key: values[0] for key, values in spec.grid.items()}
-    scenario = spec.base_scenario().with_overrides({**spec.set, **combo, **first})
+    overrides = {**spec.set, **combo, **first}
+    found = _base_table(spec.base)
+    if found is not None and _is_user_code(_base_kind(spec.base)):
+        table, root = found
+        base = sc.from_dict({k: v for k, v in table.items() if k != "controller"}, base=root)
+    else:
+        base = spec.base_scenario()
+    scenario = base.with_overrides(
+        {k: v for k, v in overrides.items() if not k.startswith("controller.")}
+    )
     rs = scenario.run
     if rs.plant == "ode":
         cost = _TICK_COST_S["ode"]
@@ -1220,15 +1266,19 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _check_sweep_dir(
-    out: Path, spec: SweepSpec, identity: str, *, resume: bool, overwrite: bool
-) -> bool:
-    """Checks ``out`` before anything runs; returns whether it must be started over.
+def check_out_dir(out: str | Path, *, resume: bool = False, overwrite: bool = False) -> bool:
+    """The checks of a sweep's ``out_dir`` that need no spec; whether it holds a sweep.
+
+    Cheap, and before any scenario is built (so before a spec's user code is imported): the
+    command line runs them before it asks to run a large sweep; `run_sweep` again, under its
+    lock, before it compares the directory's sweep with its own.
 
     Raises:
-        OutputError: For a file, an unwritable place, or a non-empty non-sweep directory.
-        SweepMismatch: For a directory of another sweep (without ``overwrite``).
+        OutputError: For a file, an unwritable place, ``resume`` without a directory, a
+            non-empty directory that holds no sweep, or ``overwrite`` of a sweep beside files
+            no sweep wrote.
     """
+    out = Path(out)
     if out.exists() and not out.is_dir():
         raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
     probe = out.absolute()
@@ -1242,8 +1292,7 @@ def _check_sweep_dir(
         if resume:
             raise OutputError(out, "no sweep to resume there", "run it without `resume=True` first")
         return False
-    spec_file = out / "spec.json"
-    if not spec_file.is_file():
+    if not (out / "spec.json").is_file():
         if not any(out.iterdir()):
             return False
         raise OutputError(
@@ -1261,8 +1310,20 @@ def _check_sweep_dir(
             "only a sweep",
             "move them away, or choose another `out_dir`",
         )
+    return True
+
+
+def _check_sweep_dir(out: Path, spec: SweepSpec, *, resume: bool, overwrite: bool) -> bool:
+    """Checks ``out`` before anything runs; returns whether it must be started over.
+
+    Raises:
+        OutputError: See `check_out_dir`; or a spec.json that cannot be read.
+        SweepMismatch: For a directory of another sweep (without ``overwrite``).
+    """
+    if not check_out_dir(out, resume=resume, overwrite=overwrite):
+        return False
     try:
-        recorded = json.loads(spec_file.read_text())
+        recorded = json.loads((out / "spec.json").read_text())
         found_name = recorded.get("name", "?")
         found_hash = str(recorded.get("spec_hash", "unrecorded"))
     except (OSError, ValueError, AttributeError, TypeError):
@@ -1273,6 +1334,7 @@ def _check_sweep_dir(
             "its spec.json cannot be read",
             "choose another `out_dir`, or pass `overwrite=True`",
         ) from None
+    identity = spec_hash(spec)
     if found_hash == identity:
         return False
     if overwrite:

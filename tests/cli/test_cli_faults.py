@@ -419,6 +419,40 @@ def nothing_imported(tmp: Path) -> None:
     assert not (tmp / "IMPORTED").exists()
 
 
+def untouched_place(out: Path) -> None:
+    assert not out.exists() and beside(out) == []
+
+
+MARKED_WITH_GAIN = """
+from dataclasses import dataclass
+from pathlib import Path
+import numpy as np
+import delta_arc as da
+
+Path(__file__).with_name("IMPORTED").write_text("the scenario's code ran")
+
+@dataclass(frozen=True)
+class Gain:
+    k: float = 1.0
+
+class Marked(da.Controller):
+    Parameters = Gain
+
+    def __init__(self, model=None, k=1.0):
+        super().__init__(model)
+
+    def compute(self, observation, dt):
+        return np.zeros(3)
+"""
+# A sweep whose base scenario names user code, with one of the user class's parameters set.
+SWEEP_OF_MARKED = {
+    "marked.py": MARKED_WITH_GAIN,
+    "base.toml": '[controller]\nkind = "marked.py:Marked"\nk = 2.0\n'
+    '[run]\nplant = "mujoco-lumped"\nduration = 0.05\nphysics_dt = 0.00025\n',
+    "spec.toml": 'base = "base.toml"\n[grid]\n"controller.k" = [1.0, 3.0]\n',
+}
+
+
 FAULTS = [
     # --- hangs ---
     Fault(
@@ -746,6 +780,22 @@ FAULTS = [
         files={"marked.py": SIDE_EFFECT, "full/keep.txt": "x"},
         check=nothing_imported,
     ),  # fmt: skip
+    Fault(
+        "a sweep's code runs only after the --out check",
+        ["sweep", "{tmp}/spec.toml", "--out", "{tmp}/full", "--quiet"],
+        2,
+        "holds no sweep",
+        files={**SWEEP_OF_MARKED, "full/keep.txt": "x"},
+        check=nothing_imported,
+    ),  # fmt: skip
+    Fault(
+        "a large sweep's code runs only once confirmed, and is named",
+        ["sweep", "{tmp}/spec.toml", "--out", "{tmp}/never", "--set", "run.duration=30000"],
+        2,
+        "running user code {tmp}/marked.py:Marked",
+        files=SWEEP_OF_MARKED,
+        check=lambda tmp: (nothing_imported(tmp), untouched_place(tmp / "never")),
+    ),  # fmt: skip
 ]
 
 
@@ -771,9 +821,7 @@ def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProce
 
 @pytest.mark.parametrize("fault", FAULTS, ids=[f.name for f in FAULTS])
 def test_fault(fault: Fault, tmp_path):
-    for name, text in fault.files.items():
-        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / name).write_text(text)
+    write_files(tmp_path, fault.files)
     if fault.setup is not None:
         fault.setup(tmp_path)
     env = {**ENV, **fault.env}
@@ -794,10 +842,50 @@ def test_fault(fault: Fault, tmp_path):
     assert "Traceback" not in done.stderr and "a bug" not in done.stderr, done.stderr
     if fault.says:
         problems = [line for line in lines if "error" in line or "interrupted" in line]
-        assert len(problems) == 1 and fault.says in problems[0], lines
+        assert len(problems) == 1 and fault.says.format(tmp=tmp_path) in problems[0], lines
         assert "--set" in problems[0] or ";" in problems[0] or "(" in problems[0]  # a hint
     if fault.check is not None:
         fault.check(tmp_path)
+
+
+def write_files(tmp: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp / name).write_text(text)
+
+
+def test_a_large_sweep_answered_no_imports_nothing_and_named_its_code(tmp_path):
+    import pty
+
+    write_files(tmp_path, SWEEP_OF_MARKED)
+    argv = ["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "never"),
+            "--set", "run.duration=30000"]  # fmt: skip
+    primary, secondary = pty.openpty()  # stdin a terminal: the sweep asks
+    proc = subprocess.Popen([*CLI, *argv], cwd=tmp_path, env=ENV, stdin=secondary,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    os.close(secondary)
+    os.write(primary, b"n\n")
+    out, err = proc.communicate(timeout=120)
+    os.close(primary)
+    assert proc.returncode == 2, err
+    assert f"running user code {tmp_path}/marked.py:Marked; run it? [y/N]" in out
+    assert "not confirmed" in err and "nothing was run" in err
+    nothing_imported(tmp_path)
+    untouched_place(tmp_path / "never")
+
+
+def test_a_sweep_of_user_code_imports_it_once_it_runs(tmp_path):
+    write_files(tmp_path, SWEEP_OF_MARKED)
+    done = run(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "s"), "--quiet",
+                "--executor", "serial"], cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "IMPORTED").is_file()
+    points = sorted((tmp_path / "s" / "points").glob("*/point.json"))
+    ks = sorted(json.loads(p.read_text())["scenario"]["controller"]["k"] for p in points)
+    assert ks == [1.0, 3.0]  # the user class's parameter, swept
+    bad = run(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "t"), "--quiet",
+               "--set", "controller.gain=1"], cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and "controller.gain" in bad.stderr  # checked once imported
 
 
 # --- the fault table through the API: what no single command shows ------------------------------
