@@ -37,6 +37,7 @@ Mass variants (explicit ``<inertial>`` on every body; Pinocchio ignores ``<geom 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -49,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_arc import _validate as v
-from delta_arc.errors import UnknownNameError
+from delta_arc.errors import ConfigError, UnknownNameError
 from delta_arc.robot import loading
 from delta_arc.robot.geometry import ARM_AZIMUTHS, ARM_ROTATIONS, GRAVITY, HOME_DELTA, DeltaGeometry
 
@@ -533,10 +534,72 @@ def _inertial(body: ET.Element, inertial: Inertial) -> None:
 def _home_qpos(xml_text: str, geometry: DeltaGeometry) -> np.ndarray:
     import mujoco
 
-    model = mujoco.MjModel.from_xml_string(xml_text)
+    try:
+        model = mujoco.MjModel.from_xml_string(xml_text)
+    except ValueError as exc:  # MuJoCo's compiler refuses the bodies this geometry gives
+        raise _not_compilable(geometry, str(exc)) from None
     return qpos_from_configuration(
         model, closed_chain_configuration(geometry, np.full(3, HOME_DELTA))
     )
+
+
+#: The geometry fields that size each generated body (by the body name's prefix).
+_BODY_FIELDS = {
+    "upper_arm": ("ma", "la"),
+    "cross": ("mp",),
+    "rod": ("mp", "lp"),
+    "platform": ("rm",),
+}
+#: The fields that size the geoms drawn between two points (``fromto``).
+_GEOM_FIELDS = ("la", "lp", "parallelogram_width")
+
+
+def _not_compilable(geometry: DeltaGeometry, mujoco_message: str) -> ConfigError:
+    """MuJoCo's refusal of a generated model in one line naming the scenario keys to change."""
+    lines = [line.strip() for line in mujoco_message.splitlines() if line.strip()]
+    reason = lines[0].removeprefix("Error: ") if lines else "it does not compile"
+    reason = reason.partition("; use ")[0]  # a compiler option the generator does not expose
+    element = ""
+    for line in lines[1:]:
+        if line.startswith("Element name '"):
+            element = line.removeprefix("Element name '").partition("'")[0]
+    fields = next((f for name, f in _BODY_FIELDS.items() if element.startswith(name)), None)
+    if fields is None:
+        fields = _GEOM_FIELDS if "geom" in reason else _BODY_FIELDS["upper_arm"] + ("mp", "lp")
+    where = f", in body {element!r}" if element else ""
+    paper = DeltaGeometry()
+    return ConfigError(
+        ", ".join(f"geometry.{f}" for f in fields),
+        {f: getattr(geometry, f) for f in fields},
+        f"lengths and masses MuJoCo can compile the robot with ({reason}{where})",
+        "raise them towards the paper's ("
+        + ", ".join(f"{f} = {getattr(paper, f):g}" for f in fields)
+        + ", lengths in m, masses in kg)",
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def check_generates(geometry: DeltaGeometry) -> None:
+    """Refuses, before anything runs, a robot whose generated models MuJoCo cannot compile.
+
+    Generates and compiles both variants (as `generated_files` does for a run), once per
+    geometry.
+
+    Raises:
+        ConfigError: For a passive arm too light for the generated model's universal joints,
+            or any body or geom MuJoCo refuses (names the ``geometry.*`` keys that size it).
+    """
+    floor = 4 * max(LUMPED_CROSS_MASS, DISTRIBUTED_CROSS_MASS)
+    if geometry.mp <= floor:
+        raise ConfigError(
+            "geometry.mp",
+            geometry.mp,
+            f"> {floor:g} kg",
+            f"the generated model spends 4 x {DISTRIBUTED_CROSS_MASS:g} kg of it on the crosses "
+            "and bearings of the universal joints and gives the two rods the rest",
+        )
+    for variant in VARIANTS:
+        robot_xml(geometry, variant)
 
 
 def qpos_from_configuration(model, config: ClosedChainConfiguration) -> np.ndarray:

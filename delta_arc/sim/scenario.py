@@ -424,7 +424,11 @@ class _GeometryBase:
     """
 
     def __post_init__(self) -> None:
-        self.build(0.3)  # validates every field through the DeltaGeometry it describes
+        geometry = self.build(0.3)  # validates every field through the DeltaGeometry it describes
+        if geometry != DeltaGeometry():  # another robot than the paper's: its models generated
+            from delta_arc.robot import mjcf
+
+            mjcf.check_generates(geometry)
 
     def build(self, platform_mass: float) -> DeltaGeometry:
         """The `DeltaGeometry` with these values and the given platform mass [kg]."""

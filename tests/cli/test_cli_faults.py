@@ -680,6 +680,27 @@ FAULTS = [
         "apart",
         files={"w.csv": "0,0,0,-0.4\n1e-300,0,0,-0.4\n1,0,0,-0.4\n"},
     ),  # fmt: skip
+    Fault(
+        "geometry masses so small that MuJoCo's inertia check fails",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "geometry.ma=1e-12"],
+        2,
+        "geometry.ma, geometry.la={'ma': 1e-12, 'la': 0.2} is invalid",
+        check=lambda tmp: untouched_place(tmp / "out"),
+    ),  # fmt: skip
+    Fault(
+        "geometry lengths so small that MuJoCo refuses a geom",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "geometry.parallelogram_width=1e-9"],
+        2,
+        "fromto points too close",
+        check=lambda tmp: untouched_place(tmp / "out"),
+    ),  # fmt: skip
+    Fault(
+        "a passive arm too light for the generated joints",
+        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "geometry.mp=0.02"],
+        2,
+        "geometry.mp=0.02 is invalid: expected > 0.02 kg",
+        check=lambda tmp: untouched_place(tmp / "out"),
+    ),  # fmt: skip
     # --- accepted without a word ---
     Fault(
         "velocity cutoff with measured rates",
@@ -842,7 +863,7 @@ def test_fault(fault: Fault, tmp_path):
     assert "Traceback" not in done.stderr and "a bug" not in done.stderr, done.stderr
     if fault.says:
         problems = [line for line in lines if "error" in line or "interrupted" in line]
-        assert len(problems) == 1 and fault.says.format(tmp=tmp_path) in problems[0], lines
+        assert len(problems) == 1 and fault.says.replace("{tmp}", str(tmp_path)) in problems[0], lines
         assert "--set" in problems[0] or ";" in problems[0] or "(" in problems[0]  # a hint
     if fault.check is not None:
         fault.check(tmp_path)
