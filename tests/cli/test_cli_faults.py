@@ -863,7 +863,8 @@ def test_fault(fault: Fault, tmp_path):
     assert "Traceback" not in done.stderr and "a bug" not in done.stderr, done.stderr
     if fault.says:
         problems = [line for line in lines if "error" in line or "interrupted" in line]
-        assert len(problems) == 1 and fault.says.replace("{tmp}", str(tmp_path)) in problems[0], lines
+        says = fault.says.replace("{tmp}", str(tmp_path))
+        assert len(problems) == 1 and says in problems[0], lines
         assert "--set" in problems[0] or ";" in problems[0] or "(" in problems[0]  # a hint
     if fault.check is not None:
         fault.check(tmp_path)
