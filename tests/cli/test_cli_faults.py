@@ -649,6 +649,16 @@ FAULTS = [
         + " --set controller.kind={tmp}/printing.py:Printing | head -c 1 >/dev/null",
     ),
     Fault(
+        "a controller printing a line a tick into head -1",
+        [],
+        141,
+        "broken pipe",
+        files={"ticks.py": PRINTING.replace(', "x" * 4000', "")},
+        shell="set -o pipefail; {cli} simulate --out {tmp}/out "
+        + " ".join(QUICK)
+        + " --set controller.kind={tmp}/ticks.py:Printing | head -1",
+    ),
+    Fault(
         "waypoint times of 1e300",
         [
             "simulate",
