@@ -35,6 +35,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 import delta_arc.dynamics.plants.mujoco_c  # noqa: F401  (loads MuJoCo's library: mj_getState)
+from delta_arc import _validate as v
 from delta_arc import status
 from delta_arc._jit import compose, kernel
 from delta_arc.control import Controller, Observation
@@ -695,10 +696,9 @@ class ControlCallback:
         past = tick >= rows
         t = float(ref[i, 0]) if not past else tick * dt
         desired = ref[i, 1 : 1 + n]
-        obs = Observation(
-            t, delta_m, rate_m, desired, ref[i, 1 + n : 1 + 2 * n] * (not past),
-            ref[i, 1 + 2 * n :] * (not past),
-        )  # fmt: skip
+        arrays = (delta_m, rate_m, desired, ref[i, 1 + n : 1 + 2 * n] * (not past),
+                  ref[i, 1 + 2 * n :] * (not past))  # fmt: skip
+        obs = Observation(t, *(v.read_only(a.view()) for a in arrays))  # as the runner's loop
         st[T_CONTROL] = t
         try:
             tau = np.asarray(self.controller.step(obs, dt), dtype=float)
@@ -706,8 +706,9 @@ class ControlCallback:
                 raise ValueError(f"torque of shape {tau.shape}, not ({n},)")
         except Exception as exc:  # the user's code: recorded as a divergence, torque held
             if not st[STATUS]:
-                first = f"{type(exc).__name__}: {exc}".splitlines()[0]
-                self._controller_error = f"controller {self.controller.name!r} failed ({first})"
+                from delta_arc.sim.runner import controller_failure
+
+                self._controller_error = controller_failure(self.controller.name, exc)
                 st[STATUS], st[STATUS_TIME] = STATUS_CONTROLLER, tick * dt
             return
         limit = self._cf[3]

@@ -42,6 +42,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from delta_arc import _validate as v
 from delta_arc import status
 from delta_arc.control import BuildContext, Controller, Observation
 from delta_arc.control.base import model_size
@@ -827,6 +828,8 @@ def controller_failure(name: str, exc: BaseException) -> str:
     if isinstance(exc, SystemExit):
         return f"controller {name!r} called sys.exit({exc.code!r}); the run stopped there"
     what = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    if isinstance(exc, ValueError) and "read-only" in str(exc):
+        what += "; the observation's arrays are read-only: copy one (np.array(...)) to change it"
     return f"controller {name!r} failed ({what})"
 
 
@@ -857,9 +860,10 @@ class _PythonEngine(_Engine):
     def _observe(
         self, ref: JointReference, i: int, delta: np.ndarray, delta_dot: np.ndarray
     ) -> Observation:
-        return Observation(
-            float(ref.t[i]), delta, delta_dot, ref.delta[i], ref.delta_dot[i], ref.delta_ddot[i]
-        )
+        # Read-only views: a controller writing into one is refused (numpy raises), so what it
+        # writes cannot change the log, the metrics, the sensing stage or the plant.
+        arrays = (delta, delta_dot, ref.delta[i], ref.delta_dot[i], ref.delta_ddot[i])
+        return Observation(float(ref.t[i]), *(v.read_only(a.view()) for a in arrays))
 
     def block(
         self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray

@@ -318,6 +318,16 @@ class Stuck(da.KernelController):
         import numpy as np
         return np.zeros(1)
 """
+OBS_WRITER = """
+import numpy as np
+import delta_arc as da
+
+class ObsWriter(da.Controller):
+    def compute(self, observation, dt):
+        tau = 5.0 * (observation.delta_d - observation.delta)
+        observation.delta_d[:] += 0.01  # "nudges the reference"
+        return tau
+"""
 SIDE_EFFECT = """
 from pathlib import Path
 import numpy as np
@@ -725,6 +735,14 @@ FAULTS = [
         "never see a measurement",
     ),  # fmt: skip
     Fault(
+        "controller writes into its observation",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/obs_writer.py:ObsWriter")],
+        3,
+        "the observation's arrays are read-only",
+        files={"obs_writer.py": OBS_WRITER},
+        check=run_with_log("read-only"),
+    ),  # fmt: skip
+    Fault(
         "Parameters field without a default",
         ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/needs_k.py:NeedsK")],
         2,
@@ -1043,11 +1061,97 @@ def full_disk_keeps_the_previous_run(tmp: Path) -> None:
     assert RunLog.load(tmp / kept).size == 40  # the new run's log, kept beside
 
 
+OBS_KERNELS = """
+import numba
+import delta_arc as da
+
+@numba.njit(cache=True)
+def pd_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    t, q, q_dot, q_d, q_d_dot, q_d_ddot = da.observation(obs, tau.shape[0])
+    for j in range(tau.shape[0]):
+        tau[j] = grav[j] + 20.0 * (q_d[j] - q[j]) + 1.0 * (q_d_dot[j] - q_dot[j])
+
+@numba.njit(cache=True)
+def writing_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    pd_step(obs, mass, cor, grav, params, state, dt, tau, signals)
+    for k in range(obs.shape[0]):  # the whole observation, time and reference included
+        obs[k] += 0.01
+
+class Clean(da.KernelController):
+    kernel = pd_step
+
+class Writing(da.KernelController):
+    kernel = writing_step
+"""
+
+
+def observation_writes_change_nothing(tmp: Path) -> None:
+    """What a controller writes into its observation: refused (Python), ignored (a kernel)."""
+    import sys
+
+    from delta_arc.sim import runner
+    from delta_arc.sim import scenario as sc
+
+    (tmp / "obs_kernels.py").write_text(OBS_KERNELS)
+    (tmp / "obs_writer.py").write_text(OBS_WRITER)
+    base = sc.load("paper").with_overrides(
+        {"run.duration": 0.05, "run.physics_dt": 0.00025, "run.plant": "mujoco-lumped"}
+    )
+    try:
+        for loop in ("compiled", "python"):  # the kernel: its writes reach no array of the loop
+            runs = [
+                runner.run(base.with_overrides(
+                    {"run.loop": loop, "controller.kind": f"{tmp}/obs_kernels.py:{name}"}))
+                for name in ("Clean", "Writing")
+            ]  # fmt: skip
+            clean, writing = runs
+            assert clean.summary["loop"] == writing.summary["loop"] == loop
+            assert not writing.summary["diverged"] and writing.log.size == 200
+            for name in clean.log.arrays:  # the log, plant state included, bit for bit
+                np.testing.assert_array_equal(writing.log[name], clean.log[name], err_msg=name)
+            for key in ("max_joint_error_rad", "final_joint_error_rad", "max_abs_torque_nm"):
+                assert writing.summary[key] == clean.summary[key], key
+        # A Python controller's observation is read-only: its write is refused at once.
+        writer = {"run.loop": "python", "controller.kind": f"{tmp}/obs_writer.py:ObsWriter"}
+        refused = runner.run(base.with_overrides(writer))
+        assert refused.summary["diverged"] and refused.summary["diverged_at_s"] == 0.0
+        assert "read-only" in refused.summary["divergence_reason"]
+    finally:
+        for name in ("obs_kernels", "obs_writer"):
+            sys.modules.pop(name, None)
+
+
+def callback_observation_is_read_only(tmp: Path) -> None:
+    """The MuJoCo control callback hands a Python controller read-only arrays too."""
+    import sys
+
+    import mujoco
+
+    from delta_arc.sim import scenario as sc
+    from delta_arc.sim.callback import ControlCallback
+
+    (tmp / "obs_writer.py").write_text(OBS_WRITER)
+    s = sc.load("paper").with_overrides(
+        {"run.duration": 0.05, "run.physics_dt": 0.00025, "run.plant": "mujoco-lumped",
+         "controller.kind": f"{tmp}/obs_writer.py:ObsWriter"}
+    )  # fmt: skip
+    try:
+        with ControlCallback.from_scenario(s) as cb:
+            for _ in range(40):
+                mujoco.mj_step(cb.model, cb.data)
+            problem = cb.divergence
+        assert problem is not None and "read-only" in problem.reason and problem.time == 0.0
+    finally:
+        sys.modules.pop("obs_writer", None)
+
+
 API_FAULTS = {
     "local Dask cluster: TLS comms on loopback, no HTTP port": dask_is_private,
     "caches: private 0700, relative XDG ignored, no shared fallback": caches_are_private,
     "an edited cached model is regenerated": cached_model_is_checked,
     "a full disk keeps the previous run and the new log": full_disk_keeps_the_previous_run,
+    "observation writes: refused in Python, isolated in kernels": observation_writes_change_nothing,
+    "observation writes through the control callback": callback_observation_is_read_only,
 }
 
 
