@@ -4,7 +4,10 @@ For each controller (the ARC at the five Table 2 gammas, C1 + C2, PD and the sli
 example) the study first runs the paper scenario with ideal sensing, then bisects, one effect at
 a time with every other stage ideal, on the largest
 
-- ``sensing.delay_ticks`` (whole control periods, at the scenario's 4 kHz),
+- ``sensing.delay_ticks`` (whole control periods) at each control rate of
+  ``delay_rates_hz`` (4, 4.44, 5 and 8 kHz), reported in milliseconds: a delay margin holds at
+  the rate it was measured (one tick is 1 / rate), so each rate gets its own search, its own
+  ideal run and its own bound,
 - ``sensing.angle_noise_std`` (white angle noise [rad], on a log grid),
 
 and the smallest
@@ -57,7 +60,10 @@ class RobustnessSettings:
         steps: Bisection steps per search at most (each a round of runs).
         error_factor: A run tracks if its max joint error after 1 s <= factor x ideal + floor.
         error_floor: The absolute part of that bound [rad].
-        max_delay_ticks: The largest delay searched [ticks].
+        max_delay_ticks: The largest delay searched [ticks at the scenario's 4 kHz]; the same
+            time at the other rates (twice the ticks at 8 kHz).
+        delay_rates_hz: The control rates the delay margin is measured at [Hz]; the physics
+            step at each is the largest whole fraction of the period not above the scenario's.
         noise_grid: Angle noise levels searched, increasing [rad].
         encoder_bits: Encoder resolutions searched, finest first [bits per revolution].
         max_substeps: The slowest loop searched: physics rate / max_substeps.
@@ -69,6 +75,7 @@ class RobustnessSettings:
     error_factor: float = 2.0
     error_floor: float = 0.005
     max_delay_ticks: int = 64
+    delay_rates_hz: tuple[float, ...] = (4000.0, 40000.0 / 9, 5000.0, 8000.0)
     noise_grid: tuple[float, ...] = tuple(10 ** (k / 4) for k in range(-28, -3))
     encoder_bits: tuple[int, ...] = tuple(range(24, 5, -1))
     max_substeps: int = 64
@@ -79,6 +86,9 @@ class RobustnessSettings:
             raise ConfigError("duration", self.duration, "> 1 s (errors count after 1 s)")
         if self.steps < 1:
             raise ConfigError("steps", self.steps, ">= 1")
+        rates = self.delay_rates_hz
+        if not rates or not all(math.isfinite(r) and r > 0 for r in rates):
+            raise ConfigError("delay_rates_hz", rates, "one or more control rates > 0 [Hz]")
 
     @classmethod
     def quick(cls) -> RobustnessSettings:
@@ -87,6 +97,7 @@ class RobustnessSettings:
             duration=1.25,
             steps=4,
             max_delay_ticks=8,
+            delay_rates_hz=(4000.0, 8000.0),
             noise_grid=tuple(10 ** (k / 2) for k in range(-14, -1)),
             encoder_bits=tuple(range(22, 7, -2)),
             max_substeps=16,
@@ -145,6 +156,7 @@ class _Search:
     effect: str
     grid: tuple[Any, ...]
     steps: int
+    rate_hz: float = math.nan  # the control rate of a delay search (nan: the scenario's)
     lo: int = -1  # tracks (-1: nothing proven)
     hi: int = -1  # fails (len(grid): nothing proven)
     tried: list[tuple[Any, bool, float]] = field(default_factory=list)
@@ -170,9 +182,9 @@ class _Search:
         return self.hi - self.lo <= 1 and self.lo < len(self.grid) - 1
 
 
-def _effect_grid(effect: str, s: RobustnessSettings) -> tuple[Any, ...]:
-    if effect == "delay":
-        return tuple(range(1, s.max_delay_ticks + 1))
+def _effect_grid(effect: str, s: RobustnessSettings, ticks_per_base_tick: float = 1.0):
+    if effect == "delay":  # the same longest delay in time at every rate
+        return tuple(range(1, max(1, round(s.max_delay_ticks * ticks_per_base_tick)) + 1))
     if effect == "noise":
         return s.noise_grid
     if effect == "encoder":
@@ -180,9 +192,23 @@ def _effect_grid(effect: str, s: RobustnessSettings) -> tuple[Any, ...]:
     return tuple(range(1, s.max_substeps + 1))
 
 
-def _effect_overrides(effect: str, value: Any, physics_rate_hz: float) -> dict[str, Any]:
+def rate_overrides(control_rate_hz: float, physics_rate_hz: float) -> dict[str, Any]:
+    """The control rate and a physics step that divides its period into whole steps.
+
+    The step is the period over k, the fewest whole steps that keep it at or below the
+    scenario's (``1 / physics_rate_hz``): 4 kHz over 8 kHz physics keeps 0.125 ms, 5 kHz takes
+    0.1 ms.
+    """
+    k = max(1, math.ceil(physics_rate_hz / control_rate_hz - 1e-9))
+    return {"run.control_rate_hz": control_rate_hz, "run.physics_dt": 1.0 / (control_rate_hz * k)}
+
+
+def _effect_overrides(
+    effect: str, value: Any, physics_rate_hz: float, rate_hz: float = math.nan
+) -> dict[str, Any]:
     if effect == "delay":
-        return {"sensing.delay_ticks": int(value)}
+        at_rate = rate_overrides(rate_hz, physics_rate_hz) if math.isfinite(rate_hz) else {}
+        return {**at_rate, "sensing.delay_ticks": int(value)}
     if effect == "noise":
         return {"sensing.angle_noise_std": float(value)}
     if effect == "encoder":
@@ -327,6 +353,10 @@ def robustness(
         raise OutputError(out, "is a file, not a directory", "choose a directory for `out_dir`")
     base = sc.load("paper").with_overrides({"run.duration": settings.duration})
     physics_rate = 1.0 / base.run.physics_dt
+    base_rate = base.run.control_rate_hz
+    delay_rates = tuple(dict.fromkeys(float(r) for r in settings.delay_rates_hz))
+    for rate in delay_rates:  # refused before any run: a rate the scenario cannot take
+        base.with_overrides(rate_overrides(rate, physics_rate)).run.substeps()
     t0 = time.perf_counter()
     say = log or (lambda _line: None)
 
@@ -343,23 +373,43 @@ def robustness(
             for i, c in enumerate(cases)
             for level in levels
         ]
-        outcomes = pool.map([t[2] for t in todo])
-        runs += len(todo)
+        # ... and its ideal run at every other rate the delay is measured at.
+        at_rates = [
+            (i, rate, scenario(c, rate_overrides(rate, physics_rate)))
+            for i, c in enumerate(cases)
+            for rate in delay_rates
+            if rate != base_rate
+        ]
+        outcomes = pool.map([t[2] for t in todo] + [t[2] for t in at_rates])
+        runs += len(todo) + len(at_rates)
         curve: dict[int, list[tuple[float, float, float]]] = {i: [] for i in range(len(cases))}
-        for (i, level, _), outcome in zip(todo, outcomes, strict=True):
+        for (i, level, _), outcome in zip(todo, outcomes[: len(todo)], strict=True):
             curve[i].append((level, _rms_error(outcome), _max_error(outcome)))
         ideal = {i: curve[i][0][2] for i in curve}
-        threshold = {
-            i: settings.error_factor * e + settings.error_floor if math.isfinite(e) else math.nan
-            for i, e in ideal.items()
+        ideal_at = {(i, base_rate): e for i, e in ideal.items()}
+        for (i, rate, _), outcome in zip(at_rates, outcomes[len(todo) :], strict=True):
+            ideal_at[i, rate] = _max_error(outcome)
+        threshold_at = {
+            key: settings.error_factor * e + settings.error_floor if math.isfinite(e) else math.nan
+            for key, e in ideal_at.items()
         }
-        say(f"ideal runs and noise curves: {len(todo)} runs, {time.perf_counter() - t0:.1f} s")
+        threshold = {i: threshold_at[i, base_rate] for i in ideal}
+        say(f"ideal runs and noise curves: {runs} runs, {time.perf_counter() - t0:.1f} s")
         searches = [
             _Search(i, effect, _effect_grid(effect, settings), settings.steps)
             for i in range(len(cases))
             if math.isfinite(ideal[i])
             for effect in EFFECTS
+            if effect != "delay"
         ]
+        searches += [  # one delay search per rate, against the ideal run at that rate
+            _Search(i, "delay", _effect_grid("delay", settings, rate / base_rate),
+                    settings.steps, rate_hz=rate)
+            for i in range(len(cases))
+            if math.isfinite(ideal[i])
+            for rate in delay_rates
+            if math.isfinite(ideal_at[i, rate])
+        ]  # fmt: skip
         step = 0
         while True:
             probes = [(s, k) for s in searches if (k := s.next()) is not None]
@@ -368,14 +418,20 @@ def robustness(
             step += 1
             outcomes = pool.map(
                 [
-                    scenario(cases[s.case], _effect_overrides(s.effect, s.grid[k], physics_rate))
+                    scenario(
+                        cases[s.case],
+                        _effect_overrides(s.effect, s.grid[k], physics_rate, s.rate_hz),
+                    )
                     for s, k in probes
                 ]
             )
             runs += len(probes)
             for (s, k), outcome in zip(probes, outcomes, strict=True):
                 error = _max_error(outcome)
-                s.update(k, error <= threshold[s.case], error)
+                bound = (
+                    threshold_at[s.case, s.rate_hz] if s.effect == "delay" else threshold[s.case]
+                )
+                s.update(k, error <= bound, error)
             say(f"bisection step {step}: {len(probes)} runs, {time.perf_counter() - t0:.1f} s")
     finally:
         pool.close()
@@ -384,6 +440,13 @@ def robustness(
         _margins(i, c, ideal[i], threshold[i], curve[i], searches, physics_rate, base)
         for i, c in enumerate(cases)
     ]
+    for i, m in enumerate(margins):
+        m["ideal_max_error_rad_after_1s_by_rate"] = [
+            {"control_rate_hz": rate, "max_error_rad_after_1s": ideal_at[i, rate]}
+            for rate in delay_rates
+        ]
+        if m["margins"]:
+            m["margins"]["delay"] = _delay_margins(i, searches, delay_rates, base_rate)
     wall = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     document = {
@@ -411,7 +474,12 @@ def criterion_text(settings: RobustnessSettings) -> str:
 
 
 def _margins(i, case, ideal, threshold, curve, searches, physics_rate, base) -> dict[str, Any]:
-    found = {s.effect: s for s in searches if s.case == i}
+    base_rate = base.run.control_rate_hz
+    found = {
+        s.effect: s
+        for s in searches
+        if s.case == i and (s.effect != "delay" or s.rate_hz == base_rate)
+    }
     entry: dict[str, Any] = {
         "controller": case.label,
         "kind": case.overrides["controller.kind"],
@@ -427,9 +495,11 @@ def _margins(i, case, ideal, threshold, curve, searches, physics_rate, base) -> 
     margins: dict[str, Any] = {}
     exact: dict[str, bool] = {}
     if found:
-        d, n, e, r = (found[k] for k in EFFECTS)
-        margins["delay_ticks"] = d.grid[d.lo] if d.lo >= 0 else 0
-        margins["delay_ms"] = margins["delay_ticks"] * base.run.control_dt * 1e3
+        n, e, r = (found[k] for k in ("noise", "encoder", "rate"))
+        d = found.get("delay")  # the scenario's rate (absent when it is not one searched)
+        if d is not None:
+            margins["delay_ticks"] = d.grid[d.lo] if d.lo >= 0 else 0
+            margins["delay_ms"] = margins["delay_ticks"] * base.run.control_dt * 1e3
         margins["angle_noise_std_rad"] = n.grid[n.lo] if n.lo >= 0 else 0.0
         margins["encoder_bits"] = e.grid[e.lo] if e.lo >= 0 else None
         margins["encoder_counts_per_rev"] = 2 ** e.grid[e.lo] if e.lo >= 0 else None
@@ -439,6 +509,29 @@ def _margins(i, case, ideal, threshold, curve, searches, physics_rate, base) -> 
     entry["margins"] = margins
     entry["exact"] = exact
     return entry
+
+
+def _delay_margins(
+    i: int, searches: list[_Search], rates: Sequence[float], base_rate: float
+) -> list[dict[str, Any]]:
+    """The delay margin of case i at each rate: ticks, milliseconds, whether closed.
+
+    ``ticks`` is None at a rate where the ideal run itself does not track.
+    """
+    by_rate = {s.rate_hz: s for s in searches if s.case == i and s.effect == "delay"}
+    out = []
+    for rate in rates:
+        s = by_rate.get(rate)
+        ticks = None if s is None else (s.grid[s.lo] if s.lo >= 0 else 0)
+        out.append({
+            "control_rate_hz": rate,
+            "ticks": ticks,
+            "ms": None if ticks is None else ticks * 1e3 / rate,
+            "tick_ms": 1e3 / rate,
+            "exact": s is not None and s.exact,
+            "tried": [] if s is None else [list(t) for t in s.tried],
+        })  # fmt: skip
+    return out
 
 
 def _plain(x: Any) -> Any:
@@ -457,7 +550,7 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
     arc = [m for m in margins if math.isfinite(m["gamma"]) and m["margins"]]
     others = [m for m in margins if not math.isfinite(m["gamma"]) and m["margins"]]
     panels = (
-        ("delay_ticks", "largest delay [ticks at 4 kHz]", False),
+        ("delay", "largest delay [ms]\n(whole ticks at each rate)", False),
         ("angle_noise_std_rad", "largest angle noise [rad]", True),
         ("encoder_bits", "coarsest encoder [bits/rev]", False),
         ("lowest_control_rate_hz", "lowest control rate [Hz]\n(17 bit, FD rates, 1 tick)", True),
@@ -465,19 +558,24 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), constrained_layout=True)
     for ax, (key, label, log_y) in zip(axes, panels, strict=True):
         g = [m["gamma"] for m in arc]
-        y = [_nan(m["margins"].get(key)) for m in arc]
-        ax.plot(g, y, "o-", color="tab:blue", label="ARC")
-        for k, m in enumerate(others):
-            value = _nan(m["margins"].get(key))
-            if math.isfinite(value):
-                ax.axhline(value, ls="--", color=f"C{k + 1}", label=m["controller"])
+        if key == "delay":  # one line per rate: a delay margin holds at its rate
+            y = _delay_panel(ax, arc, others)
+        else:
+            y = [_nan(m["margins"].get(key)) for m in arc]
+            ax.plot(g, y, "o-", color="tab:blue", label="ARC")
+            for k, m in enumerate(others):
+                value = _nan(m["margins"].get(key))
+                if math.isfinite(value):
+                    ax.axhline(value, ls="--", color=f"C{k + 1}", label=m["controller"])
         ax.set_xscale("log")
         ax.set_xlim(min(GAMMAS) / 1.3, max(GAMMAS) * 1.3)
         ax.set_xticks(GAMMAS, [f"{x:g}" for x in GAMMAS])
         ax.minorticks_off()
         if arc and not any(math.isfinite(v) for v in y):
             ax.text(0.5, 0.5, "ARC: none tracks", transform=ax.transAxes, ha="center")
-        shown = [v for v in (*y, *(_nan(m["margins"].get(key)) for m in others)) if v > 0]
+        shown = [v for v in y if v > 0]
+        if key != "delay":
+            shown += [v for v in (_nan(m["margins"].get(key)) for m in others) if v > 0]
         if log_y and shown:  # a margin of 0 (nothing tolerated) stays off a log axis
             ax.set_yscale("log")
         ax.set_xlabel("gamma")
@@ -508,16 +606,67 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
     return paths
 
 
+def _delay_panel(ax, arc: list[dict[str, Any]], others: list[dict[str, Any]]) -> list[float]:
+    """The delay margins [ms] of the ARC vs gamma, one line per rate; the others dashed."""
+    rates = _delay_rates(arc + others)
+    shown: list[float] = []
+    for k, rate in enumerate(rates):
+        y = [_nan(_delay_at(m, rate).get("ms")) for m in arc]
+        shown += y
+        ax.plot([m["gamma"] for m in arc], y, "o-", color=_rate_color(k),
+                label=f"ARC, {_khz(rate)}")  # fmt: skip
+    for k, m in enumerate(others):
+        for rate in rates[:1]:
+            value = _nan(_delay_at(m, rate).get("ms"))
+            if math.isfinite(value):
+                ax.axhline(value, ls="--", color=f"C{k + len(rates)}",
+                           label=f"{m['controller']}, {_khz(rate)}")  # fmt: skip
+    return shown
+
+
+def _rate_color(k: int) -> str:
+    """The k-th colour of the rate lines (blues to purples, apart from the dashed others)."""
+    return ("tab:blue", "tab:cyan", "tab:purple", "tab:olive", "tab:brown", "tab:pink")[k % 6]
+
+
+def _delay_rates(margins: list[dict[str, Any]]) -> list[float]:
+    """The rates the delay margins were measured at (the first controller that has them)."""
+    for m in margins:
+        if m["margins"].get("delay"):
+            return [d["control_rate_hz"] for d in m["margins"]["delay"]]
+    return []
+
+
+def _delay_at(m: dict[str, Any], rate: float) -> dict[str, Any]:
+    """A controller's delay margin entry at ``rate`` ({} when it has none)."""
+    return next((d for d in m["margins"].get("delay", []) if d["control_rate_hz"] == rate), {})
+
+
+def _khz(rate: float) -> str:
+    return f"{rate / 1e3:.3g} kHz"
+
+
+def _delay_cell(entry: dict[str, Any]) -> str:
+    """``0.25`` [ms]; ``< 0.25`` for no tick tolerated; ``none`` for no ideal run to compare."""
+    if not entry or entry["ticks"] is None:
+        return "none"
+    if entry["ticks"] == 0:
+        return f"< {entry['tick_ms']:.3g}"
+    return f"{entry['ms']:.3g}" + ("" if entry["exact"] else " (>=)")
+
+
 def _nan(x: Any) -> float:
     return float(x) if x is not None and math.isfinite(float(x)) else math.nan
 
 
 def margins_table(margins: list[dict[str, Any]]) -> str:
     """The margins as a markdown table."""
+    rates = _delay_rates(margins)
     lines = [
-        "| controller | ideal max r after 1 s [rad] | delay [ms] at 4 kHz | angle noise [rad] | "
-        "encoder [bits] | lowest rate [Hz] |",
-        "|---|---|---|---|---|---|",
+        "| controller | ideal max r after 1 s [rad] |"
+        + "".join(f" delay at {_khz(r)} [ms] |" for r in rates)
+        + " angle noise [rad] | encoder [bits] | lowest rate [Hz] |",
+        "|---|---|" + "---|" * len(rates) + "---|---|---|",
     ]
     for m in margins:
         g = m["margins"]
@@ -535,10 +684,10 @@ def margins_table(margins: list[dict[str, Any]]) -> str:
             return f"{value:{fmt}}{mark}"
 
         ideal = m["ideal_max_error_rad_after_1s"]
+        delays = "".join(f" {_delay_cell(_delay_at(m, r)) if g else 'n/a'} |" for r in rates)
         lines.append(
             f"| {m['controller']} | "
-            f"{f'{ideal:.3g}' if math.isfinite(ideal) else 'diverges'} | "
-            f"{cell('delay_ms', '.3g', 'delay')} | "
+            f"{f'{ideal:.3g}' if math.isfinite(ideal) else 'diverges'} |{delays} "
             f"{cell('angle_noise_std_rad', '.2g', 'noise')} | "
             f"{cell('encoder_bits', 'd', 'encoder')} | "
             f"{cell('lowest_control_rate_hz', '.0f', 'rate')} |"
@@ -557,8 +706,11 @@ def _report(settings, margins, figures, wall, runs, executor) -> str:
         "## Criterion",
         "",
         criterion_text(settings).capitalize() + ". Each effect is searched alone (every other "
-        "stage ideal) by bisection, assuming tracking is monotone in it: delay "
-        f"1..{settings.max_delay_ticks} ticks at 4 kHz; angle noise "
+        "stage ideal) by bisection, assuming tracking is monotone in it: delay up to "
+        f"{settings.max_delay_ticks} ticks of the scenario's 4 kHz "
+        f"({settings.max_delay_ticks * 0.25:g} ms) in whole ticks at each control rate of "
+        + ", ".join(_khz(r) for r in settings.delay_rates_hz)
+        + " (each against its own ideal run at that rate); angle noise "
         f"{settings.noise_grid[0]:.0e}..{settings.noise_grid[-1]:.0e} rad "
         f"({len(settings.noise_grid)} levels, log-spaced); encoder "
         f"{settings.encoder_bits[0]}..{settings.encoder_bits[-1]} bits with "
@@ -573,8 +725,10 @@ def _report(settings, margins, figures, wall, runs, executor) -> str:
         "",
         margins_table(margins),
         "",
-        "'none': even the easiest value searched fails (the finest encoder; 8 kHz). 'n/a': the "
-        "controller does not track with ideal sensing, so it has no margin.",
+        "Delays in milliseconds: '< 0.25' means not one tick of that rate (0.25 ms) tracks. "
+        "'none': even the easiest value searched fails (the finest encoder; 8 kHz; for a delay, "
+        "the ideal run at that rate). 'n/a': the controller does not track with ideal sensing, "
+        "so it has no margin.",
         "",
         "![margins vs gamma](margin_vs_gamma.png)",
         "",
@@ -593,17 +747,21 @@ def _reading(
     out = []
     if arc:
         lo, hi = arc[0], arc[-1]
-        d0, d1 = lo["margins"]["delay_ticks"], hi["margins"]["delay_ticks"]
         e0, e1 = lo["ideal_max_error_rad_after_1s"], hi["ideal_max_error_rad_after_1s"]
-        trend = "falls" if d1 < d0 else "does not grow" if d1 == d0 else "grows"
         out.append(
             f"- With ideal sensing the paper's trade-off holds: raising gamma from {lo['gamma']:g} "
-            f"to {hi['gamma']:g} cuts the largest error after 1 s from {e0:.3g} to {e1:.3g} rad. "
-            f"The delay margin at 4 kHz {trend} ({lo['margins']['delay_ms']:.3g} ms, {d0} "
-            f"tick(s), at gamma {lo['gamma']:g}; {hi['margins']['delay_ms']:.3g} ms at "
-            f"{hi['gamma']:g}). A delay margin holds at the rate it was measured: one tick is "
-            "1 / rate, and the same tick can fail at 4 kHz and track at 8 kHz (see "
-            "scripts/robustness_cause.py)."
+            f"to {hi['gamma']:g} cuts the largest error after 1 s from {e0:.3g} to {e1:.3g} rad."
+        )
+        rates = _delay_rates(arc)
+        per_gamma = "; ".join(
+            f"gamma {m['gamma']:g}: " + ", ".join(f"{_delay_cell(_delay_at(m, r))}" for r in rates)
+            for m in arc
+        )
+        out.append(
+            f"- Delay margins of the ARC [ms] at {', '.join(_khz(r) for r in rates)}: "
+            f"{per_gamma}. A delay margin holds at the rate it was measured: one tick is "
+            "1 / rate, so the margin is a time that a faster loop measures more finely, and a "
+            "tick the loop tolerates at one rate it may not tolerate at another."
         )
         noise = [m["margins"]["angle_noise_std_rad"] for m in arc]
         out.append(
@@ -640,8 +798,11 @@ def _reading(
         g = m["margins"]
         rate = g["lowest_control_rate_hz"]
         out.append(
-            f"- {m['controller']} (baseline): {g['delay_ticks']} tick(s) of delay, "
-            f"{g['angle_noise_std_rad']:.2g} rad of noise, lowest rate "
+            f"- {m['controller']} (baseline): delay margins "
+            + ", ".join(
+                f"{_delay_cell(_delay_at(m, r))} ms at {_khz(r)}" for r in _delay_rates([m])
+            )
+            + f", {g['angle_noise_std_rad']:.2g} rad of noise, lowest rate "
             f"{'none' if rate is None else f'{rate:.0f} Hz'}; its ideal error is "
             f"{m['ideal_max_error_rad_after_1s']:.3g} rad."
         )

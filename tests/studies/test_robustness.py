@@ -13,6 +13,7 @@ TINY = rb.RobustnessSettings(
     duration=1.1,
     steps=3,
     max_delay_ticks=4,
+    delay_rates_hz=(4000.0, 8000.0),
     noise_grid=(1e-6, 1e-1),
     encoder_bits=(20, 4),
     max_substeps=2,
@@ -65,6 +66,8 @@ def test_pd_survives_delays_that_the_high_gain_arc_does_not(study):
     arc, pd = (m["margins"] for m in study.margins)
     assert arc["delay_ticks"] == 0  # one tick at 4 kHz already sends gamma 6.78 unstable
     assert pd["delay_ticks"] == TINY.max_delay_ticks
+    # ... at 8 kHz the search reaches the same time, twice the ticks
+    assert max(ticks for ticks, _, _ in pd["delay"][1]["tried"]) > TINY.max_delay_ticks
     assert study.margins[0]["exact"]["delay"]  # closed: 0 tracks, 1 tick fails
     assert not study.margins[1]["exact"]["delay"]  # PD tracks to the grid's end: a bound
     for m in study.margins:
@@ -73,6 +76,31 @@ def test_pd_survives_delays_that_the_high_gain_arc_does_not(study):
             TINY.error_factor * m["ideal_max_error_rad_after_1s"] + TINY.error_floor
         )
     assert pd["encoder_bits"] in TINY.encoder_bits
+
+
+def test_delay_margin_is_measured_at_each_rate_in_milliseconds(study):
+    arc = study.margins[0]
+    at_4k, at_8k = arc["margins"]["delay"]
+    assert [at_4k["control_rate_hz"], at_8k["control_rate_hz"]] == list(TINY.delay_rates_hz)
+    # gamma 6.78: one tick of 4 kHz (0.25 ms) fails, one tick of 8 kHz (0.125 ms) tracks
+    assert at_4k["ticks"] == 0 and at_4k["exact"]
+    assert at_8k["ticks"] >= 1 and at_8k["ms"] == pytest.approx(at_8k["ticks"] * 0.125)
+    tried = {ticks: ok for ticks, ok, _ in at_8k["tried"]}
+    assert all(ok == (ticks <= at_8k["ticks"]) for ticks, ok in tried.items())
+    by_rate = arc["ideal_max_error_rad_after_1s_by_rate"]  # each rate its own ideal run
+    assert [r["control_rate_hz"] for r in by_rate] == list(TINY.delay_rates_hz)
+    assert by_rate[0]["max_error_rad_after_1s"] == arc["ideal_max_error_rad_after_1s"]
+    assert math.isfinite(by_rate[1]["max_error_rad_after_1s"])
+    table = rb.margins_table(study.margins)
+    assert "| delay at 4 kHz [ms] | delay at 8 kHz [ms] |" in table
+    assert f"| < 0.25 | {at_8k['ms']:.3g} |" in table
+
+
+def test_a_rate_gets_a_physics_step_that_divides_its_period():
+    assert rb.rate_overrides(4000.0, 8000.0)["run.physics_dt"] == 1 / 8000  # the scenario's
+    assert rb.rate_overrides(5000.0, 8000.0)["run.physics_dt"] == pytest.approx(1e-4)
+    assert rb.rate_overrides(40000 / 9, 8000.0)["run.physics_dt"] == pytest.approx(1.125e-4)
+    assert rb.rate_overrides(8000.0, 8000.0)["run.physics_dt"] == 1 / 8000
 
 
 def test_dask_executor_gives_the_serial_margins(study, tmp_path):
