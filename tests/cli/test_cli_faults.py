@@ -454,6 +454,7 @@ class Marked(da.Controller):
     def compute(self, observation, dt):
         return np.zeros(3)
 """
+
 # A sweep whose base scenario names user code, with one of the user class's parameters set.
 SWEEP_OF_MARKED = {
     "marked.py": MARKED_WITH_GAIN,
@@ -700,26 +701,31 @@ FAULTS = [
         "apart",
         files={"w.csv": "0,0,0,-0.4\n1e-300,0,0,-0.4\n1,0,0,-0.4\n"},
     ),  # fmt: skip
-    Fault(
-        "geometry masses so small that MuJoCo's inertia check fails",
-        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "geometry.ma=1e-12"],
-        2,
-        "geometry.ma, geometry.la={'ma': 1e-12, 'la': 0.2} is invalid",
-        check=lambda tmp: untouched_place(tmp / "out"),
-    ),  # fmt: skip
-    Fault(
-        "geometry lengths so small that MuJoCo refuses a geom",
-        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "geometry.parallelogram_width=1e-9"],
-        2,
-        "fromto points too close",
-        check=lambda tmp: untouched_place(tmp / "out"),
-    ),  # fmt: skip
-    Fault(
-        "a passive arm too light for the generated joints",
-        ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "geometry.mp=0.02"],
-        2,
-        "geometry.mp=0.02 is invalid: expected > 0.02 kg",
-        check=lambda tmp: untouched_place(tmp / "out"),
+    *(
+        Fault(
+            name,
+            ["simulate", "--out", "{tmp}/out", *QUICK, "--set", setting],
+            2,
+            says,
+            check=lambda tmp: untouched_place(tmp / "out"),
+        )
+        for name, setting, says in [
+            (
+                "geometry masses so small that MuJoCo's inertia check fails",
+                "geometry.ma=1e-12",
+                "geometry.ma, geometry.la={'ma': 1e-12, 'la': 0.2} is invalid",
+            ),
+            (
+                "geometry lengths so small that MuJoCo refuses a geom",
+                "geometry.parallelogram_width=1e-9",
+                "fromto points too close",
+            ),
+            (
+                "a passive arm too light for the generated joints",
+                "geometry.mp=0.02",
+                "geometry.mp=0.02 is invalid: expected > 0.02 kg",
+            ),
+        ]
     ),  # fmt: skip
     # --- accepted without a word ---
     Fault(
