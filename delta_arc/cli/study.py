@@ -27,13 +27,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="delay, noise, encoder and control-rate margins of ARC, C1+C2, PD, sliding mode",
         description=(
             "Bisects, per controller (ARC at the five Table 2 gammas, C1 + C2, PD, the "
-            "sliding-mode example), the largest sensing delay and angle noise, the coarsest "
-            "encoder and the lowest control rate with realistic sensing it still tracks with; "
+            "sliding-mode example), the largest sensing delay (in ms, at each control rate "
+            "tried: 4, 4.44, 5 and 8 kHz) and angle noise, the coarsest encoder and the lowest "
+            "control rate with realistic sensing it still tracks with; "
             "writes margins.json, report.md and the figures margin_vs_gamma and error_vs_noise."
         ),
     )
     add_out_option(r)
-    add_quick_option(r, "short runs, 3 bisection steps (~1 min)")
+    add_quick_option(r, "short runs, 4 bisection steps, delays at 4 and 8 kHz (~1 min)")
     add_executor_options(r)
     r.add_argument(
         "--sliding-mode",

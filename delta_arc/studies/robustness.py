@@ -550,7 +550,7 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
     arc = [m for m in margins if math.isfinite(m["gamma"]) and m["margins"]]
     others = [m for m in margins if not math.isfinite(m["gamma"]) and m["margins"]]
     panels = (
-        ("delay", "largest delay [ms]\n(whole ticks at each rate)", False),
+        ("delay", "largest delay [ms] (0: not one tick)\nwhole ticks at each rate", False),
         ("angle_noise_std_rad", "largest angle noise [rad]", True),
         ("encoder_bits", "coarsest encoder [bits/rev]", False),
         ("lowest_control_rate_hz", "lowest control rate [Hz]\n(17 bit, FD rates, 1 tick)", True),
@@ -581,7 +581,8 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
         ax.set_xlabel("gamma")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8)  # the rates
+    axes[1].legend(fontsize=8)  # the controllers
     fig.suptitle("Robustness margins vs the ARC's gamma (dashed: other controllers)")
     paths = {"margin_vs_gamma": plots.save_figure(fig, out / "margin_vs_gamma.png")}
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
@@ -607,26 +608,30 @@ def _figures(out: Path, margins: list[dict[str, Any]]) -> dict[str, Path]:
 
 
 def _delay_panel(ax, arc: list[dict[str, Any]], others: list[dict[str, Any]]) -> list[float]:
-    """The delay margins [ms] of the ARC vs gamma, one line per rate; the others dashed."""
+    """The ARC's delay margins [ms] vs gamma, one line per rate; the others dashed at each rate.
+
+    A symlog axis: the baselines' ~10 ms and the ARC's fractions of a millisecond (0: not one
+    tick of that rate) in one panel.
+    """
+    from delta_arc.outputs import plots
+
     rates = _delay_rates(arc + others)
+    blues = plots.plt.get_cmap("Blues")
     shown: list[float] = []
     for k, rate in enumerate(rates):
         y = [_nan(_delay_at(m, rate).get("ms")) for m in arc]
         shown += y
-        ax.plot([m["gamma"] for m in arc], y, "o-", color=_rate_color(k),
-                label=f"ARC, {_khz(rate)}")  # fmt: skip
-    for k, m in enumerate(others):
-        for rate in rates[:1]:
-            value = _nan(_delay_at(m, rate).get("ms"))
-            if math.isfinite(value):
-                ax.axhline(value, ls="--", color=f"C{k + len(rates)}",
-                           label=f"{m['controller']}, {_khz(rate)}")  # fmt: skip
+        shade = blues(0.45 + 0.55 * k / max(1, len(rates) - 1))
+        ax.plot([m["gamma"] for m in arc], y, "o-", color=shade, label=f"ARC, {_khz(rate)}")
+    top = max([v for v in shown if math.isfinite(v)], default=0.0)
+    for k, m in enumerate(others):  # the colours of the other panels
+        values = [_nan(_delay_at(m, rate).get("ms")) for rate in rates]
+        for value in dict.fromkeys(v for v in values if math.isfinite(v)):
+            ax.axhline(value, ls="--", lw=0.8, color=f"C{k + 1}")
+            top = max(top, value)
+    ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_ylim(0.0, 2.0 * top if top > 0 else 1.0)
     return shown
-
-
-def _rate_color(k: int) -> str:
-    """The k-th colour of the rate lines (blues to purples, apart from the dashed others)."""
-    return ("tab:blue", "tab:cyan", "tab:purple", "tab:olive", "tab:brown", "tab:pink")[k % 6]
 
 
 def _delay_rates(margins: list[dict[str, Any]]) -> list[float]:
