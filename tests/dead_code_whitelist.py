@@ -12,6 +12,7 @@ _ = (
     _.mtime_ns,  # _jit._file_digest: part of the functools.cache key, so an edited file is re-read
     _.get_source_stamp,  # numba's cache locator interface, overridden in _jit
     _.pytest_configure,  # pytest's hook in tests/conftest.py
+    _.start_http_server,  # Dask's Scheduler/Worker hook, overridden (studies/_dask_local.py)
     _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
     _._lineno,
     _._cache_path,

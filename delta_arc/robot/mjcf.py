@@ -46,6 +46,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -537,7 +538,7 @@ def _home_qpos(xml_text: str, geometry: DeltaGeometry) -> np.ndarray:
     try:
         model = mujoco.MjModel.from_xml_string(xml_text)
     except ValueError as exc:  # MuJoCo's compiler refuses the bodies this geometry gives
-        raise _not_compilable(geometry, str(exc)) from None
+        raise ConfigError(*_compile_refusal(geometry, str(exc))) from None
     return qpos_from_configuration(
         model, closed_chain_configuration(geometry, np.full(3, HOME_DELTA))
     )
@@ -554,8 +555,11 @@ _BODY_FIELDS = {
 _GEOM_FIELDS = ("la", "lp", "parallelogram_width")
 
 
-def _not_compilable(geometry: DeltaGeometry, mujoco_message: str) -> ConfigError:
-    """MuJoCo's refusal of a generated model in one line naming the scenario keys to change."""
+def _compile_refusal(geometry: DeltaGeometry, mujoco_message: str) -> tuple[str, Any, str, str]:
+    """MuJoCo's refusal of a generated model as a `ConfigError`'s field, value, expected, hint.
+
+    One line naming the scenario keys that size the refused body or geom.
+    """
     lines = [line.strip() for line in mujoco_message.splitlines() if line.strip()]
     reason = lines[0].removeprefix("Error: ") if lines else "it does not compile"
     reason = reason.partition("; use ")[0]  # a compiler option the generator does not expose
@@ -568,7 +572,7 @@ def _not_compilable(geometry: DeltaGeometry, mujoco_message: str) -> ConfigError
         fields = _GEOM_FIELDS if "geom" in reason else _BODY_FIELDS["upper_arm"] + ("mp", "lp")
     where = f", in body {element!r}" if element else ""
     paper = DeltaGeometry()
-    return ConfigError(
+    return (
         ", ".join(f"geometry.{f}" for f in fields),
         {f: getattr(geometry, f) for f in fields},
         f"lengths and masses MuJoCo can compile the robot with ({reason}{where})",
