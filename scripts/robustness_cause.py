@@ -13,6 +13,9 @@ error and whether it tracks:
 
 Usage:
     python scripts/robustness_cause.py [--gamma 6.78] [--rates 4000,8000] [--low-gamma 0.5]
+
+Any control rate works (``--rates 4000,4444.444,5000,8000``): the physics step is the study's
+at that rate (`delta_arc.studies.robustness.rate_overrides`).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import math
 
 from delta_arc.sim import runner
 from delta_arc.sim import scenario as sc
-from delta_arc.studies.robustness import RobustnessSettings
+from delta_arc.studies.robustness import RobustnessSettings, rate_overrides
 
 ENCODER = {"sensing.encoder_counts_per_rev": 2**17}
 FD = {"sensing.velocity": "finite_difference"}
@@ -44,8 +47,12 @@ def main() -> None:
     criterion = RobustnessSettings()
     rates = [float(r) for r in args.rates.split(",")]
 
+    physics_rate = 1.0 / sc.load("paper").run.physics_dt
+
     def report(label: str, gamma: float, overrides: dict) -> None:
-        base = {"controller.gamma": gamma, "run.control_rate_hz": overrides.pop("rate", 4000.0)}
+        # the study's physics step at each rate: the period in whole steps of at most 0.125 ms
+        rate = rate_overrides(overrides.pop("rate", 4000.0), physics_rate)
+        base = {"controller.gamma": gamma, **rate}
         ideal = max_error(base)
         error = max_error({**base, **overrides})
         bound = criterion.error_factor * ideal + criterion.error_floor
