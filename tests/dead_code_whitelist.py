@@ -13,6 +13,7 @@ _ = (
     _.get_source_stamp,  # numba's cache locator interface, overridden in _jit
     _.pytest_configure,  # pytest's hook in tests/conftest.py
     _.start_http_server,  # Dask's Scheduler/Worker hook, overridden (studies/_dask_local.py)
+    _.linkage,  # llvmlite GlobalVariable attribute, set for the callback's slot (sim/callback.py)
     _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
     _._lineno,
     _._cache_path,
