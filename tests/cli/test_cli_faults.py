@@ -318,6 +318,16 @@ class Stuck(da.KernelController):
         import numpy as np
         return np.zeros(1)
 """
+OBS_WRITER = """
+import numpy as np
+import delta_arc as da
+
+class ObsWriter(da.Controller):
+    def compute(self, observation, dt):
+        tau = 5.0 * (observation.delta_d - observation.delta)
+        observation.delta_d[:] += 0.01  # "nudges the reference"
+        return tau
+"""
 SIDE_EFFECT = """
 from pathlib import Path
 import numpy as np
@@ -417,6 +427,41 @@ def stream_kept(tmp: Path) -> None:
 
 def nothing_imported(tmp: Path) -> None:
     assert not (tmp / "IMPORTED").exists()
+
+
+def untouched_place(out: Path) -> None:
+    assert not out.exists() and beside(out) == []
+
+
+MARKED_WITH_GAIN = """
+from dataclasses import dataclass
+from pathlib import Path
+import numpy as np
+import delta_arc as da
+
+Path(__file__).with_name("IMPORTED").write_text("the scenario's code ran")
+
+@dataclass(frozen=True)
+class Gain:
+    k: float = 1.0
+
+class Marked(da.Controller):
+    Parameters = Gain
+
+    def __init__(self, model=None, k=1.0):
+        super().__init__(model)
+
+    def compute(self, observation, dt):
+        return np.zeros(3)
+"""
+
+# A sweep whose base scenario names user code, with one of the user class's parameters set.
+SWEEP_OF_MARKED = {
+    "marked.py": MARKED_WITH_GAIN,
+    "base.toml": '[controller]\nkind = "marked.py:Marked"\nk = 2.0\n'
+    '[run]\nplant = "mujoco-lumped"\nduration = 0.05\nphysics_dt = 0.00025\n',
+    "spec.toml": 'base = "base.toml"\n[grid]\n"controller.k" = [1.0, 3.0]\n',
+}
 
 
 FAULTS = [
@@ -615,6 +660,16 @@ FAULTS = [
         + " --set controller.kind={tmp}/printing.py:Printing | head -c 1 >/dev/null",
     ),
     Fault(
+        "a controller printing a line a tick into head -1",
+        [],
+        141,
+        "broken pipe",
+        files={"ticks.py": PRINTING.replace(', "x" * 4000', "")},
+        shell="set -o pipefail; {cli} simulate --out {tmp}/out "
+        + " ".join(QUICK)
+        + " --set controller.kind={tmp}/ticks.py:Printing | head -1",
+    ),
+    Fault(
         "waypoint times of 1e300",
         [
             "simulate",
@@ -646,6 +701,32 @@ FAULTS = [
         "apart",
         files={"w.csv": "0,0,0,-0.4\n1e-300,0,0,-0.4\n1,0,0,-0.4\n"},
     ),  # fmt: skip
+    *(
+        Fault(
+            name,
+            ["simulate", "--out", "{tmp}/out", *QUICK, "--set", setting],
+            2,
+            says,
+            check=lambda tmp: untouched_place(tmp / "out"),
+        )
+        for name, setting, says in [
+            (
+                "geometry masses so small that MuJoCo's inertia check fails",
+                "geometry.ma=1e-12",
+                "geometry.ma, geometry.la={'ma': 1e-12, 'la': 0.2} is invalid",
+            ),
+            (
+                "geometry lengths so small that MuJoCo refuses a geom",
+                "geometry.parallelogram_width=1e-9",
+                "fromto points too close",
+            ),
+            (
+                "a passive arm too light for the generated joints",
+                "geometry.mp=0.02",
+                "geometry.mp=0.02 is invalid: expected > 0.02 kg",
+            ),
+        ]
+    ),  # fmt: skip
     # --- accepted without a word ---
     Fault(
         "velocity cutoff with measured rates",
@@ -658,6 +739,14 @@ FAULTS = [
         ["simulate", "--out", "{tmp}/out", *QUICK, "--set", "sensing.delay_ticks=500"],
         2,
         "never see a measurement",
+    ),  # fmt: skip
+    Fault(
+        "controller writes into its observation",
+        ["simulate", "--out", "{tmp}/out", *QUICK, *controller("{tmp}/obs_writer.py:ObsWriter")],
+        3,
+        "the observation's arrays are read-only",
+        files={"obs_writer.py": OBS_WRITER},
+        check=run_with_log("read-only"),
     ),  # fmt: skip
     Fault(
         "Parameters field without a default",
@@ -746,6 +835,22 @@ FAULTS = [
         files={"marked.py": SIDE_EFFECT, "full/keep.txt": "x"},
         check=nothing_imported,
     ),  # fmt: skip
+    Fault(
+        "a sweep's code runs only after the --out check",
+        ["sweep", "{tmp}/spec.toml", "--out", "{tmp}/full", "--quiet"],
+        2,
+        "holds no sweep",
+        files={**SWEEP_OF_MARKED, "full/keep.txt": "x"},
+        check=nothing_imported,
+    ),  # fmt: skip
+    Fault(
+        "a large sweep's code runs only once confirmed, and is named",
+        ["sweep", "{tmp}/spec.toml", "--out", "{tmp}/never", "--set", "run.duration=30000"],
+        2,
+        "running user code {tmp}/marked.py:Marked",
+        files=SWEEP_OF_MARKED,
+        check=lambda tmp: (nothing_imported(tmp), untouched_place(tmp / "never")),
+    ),  # fmt: skip
 ]
 
 
@@ -771,9 +876,7 @@ def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProce
 
 @pytest.mark.parametrize("fault", FAULTS, ids=[f.name for f in FAULTS])
 def test_fault(fault: Fault, tmp_path):
-    for name, text in fault.files.items():
-        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / name).write_text(text)
+    write_files(tmp_path, fault.files)
     if fault.setup is not None:
         fault.setup(tmp_path)
     env = {**ENV, **fault.env}
@@ -794,10 +897,51 @@ def test_fault(fault: Fault, tmp_path):
     assert "Traceback" not in done.stderr and "a bug" not in done.stderr, done.stderr
     if fault.says:
         problems = [line for line in lines if "error" in line or "interrupted" in line]
-        assert len(problems) == 1 and fault.says in problems[0], lines
+        says = fault.says.replace("{tmp}", str(tmp_path))
+        assert len(problems) == 1 and says in problems[0], lines
         assert "--set" in problems[0] or ";" in problems[0] or "(" in problems[0]  # a hint
     if fault.check is not None:
         fault.check(tmp_path)
+
+
+def write_files(tmp: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp / name).write_text(text)
+
+
+def test_a_large_sweep_answered_no_imports_nothing_and_named_its_code(tmp_path):
+    import pty
+
+    write_files(tmp_path, SWEEP_OF_MARKED)
+    argv = ["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "never"),
+            "--set", "run.duration=30000"]  # fmt: skip
+    primary, secondary = pty.openpty()  # stdin a terminal: the sweep asks
+    proc = subprocess.Popen([*CLI, *argv], cwd=tmp_path, env=ENV, stdin=secondary,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    os.close(secondary)
+    os.write(primary, b"n\n")
+    out, err = proc.communicate(timeout=120)
+    os.close(primary)
+    assert proc.returncode == 2, err
+    assert f"running user code {tmp_path}/marked.py:Marked; run it? [y/N]" in out
+    assert "not confirmed" in err and "nothing was run" in err
+    nothing_imported(tmp_path)
+    untouched_place(tmp_path / "never")
+
+
+def test_a_sweep_of_user_code_imports_it_once_it_runs(tmp_path):
+    write_files(tmp_path, SWEEP_OF_MARKED)
+    done = run(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "s"), "--quiet",
+                "--executor", "serial"], cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "IMPORTED").is_file()
+    points = sorted((tmp_path / "s" / "points").glob("*/point.json"))
+    ks = sorted(json.loads(p.read_text())["scenario"]["controller"]["k"] for p in points)
+    assert ks == [1.0, 3.0]  # the user class's parameter, swept
+    bad = run(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "t"), "--quiet",
+               "--set", "controller.gain=1"], cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and "controller.gain" in bad.stderr  # checked once imported
 
 
 # --- the fault table through the API: what no single command shows ------------------------------
@@ -809,14 +953,16 @@ import distributed, psutil
 from delta_arc.studies import sweep
 
 if __name__ == "__main__":
-    cluster, client = sweep.dask_client(None, 1)
+    cluster, client = sweep.dask_client(None, 2)
     assert client.submit(sum, [1, 2]).result() == 3
     procs = [psutil.Process()] + psutil.Process().children(recursive=True)
     ports = [c.laddr for p in procs for c in p.net_connections("inet") if c.status == "LISTEN"]
+    comms = [cluster.scheduler_address, *(n.address for n in cluster.workers.values()),
+             *client.scheduler_info()["workers"]]
     served = []
     for ip, port in ports:
         try:
-            with urllib.request.urlopen(f"http://{ip}:{port}/json/identity.json", timeout=2) as r:
+            with urllib.request.urlopen(f"http://{ip}:{port}/health", timeout=2) as r:
                 served.append(r.read().decode()[:80])
         except Exception:
             pass
@@ -825,9 +971,8 @@ if __name__ == "__main__":
         foreign = "connected"
     except Exception as exc:
         foreign = type(exc).__name__
-    hosts = sorted({ip for ip, _ in ports})
-    print(json.dumps({"address": cluster.scheduler_address, "hosts": hosts,
-                      "identity": served, "foreign": foreign}))
+    print(json.dumps({"comms": comms, "listening": [f"{ip}:{port}" for ip, port in ports],
+                      "served": served, "foreign": foreign}))
     client.close()
     cluster.close()
 """
@@ -839,9 +984,12 @@ def dask_is_private(tmp: Path) -> None:
                           text=True, timeout=240)  # fmt: skip
     assert done.returncode == 0, done.stderr
     found = json.loads(done.stdout.splitlines()[-1])
-    assert found["address"].startswith("tls://127.0.0.1:")  # TLS, loopback
-    assert found["hosts"] == ["127.0.0.1"]  # nothing listens beyond loopback
-    assert found["identity"] == []  # no HTTP endpoint names the scheduler (no dashboard)
+    # scheduler, two nannies, two workers: each a TLS comm on loopback
+    assert len(set(found["comms"])) == 5
+    assert all(a.startswith("tls://127.0.0.1:") for a in found["comms"]), found["comms"]
+    # ... and nothing else listens: no dashboard, no HTTP health or metrics route
+    assert sorted(found["listening"]) == sorted(a.removeprefix("tls://") for a in found["comms"])
+    assert found["served"] == []  # no port answers plain HTTP
     assert found["foreign"] != "connected"  # a client without this run's certificate is refused
 
 
@@ -919,11 +1067,97 @@ def full_disk_keeps_the_previous_run(tmp: Path) -> None:
     assert RunLog.load(tmp / kept).size == 40  # the new run's log, kept beside
 
 
+OBS_KERNELS = """
+import numba
+import delta_arc as da
+
+@numba.njit(cache=True)
+def pd_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    t, q, q_dot, q_d, q_d_dot, q_d_ddot = da.observation(obs, tau.shape[0])
+    for j in range(tau.shape[0]):
+        tau[j] = grav[j] + 20.0 * (q_d[j] - q[j]) + 1.0 * (q_d_dot[j] - q_dot[j])
+
+@numba.njit(cache=True)
+def writing_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    pd_step(obs, mass, cor, grav, params, state, dt, tau, signals)
+    for k in range(obs.shape[0]):  # the whole observation, time and reference included
+        obs[k] += 0.01
+
+class Clean(da.KernelController):
+    kernel = pd_step
+
+class Writing(da.KernelController):
+    kernel = writing_step
+"""
+
+
+def observation_writes_change_nothing(tmp: Path) -> None:
+    """What a controller writes into its observation: refused (Python), ignored (a kernel)."""
+    import sys
+
+    from delta_arc.sim import runner
+    from delta_arc.sim import scenario as sc
+
+    (tmp / "obs_kernels.py").write_text(OBS_KERNELS)
+    (tmp / "obs_writer.py").write_text(OBS_WRITER)
+    base = sc.load("paper").with_overrides(
+        {"run.duration": 0.05, "run.physics_dt": 0.00025, "run.plant": "mujoco-lumped"}
+    )
+    try:
+        for loop in ("compiled", "python"):  # the kernel: its writes reach no array of the loop
+            runs = [
+                runner.run(base.with_overrides(
+                    {"run.loop": loop, "controller.kind": f"{tmp}/obs_kernels.py:{name}"}))
+                for name in ("Clean", "Writing")
+            ]  # fmt: skip
+            clean, writing = runs
+            assert clean.summary["loop"] == writing.summary["loop"] == loop
+            assert not writing.summary["diverged"] and writing.log.size == 200
+            for name in clean.log.arrays:  # the log, plant state included, bit for bit
+                np.testing.assert_array_equal(writing.log[name], clean.log[name], err_msg=name)
+            for key in ("max_joint_error_rad", "final_joint_error_rad", "max_abs_torque_nm"):
+                assert writing.summary[key] == clean.summary[key], key
+        # A Python controller's observation is read-only: its write is refused at once.
+        writer = {"run.loop": "python", "controller.kind": f"{tmp}/obs_writer.py:ObsWriter"}
+        refused = runner.run(base.with_overrides(writer))
+        assert refused.summary["diverged"] and refused.summary["diverged_at_s"] == 0.0
+        assert "read-only" in refused.summary["divergence_reason"]
+    finally:
+        for name in ("obs_kernels", "obs_writer"):
+            sys.modules.pop(name, None)
+
+
+def callback_observation_is_read_only(tmp: Path) -> None:
+    """The MuJoCo control callback hands a Python controller read-only arrays too."""
+    import sys
+
+    import mujoco
+
+    from delta_arc.sim import scenario as sc
+    from delta_arc.sim.callback import ControlCallback
+
+    (tmp / "obs_writer.py").write_text(OBS_WRITER)
+    s = sc.load("paper").with_overrides(
+        {"run.duration": 0.05, "run.physics_dt": 0.00025, "run.plant": "mujoco-lumped",
+         "controller.kind": f"{tmp}/obs_writer.py:ObsWriter"}
+    )  # fmt: skip
+    try:
+        with ControlCallback.from_scenario(s) as cb:
+            for _ in range(40):
+                mujoco.mj_step(cb.model, cb.data)
+            problem = cb.divergence
+        assert problem is not None and "read-only" in problem.reason and problem.time == 0.0
+    finally:
+        sys.modules.pop("obs_writer", None)
+
+
 API_FAULTS = {
-    "local Dask cluster: loopback, TLS, no dashboard": dask_is_private,
+    "local Dask cluster: TLS comms on loopback, no HTTP port": dask_is_private,
     "caches: private 0700, relative XDG ignored, no shared fallback": caches_are_private,
     "an edited cached model is regenerated": cached_model_is_checked,
     "a full disk keeps the previous run and the new log": full_disk_keeps_the_previous_run,
+    "observation writes: refused in Python, isolated in kernels": observation_writes_change_nothing,
+    "observation writes through the control callback": callback_observation_is_read_only,
 }
 
 
