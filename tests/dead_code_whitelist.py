@@ -21,7 +21,6 @@ _ = (
     _.signature,
     _.model_address,  # the intrinsic's arguments: typed by the signature, not read in Python
     _.data_address,
-    _.linkage,  # llvmlite's GlobalVariable: the callback slot's symbol is an external declaration
     _.offsamples,  # MuJoCo model.vis.quality field, set for the fast render quality
     _.fixedcamid,  # MuJoCo MjvCamera field, set to look through a scene camera
     _.distance,  # MjvCamera fields, set to aim the free camera (delta-arc interact)

@@ -197,7 +197,9 @@ def test_a_sweep_killed_with_sigkill_leaves_no_worker_behind(tmp_path, executor)
 
 def test_a_second_sweep_into_a_running_sweeps_directory_is_refused(tmp_path):
     out = tmp_path / "s"
-    argv = ["sweep", "--grid", "uncertainty.dm=0,0.2,0.4", "--set", "run.duration=1.5",
+    # Long enough points that the first sweep still runs while three more commands start on a
+    # loaded machine (1.5 s points finished first there).
+    argv = ["sweep", "--grid", "uncertainty.dm=0,0.2,0.4", "--set", "run.duration=6",
             "--executor", "serial", "--quiet", "--out", str(out)]  # fmt: skip
     first = start(argv, tmp_path)
     deadline = time.monotonic() + 120
