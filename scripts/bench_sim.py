@@ -23,18 +23,19 @@ the fastest kept (this machine is shared). Also printed: ``mj_step`` alone at a 
 
 Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
 of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
-compiled loop), the same marginal, against bare ``mj_step`` on the same plant model stepped for
-the same simulated time in the same process; the ratio is bare / loop.
+compiled loop), the same marginal, against bare ``mj_step`` replaying the run's own torques on
+its plant (the same path, bit for bit, as for the Delta) in the same process; the ratio is
+bare / loop.
 
 Usage:
     python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 3] [--cases REGEX]
                                 [--five-bar | --five-bar-only] [--five-bar-rate HZ]
+                                [--five-bar-long 42]
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 import time
@@ -48,6 +49,7 @@ import numpy as np
 import delta_arc as da
 from delta_arc._jit import compose
 from delta_arc.robot import mjcf
+from delta_arc.robot.geometry import HOME_DELTA
 from delta_arc.sim import runner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
@@ -88,8 +90,13 @@ def bare_on_path(scenario: da.Scenario, log: da.RunLog, short: float) -> float:
     for bit (checked against the logged configuration).
     """
     plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
-    initial = scenario.initial
-    plant.reset(q=np.array(initial.delta), q_dot=np.array(initial.delta_dot))
+    initial = scenario.initial  # the runner's start: [initial], else the keyframe at rest
+    if initial.delta:
+        q0 = np.array(initial.delta)
+    else:
+        robot = scenario.mechanism()  # None: the Delta of [geometry], at its home angles
+        q0 = np.array(robot.home) if robot is not None else np.full(3, HOME_DELTA)
+    plant.reset(q=q0, q_dot=np.array(initial.delta_dot) if initial.delta_dot else None)
     form = plant.compiled()
     if form is None:
         raise SystemExit(f"the {scenario.run.plant} plant has no compiled form to replay")
@@ -130,29 +137,8 @@ def five_bar_whole_loop(
     scenario = da.load_scenario("five_bar")
     if rate_hz is not None:
         scenario = scenario.with_overrides({"run.control_rate_hz": rate_hz})
-    da.run(scenario.with_overrides({"run.duration": 0.01}))  # compile (or load) outside timing
-    walls = {}
-    for duration in (short, long):
-        s = scenario.with_overrides({"run.duration": duration})
-        best = math.inf
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            summary = da.run(s, keep_log=False).summary
-            best = min(best, time.perf_counter() - t0)
-            if summary["diverged"]:
-                raise SystemExit(f"five-bar: diverged: {summary['divergence_reason']}")
-        walls[duration] = best
-    loop_per_s = (walls[long] - walls[short]) / (long - short)
-    plant = runner.build_plant(scenario, runner.build_uncertainty(scenario))
-    model, data = plant.model, plant.data  # type: ignore[attr-defined]
-    n = int(round((long - short) / model.opt.timestep))
-    bare = math.inf
-    for _ in range(repeats):
-        plant.reset()
-        t0 = time.perf_counter()
-        mujoco.mj_step(model, data, n)
-        bare = min(bare, time.perf_counter() - t0)
-    bare_per_s = bare / (long - short)
+    m = measure(scenario, None, short, long, repeats)
+    loop_per_s, bare_per_s = m["whole"], m["bare"]
     rs = scenario.run
     print(
         f"\nfive-bar ({scenario.n_actuated} actuated joints), {rs.control_rate_hz:g} Hz control, "
@@ -161,7 +147,7 @@ def five_bar_whole_loop(
         f"{short:g} s runs, best of {repeats}):"
     )
     print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
-    print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s")
+    print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s (the run's torques)")
     print(f"  whole loop / bare physics = {bare_per_s / loop_per_s:.3f}")
 
 
@@ -210,9 +196,17 @@ def main() -> None:
     parser.add_argument(
         "--five-bar-rate", type=float, default=None, help="the five-bar's control rate [Hz]"
     )
+    parser.add_argument(
+        "--five-bar-long",
+        type=float,
+        default=42.0,
+        help="the five-bar's longer run [s] (its loop is ~40 x real time: a 10 s span is noise)",
+    )
     args = parser.parse_args()
     if args.five_bar_only:
-        five_bar_whole_loop(args.repeats, args.short, args.long, rate_hz=args.five_bar_rate)
+        five_bar_whole_loop(
+            args.repeats, args.short, args.five_bar_long, rate_hz=args.five_bar_rate
+        )
         return
     base = da.load_scenario("paper")
     rs = base.run
@@ -259,7 +253,9 @@ def main() -> None:
         )
 
     if args.five_bar:
-        five_bar_whole_loop(args.repeats, args.short, args.long, rate_hz=args.five_bar_rate)
+        five_bar_whole_loop(
+            args.repeats, args.short, args.five_bar_long, rate_hz=args.five_bar_rate
+        )
 
 
 if __name__ == "__main__":

@@ -134,9 +134,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             name = signal.Signals(_SIGNALLED[-1]).name
             return _fail(prefix, f"interrupted ({name})", 128 + _SIGNALLED[-1], label="")
         return _fail(prefix, "interrupted", 130, label="")
-    except BrokenPipeError:
+    except BrokenPipeError as exc:
         _silence_stdout()
-        return _fail(prefix, "output closed early (broken pipe)", EXIT_BROKEN_PIPE)
+        kept = "; what was logged is written" if getattr(exc, "run_kept", False) else ""
+        return _fail(prefix, f"output closed early (broken pipe){kept}", EXIT_BROKEN_PIPE)
     except MemoryError:
         return _fail(
             prefix,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 
@@ -89,6 +90,10 @@ def save_screenshot(args: argparse.Namespace, written: dict) -> None:
 
 def report_run(command: str, args: argparse.Namespace, result, written: dict) -> int:
     """Prints a finished run's summary and files; its exit status (3 if it diverged)."""
+    if getattr(result, "closed_pipe", False):  # written and committed; stdout is gone
+        closed = BrokenPipeError(errno.EPIPE, "Broken pipe")
+        closed.run_kept = True  # type: ignore[attr-defined]
+        raise closed
     if not args.quiet:
         print(format_summary(result.summary))
         width = max(map(len, written), default=8)

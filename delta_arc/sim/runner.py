@@ -219,13 +219,16 @@ class RunResult:
             the run was asked not to keep it).
         summary: Metrics and run parameters (see `summarize`).
         divergence: The divergence that stopped the run, if any.
-        interrupted: Whether Ctrl-C stopped the run.
+        interrupted: Whether Ctrl-C (or a closed output pipe) stopped the run.
+        closed_pipe: Whether a controller printing into a closed pipe stopped it (``| head``):
+            kept like Ctrl-C keeps a run, so its log is written before the command says so.
     """
 
     log: RunLog
     summary: dict[str, Any]
     divergence: SimulationDiverged | None = None
     interrupted: bool = False
+    closed_pipe: bool = False
 
 
 class Sink(Protocol):
@@ -585,7 +588,7 @@ class _Run:
             else None
         )
         divergence: SimulationDiverged | None = None
-        interrupted = False
+        interrupted = closed_pipe = False
         done = 0
         start = clock()  # the simulate phase: everything per block, the sinks included
         try:
@@ -600,7 +603,7 @@ class _Run:
                 timing["stages_s"] += t2 - t1
                 try:
                     engine.block(k0, ref, *noise)
-                except (_Divergence, KeyboardInterrupt):
+                except (_Divergence, KeyboardInterrupt, BrokenPipeError):
                     timing["block_s"] += clock() - t2
                     done = self._emit(engine, k0, ref, metrics, kept, keep_every)
                     raise
@@ -615,6 +618,8 @@ class _Run:
             divergence = SimulationDiverged(exc.time, exc.reason)
         except KeyboardInterrupt:
             interrupted = True
+        except BrokenPipeError:  # a controller printing into a closed pipe: kept as on Ctrl-C
+            interrupted = closed_pipe = True
         wall = clock() - start
         engine.finish()
         final_time = done * self.dt if divergence is None else divergence.time
@@ -651,7 +656,7 @@ class _Run:
         if kept is not None and keep_every > 1:
             log.meta["kept_every"] = keep_every
         log.meta["summary"] = summary
-        return RunResult(log, summary, divergence, interrupted)
+        return RunResult(log, summary, divergence, interrupted, closed_pipe)
 
     def _emit(self, engine, k0: int, ref: JointReference, metrics, kept, keep_every) -> int:
         """The rows the engine wrote for this block, as a log block: metrics, sinks, kept.

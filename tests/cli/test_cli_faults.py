@@ -660,6 +660,7 @@ FAULTS = [
         shell="set -o pipefail; {cli} simulate --out {tmp}/out "
         + " ".join(QUICK)
         + " --set controller.kind={tmp}/printing.py:Printing | head -c 1 >/dev/null",
+        check=lambda tmp: _kept_partial_log(tmp / "out"),
     ),
     Fault(
         "a controller printing a line a tick into head -1",
@@ -670,6 +671,7 @@ FAULTS = [
         shell="set -o pipefail; {cli} simulate --out {tmp}/out "
         + " ".join(QUICK)
         + " --set controller.kind={tmp}/ticks.py:Printing | head -1",
+        check=lambda tmp: _kept_partial_log(tmp / "out"),
     ),
     Fault(
         "waypoint times of 1e300",
@@ -904,6 +906,12 @@ def test_fault(fault: Fault, tmp_path):
         assert "--set" in problems[0] or ";" in problems[0] or "(" in problems[0]  # a hint
     if fault.check is not None:
         fault.check(tmp_path)
+
+
+def _kept_partial_log(out: Path) -> None:
+    """A run stopped by a closed pipe is kept as Ctrl-C keeps one: its log, marked interrupted."""
+    log = RunLog.load(out)
+    assert 0 < len(log) and log.meta["summary"]["interrupted"]
 
 
 def write_files(tmp: Path, files: dict[str, str]) -> None:
