@@ -849,10 +849,10 @@ class _PythonEngine(_Engine):
         obs = self._observe(ref, 0, r.plant.q, r.plant.q_dot)
         try:  # warms up the kernels the objects call; the run itself reports any failure
             r.controller.step(obs, r.dt)
-        except (KeyboardInterrupt, BrokenPipeError):
+        except KeyboardInterrupt:
             raise
-        except BaseException:  # the same failure comes again at the first tick, logged there
-            pass
+        except BaseException:  # the same failure (a closed pipe too) comes again at the first
+            pass  # tick, logged there
         r.controller.reset()
         noise = np.zeros(r.n)
         r.sensing.measure(obs.delta, obs.delta_dot, noise)

@@ -910,8 +910,8 @@ def test_fault(fault: Fault, tmp_path):
 
 def _kept_partial_log(out: Path) -> None:
     """A run stopped by a closed pipe is kept as Ctrl-C keeps one: its log, marked interrupted."""
-    log = RunLog.load(out)
-    assert 0 < len(log) and log.meta["summary"]["interrupted"]
+    log = RunLog.load(out)  # the rows before the pipe closed (none if it closed at once)
+    assert log.meta["summary"]["interrupted"] and not log.meta["summary"]["diverged"]
 
 
 def write_files(tmp: Path, files: dict[str, str]) -> None:
