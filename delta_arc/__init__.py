@@ -64,7 +64,7 @@ _LAZY = {
     "DeltaRobot": "delta_arc.robot.delta",
     "DeltaPlant": "delta_arc.dynamics.plants.mujoco",
     "OdePlant": "delta_arc.dynamics.plants.ode",
-    "Uncertainty": "delta_arc.dynamics.uncertainty",
+    "Uncertainty": "delta_arc.dynamics.uncertainty_model",
     "NominalModel": "delta_arc.dynamics.nominal",
     "CompiledNominal": "delta_arc.dynamics.nominal",
     "DynamicsTerms": "delta_arc.dynamics.nominal",
@@ -217,7 +217,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
     from delta_arc.dynamics.plants.base import CompiledPlant, Plant
     from delta_arc.dynamics.plants.mujoco import DeltaPlant, MujocoPlant
     from delta_arc.dynamics.plants.ode import OdePlant
-    from delta_arc.dynamics.uncertainty import Uncertainty
+    from delta_arc.dynamics.uncertainty_model import Uncertainty
     from delta_arc.outputs.run_dir import Outputs, simulate_to_directory
     from delta_arc.robot.base import Robot
     from delta_arc.robot.delta import DeltaRobot

@@ -2,35 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from delta_arc import _validate as v
-from delta_arc.control.arc import ARCParameters, nominal_step
+from delta_arc.control.arc import nominal_step
 from delta_arc.control.base import BuildContext, Controller, KernelController
+from delta_arc.control.parameters import ARCParameters, NominalParameters
 from delta_arc.dynamics.nominal import NominalModel
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.errors import ConfigError
-
-
-@dataclass(frozen=True)
-class NominalParameters:
-    """The gains of C1 + C2 (the ARC's A, B, D).
-
-    Attributes:
-        a: A = a I [1/s].
-        b: B = b I [N m/rad].
-        d: D = d I [N m s/rad].
-    """
-
-    a: float = 5.0
-    b: float = 1.0
-    d: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in ("a", "b", "d"):
-            v.positive(f"controller.{name}", getattr(self, name))
 
 
 class NominalControl(KernelController):

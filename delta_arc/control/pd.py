@@ -2,32 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from delta_arc import _validate as v
 from delta_arc._jit import kernel
 from delta_arc.control.base import KernelController, observation
+from delta_arc.control.parameters import PDParameters
 from delta_arc.dynamics.nominal import NominalModel
 from delta_arc.errors import ConfigError
-
-
-@dataclass(frozen=True)
-class PDParameters:
-    """Gains of `PDGravity`.
-
-    Attributes:
-        kp: Proportional gain [N m/rad].
-        kd: Derivative gain [N m s/rad].
-    """
-
-    kp: float = 50.0
-    kd: float = 2.0
-
-    def __post_init__(self) -> None:
-        v.non_negative("controller.kp", self.kp)
-        v.non_negative("controller.kd", self.kd)
 
 
 @kernel

@@ -17,25 +17,38 @@ serial, process and Dask executors alike.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import importlib
 import importlib.util
 import sys
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from delta_arc.control.arc import ARC
-from delta_arc.control.base import Controller
-from delta_arc.control.nominal import NominalControl
-from delta_arc.control.pd import PDGravity
 from delta_arc.errors import ConfigError, UnknownNameError
 
-#: The built-in controllers by name.
-BUILTIN_CONTROLLERS: dict[str, type[Controller]] = {
-    "arc": ARC,
-    "nominal": NominalControl,
-    "pd": PDGravity,
-}
+if TYPE_CHECKING:
+    from delta_arc.control.base import Controller
+
+    #: The built-in controllers by name (loaded on first use: they load their kernels).
+    BUILTIN_CONTROLLERS: dict[str, type[Controller]]
+
+
+@functools.cache
+def _builtin_controllers() -> dict[str, type[Controller]]:
+    from delta_arc.control.arc import ARC
+    from delta_arc.control.nominal import NominalControl
+    from delta_arc.control.pd import PDGravity
+
+    return {"arc": ARC, "nominal": NominalControl, "pd": PDGravity}
+
+
+def __getattr__(name: str) -> Any:
+    if name == "BUILTIN_CONTROLLERS":
+        return _builtin_controllers()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 ENTRY_POINT_GROUP = "delta_arc.controllers"
 
@@ -55,12 +68,13 @@ def controller_class(kind: str) -> type[Controller]:
     """
     if not isinstance(kind, str) or not kind:
         raise ConfigError("controller.kind", kind, "a controller name (e.g. 'arc')")
-    if kind in BUILTIN_CONTROLLERS:
-        return BUILTIN_CONTROLLERS[kind]
+    builtins = _builtin_controllers()
+    if kind in builtins:
+        return builtins[kind]
     if ":" not in kind:
         eps = {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
         if kind not in eps:
-            valid = [*BUILTIN_CONTROLLERS, *sorted(eps), "package.module:Class", "file.py:Class"]
+            valid = [*builtins, *sorted(eps), "package.module:Class", "file.py:Class"]
             raise UnknownNameError("controller", kind, valid)
         try:
             cls = eps[kind].load()
@@ -124,6 +138,8 @@ def _load_file(kind: str, where: str):
 
 def _checked(kind: str, cls: object) -> type[Controller]:
     """The class if it implements the protocol, else a one-line error naming what is missing."""
+    from delta_arc.control.base import Controller
+
     if not isinstance(cls, type) or not issubclass(cls, Controller):
         raise ConfigError(
             "controller.kind",

@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from delta_arc import _validate as v
-from delta_arc.dynamics.plants.ode import ODE_MODELS
-from delta_arc.dynamics.uncertainty import StribeckFriction, Uncertainty
+from delta_arc.dynamics.plants import ODE_MODELS, whole_steps
+from delta_arc.dynamics.uncertainty_model import StribeckFriction, Uncertainty
 from delta_arc.errors import ConfigError, InputFileError, UnknownNameError
 from delta_arc.robot.geometry import DeltaGeometry
 
@@ -153,8 +153,6 @@ class RunSettings:
         Raises:
             ConfigError: If the control period is not a whole number of physics steps.
         """
-        from delta_arc.dynamics.plants.base import whole_steps
-
         return whole_steps(self.control_dt, self.physics_dt, self.control_rate_hz)
 
 
@@ -206,9 +204,15 @@ class ControllerSettings:
 
         return controller_class(self.kind)
 
+    def parameters_class(self) -> Any:
+        """The kind's ``Parameters`` (see `delta_arc.control.parameters.parameters_class`)."""
+        from delta_arc.control.parameters import parameters_class
+
+        return parameters_class(self.kind)
+
     def parameter_defaults(self) -> dict[str, Any]:
         """``{key: default}`` of the kind's ``Parameters``."""
-        cls = self.controller_class().Parameters
+        cls = self.parameters_class()
         out = {}
         for f in dataclasses.fields(cls):
             if f.default is not dataclasses.MISSING:
@@ -226,7 +230,7 @@ class ControllerSettings:
             UnknownNameError: For a key the kind does not take (lists the valid ones).
             ConfigError: For a value of the wrong type or out of range.
         """
-        cls = self.controller_class().Parameters
+        cls = self.parameters_class()
         defaults = self.parameter_defaults()
         values = {}
         for key, value in self.params.items():

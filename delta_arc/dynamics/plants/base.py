@@ -29,6 +29,7 @@ import numpy as np
 
 from delta_arc import status
 from delta_arc._jit import kernel
+from delta_arc.dynamics.plants import whole_steps
 from delta_arc.errors import ConfigError
 
 # --- divergence ----------------------------------------------------------------------------------
@@ -245,29 +246,6 @@ class Plant(ABC):
             ConfigError: If the period is not a whole number of physics steps.
         """
         return whole_steps(control_dt, self.physics_dt)
-
-
-def whole_steps(control_dt: float, physics_dt: float, rate_hz: float | None = None) -> int:
-    """``control_dt / physics_dt`` as the whole number it must be (dm_control's rule).
-
-    ``rate_hz`` is the control rate as the user gave it (for the message; 1 / control_dt).
-
-    Raises:
-        ConfigError: If the control period is not a whole number of physics steps.
-    """
-    ratio = control_dt / physics_dt
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
-        base = 1.0 / physics_dt
-        choices = ", ".join(f"{base / k:g}" for k in (1, 2, 4, 5, 10) if base / k >= 1)
-        raise ConfigError(
-            "run.control_rate_hz",
-            1.0 / control_dt if rate_hz is None else rate_hz,
-            f"a rate whose period is a whole number of {physics_dt * 1e3:g} ms physics "
-            f"steps (the ratio is {ratio:.4g})",
-            f"e.g. {choices} Hz, or change run.physics_dt",
-        )
-    return n
 
 
 def is_finite(*arrays: np.ndarray) -> bool:

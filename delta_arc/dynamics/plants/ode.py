@@ -21,14 +21,11 @@ import numpy as np
 
 from delta_arc import _validate as v
 from delta_arc.dynamics.nominal import DynamicsTerms, LumpedNominal, NominalModel, PinocchioNominal
-from delta_arc.dynamics.plants import base
+from delta_arc.dynamics.plants import ODE_MODELS, base
 from delta_arc.dynamics.plants.base import Plant
 from delta_arc.dynamics.uncertainty import Uncertainty
 from delta_arc.robot import loading, mjcf
 from delta_arc.robot.geometry import HOME_DELTA, DeltaGeometry
-
-#: The reduced models the ode plant integrates (``run.ode_model``).
-ODE_MODELS = ("lumped", "pinocchio-lumped", "pinocchio-distributed")
 
 __all__ = ["ODE_MODELS", "OdePlant", "closed_chain_qpos", "ode_model"]
 
