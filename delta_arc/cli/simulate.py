@@ -17,6 +17,7 @@ from delta_arc.cli.options import (
     scenario_from_args,
     video_settings,
 )
+from delta_arc.outputs.progress import Progress
 
 #: Exit status of a run that diverged (its outputs are written first).
 EXIT_DIVERGED = 3
@@ -48,19 +49,32 @@ def run(args: argparse.Namespace) -> int:
     _confirm_long_run(scenario, args.yes)
     if args.viewer:
         check_display("--viewer")
-    from delta_arc.outputs.progress import Progress
     from delta_arc.outputs.run_dir import simulate_phases, simulate_to_directory
 
     outputs = outputs_from_args(args)
-    display = Progress("simulate", simulate_phases(outputs), quiet=args.quiet)
-    from delta_arc import _watchdog
-
-    _watchdog.arm()  # a compiled kernel that ignores Ctrl-C cannot hang the command
+    display = _ArmedProgress("simulate", simulate_phases(outputs), quiet=args.quiet)
     result, written = simulate_to_directory(
         scenario, args.out, outputs, progress=display, overwrite=args.overwrite
     )
     save_screenshot(args, written)
     return report_run("simulate", args, result, written)
+
+
+class _ArmedProgress(Progress):
+    """The run's progress display, arming `delta_arc._watchdog` as the run starts.
+
+    A compiled kernel that ignores Ctrl-C cannot hang the command. Armed when the ``simulate``
+    phase starts, before any compiled code runs but after the viewer's window is up: compiling
+    the watchdog (llvmlite) takes 0.1-0.4 s that the window need not wait for.
+    """
+
+    def start(self, phase: str) -> None:
+        """Starts ``phase``; the ``simulate`` phase arms the watchdog first."""
+        if phase == "simulate":
+            from delta_arc import _watchdog
+
+            _watchdog.arm()
+        super().start(phase)
 
 
 def check_run_outputs(args: argparse.Namespace) -> None:

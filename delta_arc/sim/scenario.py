@@ -909,6 +909,8 @@ def resolve_path(key: str, value: Any, base: str | Path | None = None) -> Any:
         return value
     root = Path.cwd() if base is None else Path(base)
     if key == "controller.kind":
+        if ":" not in value:  # a name: the registry (and importlib.metadata) is not needed
+            return value
         from delta_arc.control.registry import split_file_kind
 
         parts = split_file_kind(value)
