@@ -327,7 +327,7 @@ def compose(fn: Any, cfunc: str | None = None) -> Any:
     bound = dict(zip(fn.__code__.co_freevars, cells, strict=True))
     digest = _composition_digest(fn, bound, cfunc)
     if digest is None:
-        return njit(fn) if cfunc is None else numba_cfunc(cfunc)(fn)
+        return _compiled_here(fn, cfunc)
     name = f"composed_{digest[:24]}"
     directory = composed_dir()
     path = directory / f"{name}.py"
@@ -339,11 +339,16 @@ def compose(fn: Any, cfunc: str | None = None) -> Any:
             _write_atomically(path, _composed_source(fn, bound, cfunc))
         os.utime(path)  # its last use, for pruning (numba's stamp is the content, not the time)
     except OSError:
-        return njit(fn) if cfunc is None else numba_cfunc(cfunc)(fn)
+        return _compiled_here(fn, cfunc)
     namespace = {k: v for k, v in fn.__globals__.items() if not k.startswith("__")}
     module = _load_module(name, path, {**namespace, **bound})
     _prune(directory, keep=path)
     return getattr(module, fn.__name__)
+
+
+def _compiled_here(fn: Any, cfunc: str | None) -> Any:
+    """``fn`` compiled in this process only (a composition that cannot be cached)."""
+    return njit(fn) if cfunc is None else numba_cfunc(cfunc)(fn)
 
 
 def _composition_digest(fn: Any, bound: dict[str, Any], cfunc: str | None = None) -> str | None:

@@ -28,6 +28,7 @@ FOREIGN_RAISES = {
     ("outputs/render.py", "SystemExit"): "the exit status of the render worker subprocess",
     ("__main__.py", "SystemExit"): "python -m delta_arc: the command's exit status",
     ("cli/__init__.py", "KeyboardInterrupt"): "SIGTERM/SIGHUP handled as the user's Ctrl-C is",
+    ("cli/simulate.py", "KeptRunBrokenPipe"): "a closed pipe after the run was kept: main's 141",
     ("_jit.py", "TypeError"): "a programming error in the package's own use of compose",
     ("design/optimal.py", "ValueError"): "scipy.optimize.brentq's contract, kept by its port",
     ("design/optimal.py", "RuntimeError"): "scipy.optimize.brentq's contract, kept by its port",

@@ -36,7 +36,7 @@ from delta_arc.cli import (  # noqa: E402
     view,
 )
 from delta_arc.cli.options import in_flags, scenario_from_args  # noqa: E402
-from delta_arc.cli.simulate import EXIT_DIVERGED  # noqa: E402
+from delta_arc.cli.simulate import EXIT_DIVERGED, KeptRunBrokenPipe  # noqa: E402
 from delta_arc.errors import DeltaArcError  # noqa: E402
 
 __all__ = ["EXIT_BROKEN_PIPE", "EXIT_DIVERGED", "get_argument_parser", "main", "scenario_from_args"]
@@ -136,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(prefix, "interrupted", 130, label="")
     except BrokenPipeError as exc:
         _silence_stdout()
-        kept = "; what was logged is written" if getattr(exc, "run_kept", False) else ""
+        kept = "; what was logged is written" if isinstance(exc, KeptRunBrokenPipe) else ""
         return _fail(prefix, f"output closed early (broken pipe){kept}", EXIT_BROKEN_PIPE)
     except MemoryError:
         return _fail(

@@ -102,12 +102,14 @@ def save_screenshot(args: argparse.Namespace, written: dict) -> None:
     written["screenshot"] = save_frame(RunLog.load(written["log"]), args.screenshot, settings)
 
 
+class KeptRunBrokenPipe(BrokenPipeError):
+    """A closed output pipe stopped a run whose log is written (``main`` says so)."""
+
+
 def report_run(command: str, args: argparse.Namespace, result, written: dict) -> int:
     """Prints a finished run's summary and files; its exit status (3 if it diverged)."""
-    if getattr(result, "closed_pipe", False):  # written and committed; stdout is gone
-        closed = BrokenPipeError(errno.EPIPE, "Broken pipe")
-        closed.run_kept = True  # type: ignore[attr-defined]
-        raise closed
+    if result.closed_pipe:  # written and committed; stdout is gone
+        raise KeptRunBrokenPipe(errno.EPIPE, "Broken pipe")
     if not args.quiet:
         print(format_summary(result.summary))
         width = max(map(len, written), default=8)

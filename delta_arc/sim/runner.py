@@ -33,6 +33,7 @@ scenario, same log, bit for bit.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time as _time
 from abc import ABC, abstractmethod
@@ -847,12 +848,10 @@ class _PythonEngine(_Engine):
             return
         ref = r.trajectory.reference(np.zeros(1), r.kinematics)
         obs = self._observe(ref, 0, r.plant.q, r.plant.q_dot)
-        try:  # warms up the kernels the objects call; the run itself reports any failure
+        # Warms up the kernels the objects call. A failure (sys.exit and a closed pipe too)
+        # comes again at the first tick, where the run logs it; Ctrl-C goes through.
+        with contextlib.suppress(Exception, SystemExit):
             r.controller.step(obs, r.dt)
-        except KeyboardInterrupt:
-            raise
-        except BaseException:  # the same failure (a closed pipe too) comes again at the first
-            pass  # tick, logged there
         r.controller.reset()
         noise = np.zeros(r.n)
         r.sensing.measure(obs.delta, obs.delta_dot, noise)
