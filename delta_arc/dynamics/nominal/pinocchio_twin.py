@@ -343,18 +343,31 @@ def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
 
 @kernel
 def kinematics(q, pi, pf, orot, opos, jac):  # pragma: no cover - compiled
-    """World joint placements (orot, opos) and motion subspaces ``jac`` (6, nv) at q.
-
-    Element indexing throughout: in numba a sub-array view costs reference counting, which
-    dominated this kernel when it used views.
-    """
+    """World joint placements (orot, opos) and motion subspaces ``jac`` (6, nv) at q."""
     nj = pi[0]
-    jtype, parent = _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj)
-    idx_q, idx_v = _ints(pi, _IDX_Q, nj), _ints(pi, _IDX_V, nj)
-    rot = _floats(pi, pf, _ROT, 9 * nj).reshape((nj, 3, 3))
-    trans = _floats(pi, pf, _TRANS, 3 * nj).reshape((nj, 3))
-    local, prot, ppos = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    jac[:, :] = 0.0
+    _kinematics_at(
+        q, _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj), _ints(pi, _IDX_Q, nj),
+        _ints(pi, _IDX_V, nj), _floats(pi, pf, _ROT, 9 * nj).reshape((nj, 3, 3)),
+        _floats(pi, pf, _TRANS, 3 * nj).reshape((nj, 3)), orot, opos, jac,
+        np.empty((3, 3)), np.empty((3, 3)), np.empty(3),
+    )  # fmt: skip
+
+
+@kernel
+def _kinematics_at(
+    q, jtype, parent, idx_q, idx_v, rot, trans, orot, opos, jac, local, prot, ppos
+):  # pragma: no cover - compiled
+    """`kinematics` on the model's arrays already unpacked, with its scratch (3x3, 3x3, 3).
+
+    Newton (`complete`) evaluates the kinematics several times a call: unpacking the arrays
+    (views, reshapes) and allocating the scratch once a call instead of once an evaluation
+    saves a third of the five-bar's twin. Element indexing throughout: in numba a sub-array
+    view costs reference counting, which dominated this kernel when it used views.
+    """
+    nj = jtype.shape[0]
+    for r in range(jac.shape[0]):
+        for c in range(jac.shape[1]):
+            jac[r, c] = 0.0
     for r in range(3):
         opos[0, r] = 0.0
         for c in range(3):
@@ -431,12 +444,22 @@ def _loop_jacobian(pi, pf, orot, opos, jac, points, kmat):  # pragma: no cover -
 
     Linear Jacobians at each point: column c contributes v_c + w_c x x.
     """
-    nj, nf = pi[0], pi[3]
-    width = pi[5]
-    support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
-    frame_joint = _ints(pi, _FRAME_JOINT, nf)
-    ft = _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3))
-    kmat[:, :] = 0.0
+    nj, nf, width = pi[0], pi[3], pi[5]
+    _loop_jacobian_at(
+        _ints(pi, _SUPPORT, nj * width).reshape((nj, width)), _ints(pi, _FRAME_JOINT, nf),
+        _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3)), orot, opos, jac, points, kmat,
+    )  # fmt: skip
+
+
+@kernel
+def _loop_jacobian_at(
+    support, frame_joint, ft, orot, opos, jac, points, kmat
+):  # pragma: no cover - compiled
+    """`_loop_jacobian` on the model's arrays already unpacked (see `_kinematics_at`)."""
+    nf, width = frame_joint.shape[0], support.shape[1]
+    for r in range(kmat.shape[0]):
+        for c in range(kmat.shape[1]):
+            kmat[r, c] = 0.0
     for f in range(nf):
         j = frame_joint[f]
         for r in range(3):
@@ -719,12 +742,9 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
 
 
 @kernel
-def _integrate(q, dv, pi):  # pragma: no cover - compiled
+def _integrate(q, dv, jtype, idx_q, idx_v):  # pragma: no cover - compiled
     """Moves q by dv: joint values add, a ball's quaternion (x y z w) turns by exp(dv), local."""
-    nj = pi[0]
-    jtype = _ints(pi, _JTYPE, nj)
-    idx_q, idx_v = _ints(pi, _IDX_Q, nj), _ints(pi, _IDX_V, nj)
-    for i in range(1, nj):
+    for i in range(1, jtype.shape[0]):
         a, b = idx_q[i], idx_v[i]
         if jtype[i] != SPHERICAL:
             q[a] += dv[b]
@@ -755,13 +775,22 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     kinematics and loop Jacobian at q are left in the other arrays (see `kinematics`,
     `_loop_jacobian`).
     """
-    nv, nq, na = pi[1], pi[2], pi[4]
+    nj, nv, nq, nf, na, width = pi[0], pi[1], pi[2], pi[3], pi[4], pi[5]
     npas = nv - na
     passive = _ints(pi, _PASSIVE_V, npas)
     rows, iq_active = _ints(pi, _ROWS, npas), _ints(pi, _IQ_ACTIVE, na)
     q_home = _floats(pi, pf, _Q_HOME, nq)
     s_home = _floats(pi, pf, _S_HOME, nv * na).reshape((nv, na))
     qa_home, qa_offset = _floats(pi, pf, _QA_HOME, na), _floats(pi, pf, _QA_OFFSET, na)
+    # The model's arrays unpacked and the scratch allocated once for every evaluation below.
+    jtype, parent = _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj)
+    idx_q, idx_v = _ints(pi, _IDX_Q, nj), _ints(pi, _IDX_V, nj)
+    rot = _floats(pi, pf, _ROT, 9 * nj).reshape((nj, 3, 3))
+    trans = _floats(pi, pf, _TRANS, 3 * nj).reshape((nj, 3))
+    support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
+    frame_joint = _ints(pi, _FRAME_JOINT, nf)
+    ft = _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3))
+    local, prot, ppos = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     dv = np.zeros(nv)
     for c in range(nv):
         acc = 0.0
@@ -770,15 +799,17 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
         dv[c] = acc
     for j in range(nq):
         q[j] = q_home[j]
-    _integrate(q, dv, pi)
+    _integrate(q, dv, jtype, idx_q, idx_v)
     for k in range(na):
         q[iq_active[k]] = delta[k] - qa_offset[k]
     kp, rhs = np.empty((npas, npas)), np.empty((npas, 1))
     piv = np.empty(npas, np.int64)
     gap = math.inf
     for _ in range(NEWTON_ITERATIONS):
-        kinematics(q, pi, pf, orot, opos, jac)
-        _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+        _kinematics_at(
+            q, jtype, parent, idx_q, idx_v, rot, trans, orot, opos, jac, local, prot, ppos
+        )
+        _loop_jacobian_at(support, frame_joint, ft, orot, opos, jac, points, kmat)
         gap = 0.0
         for r in range(npas):
             loop, axis = rows[r] // 3, rows[r] % 3
@@ -794,13 +825,14 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
         if not _lu_factor(kp, piv):
             return STATUS_SINGULAR
         _lu_solve(kp, piv, rhs)
-        dv[:] = 0.0
+        for c in range(nv):
+            dv[c] = 0.0
         for r in range(npas):
             dv[passive[r]] = rhs[r, 0]
-        _integrate(q, dv, pi)
+        _integrate(q, dv, jtype, idx_q, idx_v)
     # Out of iterations: the kinematics at the last q, and its gap.
-    kinematics(q, pi, pf, orot, opos, jac)
-    _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+    _kinematics_at(q, jtype, parent, idx_q, idx_v, rot, trans, orot, opos, jac, local, prot, ppos)
+    _loop_jacobian_at(support, frame_joint, ft, orot, opos, jac, points, kmat)
     gap = 0.0
     for r in range(npas):
         loop, axis = rows[r] // 3, rows[r] % 3
