@@ -341,7 +341,7 @@ def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
                     b[r, c] -= f * b[k, c]
 
 
-@kernel
+@kernel(inline="always")
 def kinematics(q, pi, pf, orot, opos, jac):  # pragma: no cover - compiled
     """World joint placements (orot, opos) and motion subspaces ``jac`` (6, nv) at q."""
     nj = pi[0]
@@ -438,7 +438,7 @@ def _inertia_row(m, cx, cy, cz, ic, src, ks, dst, kd):  # pragma: no cover - com
     dst[kd, 5] = cx * ly - cy * lx + ic[2, 0] * ax + ic[2, 1] * ay + ic[2, 2] * az
 
 
-@kernel
+@kernel(inline="always")
 def _loop_jacobian(pi, pf, orot, opos, jac, points, kmat):  # pragma: no cover - compiled
     """The loops' points (nf, 3) and K (3 L, nv): rows 3l..3l+2 = J(first) - J(second).
 
@@ -479,7 +479,7 @@ def _loop_jacobian_at(
             kmat[r0 + 2, c] += sign * (jac[2, c] + wx * x1 - wy * x0)
 
 
-@kernel
+@kernel(inline="always")
 def reduce(q, rate, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
     """M, C, G reduced to the active joints at a closed configuration q; a status code.
 
@@ -723,7 +723,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     return STATUS_OK
 
 
-@kernel
+@kernel(inline="always")
 def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
     """M, C, G of the Delta's reduced Pinocchio model (closed-form completion); a status code.
 
