@@ -438,6 +438,114 @@ def _prune(directory: Path, keep: Path) -> None:
             stale.unlink(missing_ok=True)
 
 
+#: `compile_elsewhere`: ``DELTA_ARC_PRECOMPILE=0`` never (a run compiles everything itself),
+#: ``=1`` whenever it can help, however busy the machine; unset, where a core is idle.
+PRECOMPILE_ENV = "DELTA_ARC_PRECOMPILE"
+
+
+def compile_elsewhere(dispatcher: Any, sig: tuple) -> Any:
+    """Starts compiling ``dispatcher`` for ``sig`` into the disk cache in a child process.
+
+    The first run of a composition compiles every kernel it calls one after another, on one
+    core. The costliest is often one kernel (the Delta's Pinocchio model: about half of a first
+    run's compile): a child process compiles that one on another core while this process
+    compiles the rest, then this process loads it from numba's cache instead of compiling it.
+    The machine code is the same either way (the same source, compiler and CPU).
+
+    Returns None, and nothing starts, where it cannot help: the kernel compiled in this process
+    or on disk already, not one of the package's kernels (the child imports it by name), less
+    than half a core idle now (one CPU; a parallel test suite), or `PRECOMPILE_ENV` says no.
+
+    Returns:
+        The child (a ``subprocess.Popen``; `wait_elsewhere` it), or None.
+    """
+    import subprocess
+
+    py_func = getattr(dispatcher, "py_func", None)
+    choice = os.environ.get(PRECOMPILE_ENV, "")
+    if choice == "0" or py_func is None:
+        return None
+    if not py_func.__module__.startswith("delta_arc.") or "<" in py_func.__qualname__:
+        return None
+    if choice != "1" and _spare_cores() < 0.5:
+        return None
+    if sig in dispatcher.overloads or dispatcher._cache.load_overload(sig, dispatcher.targetctx):
+        return None  # compiled already: nothing to gain
+    import pickle
+
+    child = subprocess.Popen(
+        [sys.executable, "-c", "from delta_arc._jit import _compile_child; _compile_child()"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    assert child.stdin is not None
+    with child.stdin:
+        child.stdin.write(pickle.dumps((py_func.__module__, py_func.__qualname__, sig)))
+    return child
+
+
+def _spare_cores(window_s: float = 0.1) -> float:
+    """Cores idle now (``/proc/stat`` over ``window_s``); the CPU count less one elsewhere."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+    def times() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            values = [int(v) for v in f.readline().split()[1:]]
+        return values[3] + values[4], sum(values)  # idle + iowait, all
+
+    try:
+        idle0, all0 = times()
+        time.sleep(window_s)
+        idle1, all1 = times()
+    except (OSError, ValueError, IndexError):
+        return (cpus or 1) - 1.0
+    return (cpus or 1) * (idle1 - idle0) / max(1, all1 - all0)
+
+
+def wait_elsewhere(child: Any, stop: bool = False) -> None:
+    """Waits for a `compile_elsewhere` child (``stop``: stops it first); stops it on Ctrl-C.
+
+    Whatever the child did, the caller compiles next: it loads what the child cached and
+    compiles what it did not (a child that failed costs nothing but the wait).
+    """
+    if child is None:
+        return
+    try:
+        if stop:
+            child.kill()
+        child.wait()
+    except BaseException:
+        child.kill()
+        child.wait()
+        raise
+
+
+def _compile_child() -> None:
+    """The child of `compile_elsewhere`: reads (module, qualname, signature) on stdin.
+
+    It exits with its parent (it polls whether it was re-parented): a killed run leaves no
+    compiler behind.
+    """
+    import importlib
+    import pickle
+    import threading
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+    module, qualname, sig = pickle.loads(sys.stdin.buffer.read())
+    target: Any = importlib.import_module(module)
+    for part in qualname.split("."):
+        target = getattr(target, part)
+    target.compile(sig)
+
+
 def warm_marker(dispatcher: Any) -> Path:
     """A file whose existence says this kernel's current version was compiled on this machine.
 

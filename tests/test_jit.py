@@ -171,3 +171,100 @@ def test_a_closure_over_something_else_than_kernels_still_compiles_in_the_proces
 
     fn = _jit.compose(lookup)
     assert fn(2) == 2.0 and not fn.py_func.__module__.startswith("composed_")
+
+
+# --- a first compile on two cores: the costliest kernel compiled in a child process -------------
+
+ELSEWHERE = """
+import json, numba
+from numba import types
+from delta_arc._jit import compile_elsewhere, wait_elsewhere
+from delta_arc.dynamics.plants.mujoco import closure_error
+sig = (types.float64[::1], types.int64[::1])
+child = compile_elsewhere(closure_error, sig)
+started = child is not None
+wait_elsewhere(child)
+closure_error.compile(sig)
+print(json.dumps({
+    "started": started, "child_status": None if child is None else child.returncode,
+    "hits": closure_error.stats.cache_hits[sig],
+    "again": compile_elsewhere(closure_error, sig) is not None,
+}))
+"""
+
+
+def run_elsewhere(tmp_path: Path, choice: str) -> dict:
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / choice), "DELTA_ARC_PRECOMPILE": choice}
+    out = subprocess.run(
+        [sys.executable, "-c", ELSEWHERE], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_kernel_compiled_elsewhere_is_loaded_from_the_cache_not_compiled_again(tmp_path):
+    forced = run_elsewhere(tmp_path, "1")  # a fresh cache: the child compiles, this loads
+    assert forced == {"started": True, "child_status": 0, "hits": 1, "again": False}
+    off = run_elsewhere(tmp_path, "0")  # another fresh cache, nothing started: compiled here
+    assert off == {"started": False, "child_status": None, "hits": 0, "again": False}
+
+
+def test_compile_elsewhere_declines_what_it_cannot_help():
+    import numba
+    from numba import types
+
+    from delta_arc._jit import compile_elsewhere, wait_elsewhere
+    from delta_arc.dynamics.plants.mujoco import closure_error
+
+    @numba.njit
+    def outside(x):  # not the package's: the child could not import it by name
+        return x
+
+    assert compile_elsewhere(outside, (types.float64,)) is None
+    sig = (types.float64[::1], types.int64[::1])
+    closure_error.compile(sig)
+    assert compile_elsewhere(closure_error, sig) is None  # compiled here already
+    wait_elsewhere(None)  # nothing to wait for
+
+
+def test_a_first_run_hands_the_child_its_models_kernel_with_the_signature_the_block_uses(
+    tmp_path, monkeypatch
+):
+    """The runner's side of it (the child's: the test above).
+
+    On a composition's first compile it asks for the model's kernel with the signature the
+    block then calls it with, and compiles the rest meanwhile (the same block over zero terms)
+    before the block itself.
+    """
+    import delta_arc as da
+    from delta_arc import _jit
+    from delta_arc.sim import compiled_loop
+
+    asked, order = [], []
+
+    class Child:
+        def wait(self):
+            order.append("wait")
+
+    def elsewhere(dispatcher, sig):
+        asked.append((dispatcher, sig))
+        return Child()
+
+    runner = compiled_loop.block_runner
+
+    def block_runner(step, terms, plant):
+        order.append("zero" if terms is compiled_loop.zero_terms else "block")
+        return runner(step, terms, plant)
+
+    monkeypatch.setattr(_jit, "compile_elsewhere", elsewhere)
+    monkeypatch.setattr(compiled_loop, "block_runner", block_runner)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # a new composition: its first compile
+    s = da.load_scenario("paper").with_overrides(
+        {"run.duration": 0.01, "controller.nominal_model": "lumped"}
+    )
+    summary = da.run(s).summary
+    assert len(asked) == 1 and order == ["block", "zero", "wait"]
+    ((terms, sig),) = asked
+    assert terms.py_func.__name__ == "lumped_model_terms"
+    assert sig in terms.overloads  # what the child compiles is what the block called
+    assert not summary["diverged"]

@@ -973,8 +973,11 @@ class _CompiledEngine(_Engine):
         first = not marker.exists()
         if first and progress is not None:
             progress("compile", 0, 1)
+        sig = tuple(numba.typeof(a) for a in args)
         try:
-            self.fn.compile(tuple(numba.typeof(a) for a in args))
+            if first:
+                self._compile_beside(sig)
+            self.fn.compile(sig)
         except numba.core.errors.NumbaError as exc:
             detail = next((x.strip() for x in str(exc).splitlines() if x.strip()), "")
             raise ConfigError(
@@ -990,6 +993,36 @@ class _CompiledEngine(_Engine):
             marker.touch()
             if progress is not None:
                 progress("compile", 1, 1)
+
+    def _compile_beside(self, sig: tuple) -> None:
+        """A first compile on two cores: the nominal model's kernel in a child process.
+
+        Meanwhile this process compiles every other kernel of the block, by compiling the same
+        block over `compiled_loop.zero_terms` (the same arguments, so the same signatures);
+        the block itself then loads the model's kernel from the disk cache. Nothing happens
+        where `delta_arc._jit.compile_elsewhere` declines (see there).
+        """
+        import numba
+
+        from delta_arc._jit import compile_elsewhere, wait_elsewhere
+
+        terms = self.model_form.terms
+        if terms is cl.zero_terms:
+            return
+        n = self.r.n
+        vec, mat = numba.typeof(np.empty(n)), numba.typeof(np.empty((n, n)))
+        nom_f, nom_i = numba.typeof(self.model_form.fparams), numba.typeof(self.model_form.iparams)
+        child = compile_elsewhere(terms, (vec, vec, nom_f, nom_i, mat, mat, vec))
+        if child is None:
+            return
+        try:
+            plant = self.r.plant.compiled()
+            assert plant is not None  # checked in __init__
+            cl.block_runner(self.form.step, cl.zero_terms, plant.kernels).compile(sig)
+        except BaseException:
+            wait_elsewhere(child, stop=True)  # the block does not compile: say so at once
+            raise
+        wait_elsewhere(child)
 
     def block(
         self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
