@@ -17,15 +17,18 @@ For each case (the paper scenario at the default rates, 4 kHz over two 0.125 ms 
 Cases: the built-in ARC with each nominal model (the scenario's default first), compiled and
 Python; the compiled loop's floor (a bare compiled PD without a model); a user's controllers
 written only through the public protocol (examples/sliding_mode.py): the compiled
-`SlidingMode` and the pure-Python `PySlidingMode`. Each run is repeated ``--repeats`` times and
-the fastest kept (this machine is shared). Also printed: ``mj_step`` alone at a constant torque
-(``mujoco.mj_step(m, d, nstep)``), the former reference.
+`SlidingMode` and the pure-Python `PySlidingMode`. Each case is repeated ``--repeats`` times,
+each repeat timing the short run, the long run and bare physics one after the other: the
+``whole/bare`` ratio is the median of the repeats' own ratios (all of them printed after the
+table's columns), since this machine's speed drifts from minute to minute; the times in
+microseconds are the fastest of the repeats. Also printed: ``mj_step`` alone at a constant
+torque (``mujoco.mj_step(m, d, nstep)``), the former reference.
 
 Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
 of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
 compiled loop), the same marginal, against bare ``mj_step`` replaying the run's own torques on
 its plant (the same path, bit for bit, as for the Delta) in the same process; the ratio is
-bare / loop.
+bare / loop, the median of the repeats' as for the Delta.
 
 Usage:
     python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 3] [--cases REGEX]
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -148,7 +152,8 @@ def five_bar_whole_loop(
     )
     print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
     print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s (the run's torques)")
-    print(f"  whole loop / bare physics = {bare_per_s / loop_per_s:.3f}")
+    spread = ", ".join(f"{r:.3f}" for r in m["ratios"])
+    print(f"  whole loop / bare physics = {m['ratio']:.3f} (median of each repeat's: {spread})")
 
 
 def timed_run(scenario: da.Scenario, make) -> tuple[float, dict, da.RunLog]:
@@ -162,25 +167,37 @@ def timed_run(scenario: da.Scenario, make) -> tuple[float, dict, da.RunLog]:
 
 
 def measure(base: da.Scenario, make, short: float, long: float, repeats: int) -> dict:
-    """The case's whole-loop, block-only and bare-physics figures (wall s per simulated s)."""
+    """The case's whole-loop, block-only and bare-physics figures (wall s per simulated s).
+
+    Each repeat times the short and the long run, then bare physics on the long run's path,
+    one right after the other: this machine's speed drifts between minutes, so a ratio is taken
+    within a repeat (``ratios``; ``ratio`` is their median), never across the whole case.
+    """
     timed_run(base.with_overrides({"run.duration": 0.01}), make)  # compiles or loads the loop
     best: dict[float, tuple[float, dict]] = {}
+    ratios, bares = [], []
     for _ in range(repeats):
+        seconds_of = {}
         for duration in (short, long):
             s = base.with_overrides({"run.duration": duration})
             seconds, summary, log = timed_run(s, make)
+            seconds_of[duration] = seconds
             if duration not in best or seconds < best[duration][0]:
                 best[duration] = (seconds, summary)
-                if duration == long:
-                    long_log, long_scenario = log, s
+            if duration == long:
+                long_log, long_scenario = log, s
+        bare = bare_on_path(long_scenario, long_log, short)
+        bares.append(bare)
+        ratios.append(bare / ((seconds_of[long] - seconds_of[short]) / (long - short)))
     span = long - short
     (t_short, s_short), (t_long, s_long) = best[short], best[long]
-    bare = min(bare_on_path(long_scenario, long_log, short) for _ in range(repeats))
     return {
         "whole": (t_long - t_short) / span,
         "block": (s_long["timing"]["block_s"] - s_short["timing"]["block_s"]) / span,
         "summary": s_long["wall_time_s"] / s_long["final_time_s"],
-        "bare": bare,
+        "bare": min(bares),
+        "ratio": statistics.median(ratios),
+        "ratios": ratios,
         "loop": s_long["loop"],
     }
 
@@ -238,7 +255,7 @@ def main() -> None:
     cases.append((f"user PySlidingMode, {default}", base, lambda: PySlidingMode(model)))
     header = (
         f"{'case':>38} {'loop':>9} {'us/tick':>8} {'bare us/tick':>12} {'whole/bare':>10}"
-        f" {'block/bare':>10} {'realtime':>8} {'summary vs whole':>16}"
+        f" {'block/bare':>10} {'realtime':>8} {'summary vs whole':>16}  whole/bare of each repeat"
     )
     print(header)
     tick = rs.control_dt * 1e6
@@ -248,8 +265,9 @@ def main() -> None:
         f = measure(s, make, args.short, args.long, args.repeats)
         print(
             f"{name:>38} {f['loop']:>9} {f['whole'] * tick:8.1f} {f['bare'] * tick:12.1f}"
-            f" {f['bare'] / f['whole']:10.3f} {f['bare'] / f['block']:10.3f}"
+            f" {f['ratio']:10.3f} {f['bare'] / f['block']:10.3f}"
             f" {1 / f['whole']:8.2f} {f['summary'] / f['whole'] - 1:+16.1%}"
+            f"  {', '.join(f'{r:.3f}' for r in f['ratios'])}"
         )
 
     if args.five_bar:
