@@ -148,7 +148,7 @@ def five_bar_whole_loop(
         f"\nfive-bar ({scenario.n_actuated} actuated joints), {rs.control_rate_hz:g} Hz control, "
         f"{rs.physics_dt * 1e3:g} ms physics, controller {scenario.controller.kind!r} on "
         f"{scenario.controller.nominal_model!r}, whole loop of da.run ({long:g} s minus "
-        f"{short:g} s runs, best of {repeats}):"
+        f"{short:g} s runs, {repeats} repeats: times the fastest, ratio the median):"
     )
     print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
     print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s (the run's torques)")
@@ -233,7 +233,8 @@ def main() -> None:
     print(
         f"control {rs.control_rate_hz:g} Hz, physics {rs.physics_dt * 1e3:g} ms "
         f"({rs.substeps()} steps per tick), paper scenario, {args.long:g} s minus {args.short:g} s "
-        f"runs, default nominal model {default!r}, fastest of {args.repeats}"
+        f"runs, default nominal model {default!r}, {args.repeats} repeats (times: the fastest; "
+        "whole/bare: the median)"
     )
     print(
         f"mj_step alone at a constant torque: {steps:,.0f} steps/s = "
