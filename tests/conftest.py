@@ -22,3 +22,120 @@ def pytest_configure(config: pytest.Config) -> None:
     import delta_arc as da
 
     da.run(da.load_scenario("paper").with_overrides({"run.duration": 0.0025}))
+
+
+# --- the command line in this process ------------------------------------------------------------
+
+#: The warning filters of a fresh interpreter started without -W or PYTHONWARNINGS.
+_FRESH_WARNING_FILTERS = (
+    ("default", DeprecationWarning, "__main__"),
+    ("ignore", DeprecationWarning, ""),
+    ("ignore", PendingDeprecationWarning, ""),
+    ("ignore", ImportWarning, ""),
+    ("ignore", ResourceWarning, ""),
+)
+
+
+def run_cli_in_process(argv, cwd, env=None, timeout=None):
+    """``python -m delta_arc ARGV`` run by this process: a CompletedProcess as subprocess.run's.
+
+    For the tests whose subject is what a command does and says, not the process boundary
+    (signals, pipes, closed streams, what a fresh interpreter loads stay subprocesses). What a
+    separate process would show is kept: the working directory, the environment (``None``
+    values unset), stdin on /dev/null, stdout and stderr captured at the file descriptors (what
+    a C library prints too), the warnings a fresh interpreter prints, a traceback and status 1
+    for an exception that escapes ``main``, SystemExit's status, and no bytecode written next to
+    the user's files with PYTHONDONTWRITEBYTECODE. The user modules a command imports from its
+    directory are forgotten afterwards, as they die with a process. ``timeout`` is accepted
+    for the call sites shared with subprocess.run and not enforced.
+    """
+    import io
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    import traceback
+    import warnings
+
+    from delta_arc.cli import main
+
+    env = dict(env or {})
+    cwd = os.fspath(cwd)
+    saved_env = {key: os.environ.get(key) for key in env}
+    saved_cwd, saved_bytecode = os.getcwd(), sys.dont_write_bytecode
+    saved_streams = sys.stdin, sys.stdout, sys.stderr
+    modules = set(sys.modules)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved_fds = [os.dup(fd) for fd in (0, 1, 2)]
+    status = None
+    with tempfile.TemporaryFile() as out_file, tempfile.TemporaryFile() as err_file:
+        devnull = os.open(os.devnull, os.O_RDONLY)
+        try:
+            for key, value in env.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+            sys.dont_write_bytecode = saved_bytecode or bool(env.get("PYTHONDONTWRITEBYTECODE"))
+            os.chdir(cwd)
+            os.dup2(devnull, 0)
+            os.dup2(out_file.fileno(), 1)
+            os.dup2(err_file.fileno(), 2)
+            sys.stdin = open(os.devnull)  # noqa: SIM115 (closed in finally)
+            sys.stdout = io.TextIOWrapper(os.fdopen(os.dup(1), "wb"), line_buffering=True)
+            sys.stderr = io.TextIOWrapper(os.fdopen(os.dup(2), "wb"), line_buffering=True)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.resetwarnings()
+                for action, category, module in _FRESH_WARNING_FILTERS:
+                    warnings.filterwarnings(action, category=category, module=module, append=True)
+                try:
+                    status = main([str(a) for a in argv])
+                except SystemExit as exc:
+                    code = exc.code
+                    if code is None or isinstance(code, int):
+                        status = code or 0
+                    else:
+                        print(code, file=sys.stderr)
+                        status = 1
+                except BaseException:
+                    traceback.print_exc()
+                    status = 1
+                for w in caught:
+                    sys.stderr.write(
+                        warnings.formatwarning(w.message, w.category, w.filename, w.lineno, w.line)
+                    )
+        finally:
+            for stream in (sys.stdin, sys.stdout, sys.stderr):
+                if stream not in saved_streams:
+                    try:
+                        stream.close()
+                    except (OSError, ValueError):
+                        pass
+            sys.stdin, sys.stdout, sys.stderr = saved_streams
+            for fd, saved in zip((0, 1, 2), saved_fds, strict=True):
+                os.dup2(saved, fd)
+                os.close(saved)
+            os.close(devnull)
+            os.chdir(saved_cwd)
+            sys.dont_write_bytecode = saved_bytecode
+            for key, value in saved_env.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+            for name in set(sys.modules) - modules:
+                where = getattr(sys.modules[name], "__file__", None) or ""
+                if where.startswith(cwd) or "delta_arc_user_" in name:
+                    del sys.modules[name]
+        out_file.seek(0)
+        err_file.seek(0)
+        stdout = out_file.read().decode(errors="replace")
+        stderr = err_file.read().decode(errors="replace")
+    return subprocess.CompletedProcess(["delta-arc", *map(str, argv)], status, stdout, stderr)
+
+
+@pytest.fixture(scope="session")
+def cli_in_process():
+    """`run_cli_in_process`, for tests of any scope."""
+    return run_cli_in_process

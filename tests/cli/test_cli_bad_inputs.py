@@ -1,9 +1,13 @@
 """Bad input through the command line: one line on stderr, a non-zero exit, nothing touched.
 
-Each case runs ``python -m delta_arc`` in a subprocess inside one shared world (a real previous
-run directory, a sweep directory of another spec, broken scenario, spec and log files) and checks
-the exit status, that stderr is exactly one non-empty line without a traceback, and that every
-file of the world is byte-for-byte as before (nothing replaced, no temporary file left behind).
+Each case runs the command line inside one shared world (a real previous run directory, a sweep
+directory of another spec, broken scenario, spec and log files) and checks the exit status, that
+stderr is exactly one non-empty line without a traceback, and that every file of the world is
+byte-for-byte as before (nothing replaced, no temporary file left behind). The cases run in this
+process (``run_cli_in_process`` in tests/conftest.py: the output captured at the file descriptors,
+a fresh interpreter's warnings, a traceback for what escapes ``main``), as a subprocess spent most
+of its time importing; a sample of them also runs as ``python -m delta_arc`` in a subprocess, the
+whole path a user's shell takes.
 """
 
 import hashlib
@@ -31,7 +35,7 @@ GRID_100 = ",".join(f"{k / 1000:g}" for k in range(100))
 OTHER_SPEC = {"name": "other", "base": "paper", "grid": {"uncertainty.dm": [0.1]}}
 
 
-def run_cli(argv, cwd, timeout=120, **kwargs):
+def run_cli_subprocess(argv, cwd, timeout=120, **kwargs):
     return subprocess.run(
         [*CLI, *argv],
         cwd=cwd,
@@ -54,10 +58,11 @@ def tree_digest(root: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory):
+def world(tmp_path_factory, cli_in_process):
     root = tmp_path_factory.mktemp("world")
     # A real previous run: summary, log, figures and recording of one run.
-    done = run_cli(["simulate", "--out", "prev", "--set", "run.duration=0.01", "--no-video"], root)
+    argv = ["simulate", "--out", "prev", "--set", "run.duration=0.01", "--no-video"]
+    done = cli_in_process(argv, root, ENV)
     assert done.returncode == 0, done.stderr
     (root / "afile.txt").write_text("not a directory\n")
     files = {
@@ -270,10 +275,25 @@ CASES = [
 ]
 
 
+#: The cases also run as a subprocess: an argparse error, a scenario file, a value, another command.
+IN_A_SUBPROCESS = ("unknown-option", "scenario-syntax", "set-gamma-negative", "render-text-log",
+                   "sweep-grid-unknown-key")  # fmt: skip
+
+
 @pytest.mark.parametrize(("argv", "status"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
-def test_bad_input_is_one_line_and_leaves_everything_as_it_was(world, argv, status):
+def test_bad_input_is_one_line_and_leaves_everything_as_it_was(world, argv, status, cli_in_process):
+    check_bad_input(world, argv, status, lambda: cli_in_process(argv, world, ENV))
+
+
+@pytest.mark.parametrize("name", IN_A_SUBPROCESS)
+def test_bad_input_through_a_fresh_interpreter_is_one_line_too(world, name):
+    ((argv, status),) = [c[1:] for c in CASES if c[0] == name]
+    check_bad_input(world, argv, status, lambda: run_cli_subprocess(argv, world))
+
+
+def check_bad_input(world, argv, status, run):
     before = tree_digest(world)
-    done = run_cli(argv, world)
+    done = run()
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert "Traceback" not in done.stderr, done.stderr
     assert len(lines) == 1, done.stderr
