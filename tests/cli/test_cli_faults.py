@@ -1,6 +1,10 @@
 """Faults a run must survive: two writers on one --out, kill -9 midway, reruns, divergence.
 
-The fault table (`FAULTS`) holds every fault of issue 21, one row each, run as a command.
+The fault table (`FAULTS`) holds every fault of issue 21, one row each, run as a command: in a
+subprocess where the process is what the row is about (a signal, a closed stream or pipe, a
+ulimit, what MuJoCo reads at import, a hang that only a timeout can catch), else through the
+command line's ``main`` in this process (``cli_in_process``, tests/conftest.py), which captures
+what a subprocess would show at a fraction of its start-up cost.
 """
 
 import json
@@ -37,11 +41,10 @@ def start(argv, cwd, **kwargs):
     )
 
 
-def run(argv, cwd=None):
-    """The CLI run to the end (at most 300 s), output captured."""
-    return subprocess.run(
-        [*CLI, *argv], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=300
-    )
+@pytest.fixture
+def run(cli_in_process, tmp_path):
+    """The CLI run to the end in this process (cwd: the test's directory), output captured."""
+    return lambda argv, cwd=None: cli_in_process(argv, cwd or tmp_path, ENV)
 
 
 def beside(out: Path) -> list[str]:
@@ -109,7 +112,7 @@ def test_two_overwriting_runs_at_once_leave_one_complete_run(tmp_path):
     assert beside(out) == []
 
 
-def test_overwrite_replaces_the_previous_run_whole(tmp_path):
+def test_overwrite_replaces_the_previous_run_whole(tmp_path, run):
     out = tmp_path / "run"
     out.mkdir()
     (out / "video.mp4").write_bytes(b"the previous run's video")
@@ -121,7 +124,7 @@ def test_overwrite_replaces_the_previous_run_whole(tmp_path):
     assert RunLog.load(out).size == 200
 
 
-def test_a_diverged_run_is_moved_into_place_with_what_it_logged(tmp_path):
+def test_a_diverged_run_is_moved_into_place_with_what_it_logged(tmp_path, run):
     out = tmp_path / "diverged"
     done = run(["simulate", "--out", str(out), "--no-rrd", "--quiet", "--no-figures", *SHORT,
                 "--set", "run.control_rate_hz=1000"])  # fmt: skip
@@ -131,7 +134,7 @@ def test_a_diverged_run_is_moved_into_place_with_what_it_logged(tmp_path):
     assert beside(out) == []
 
 
-def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path):
+def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path, run):
     out = tmp_path / "prev"
     out.mkdir()
     files = {"summary.json": b'{"previous": true}', "log.npz": b"previous log", "run.rrd": b"r"}
@@ -195,11 +198,12 @@ def test_a_sweep_killed_with_sigkill_leaves_no_worker_behind(tmp_path, executor)
     assert not [pid for pid in kids if alive(pid)]
 
 
-def test_a_second_sweep_into_a_running_sweeps_directory_is_refused(tmp_path):
+def test_a_second_sweep_into_a_running_sweeps_directory_is_refused(tmp_path, run):
     out = tmp_path / "s"
-    # Long enough points that the first sweep still runs while three more commands start on a
-    # loaded machine (1.5 s points finished first there).
-    argv = ["sweep", "--grid", "uncertainty.dm=0,0.2,0.4", "--set", "run.duration=6",
+    # Long enough points that the first sweep still runs while three more commands are refused
+    # on a loaded machine: 1.5 s points finished first there when each refusal was a new process
+    # (~2 s to start); run in this process a refusal takes ~0.1 s, and 3 s points leave ~4 s.
+    argv = ["sweep", "--grid", "uncertainty.dm=0,0.2,0.4", "--set", "run.duration=3",
             "--executor", "serial", "--quiet", "--out", str(out)]  # fmt: skip
     first = start(argv, tmp_path)
     deadline = time.monotonic() + 120
@@ -357,6 +361,7 @@ class Fault:
     check: Callable[[Path], None] | None = None  # more to assert on {tmp}
     setup: Callable[[Path], None] | None = None
     send: int | None = None  # a signal sent once {tmp}/out's log stream has rows
+    process: str = ""  # why the row needs a process of its own (shell and send rows need one)
 
 
 def controller(kind: str) -> list[str]:
@@ -481,6 +486,7 @@ FAULTS = [
         ],
         2,
         "physics steps",
+        process="a hang fails only by the timeout",
     ),  # fmt: skip
     Fault(
         "trajectory file is a device",
@@ -496,6 +502,7 @@ FAULTS = [
         ],
         2,
         "a regular CSV file",
+        process="a hang fails only by the timeout",
     ),  # fmt: skip
     Fault(
         "trajectory file is a FIFO",
@@ -512,6 +519,7 @@ FAULTS = [
         2,
         "a regular CSV file",
         setup=make_fifo,
+        process="a hang fails only by the timeout",
     ),  # fmt: skip
     Fault(
         "rrd past ulimit -f fails fast",
@@ -580,11 +588,10 @@ FAULTS = [
     ),  # fmt: skip
     Fault(
         "--overwrite of the working directory",
-        [],
+        ["simulate", "--out", ".", "--overwrite", *QUICK],  # run in {tmp}
         2,
         "working directory",
         files={"notes.txt": "mine"},
-        shell="cd {tmp} && {cli} simulate --out . --overwrite " + " ".join(QUICK),
         check=untouched("notes.txt", "mine"),
     ),  # fmt: skip
     Fault(
@@ -639,6 +646,7 @@ FAULTS = [
         2,
         "MUJOCO_GL",
         env={"MUJOCO_GL": "bogus"},
+        process="MuJoCo reads MUJOCO_GL when first imported",
     ),  # fmt: skip
     Fault(
         "stderr closed", [], 2, "", shell="{cli} simulate --out {tmp}/out --set run.seed=-1 2>&-"
@@ -879,7 +887,7 @@ def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProce
 
 
 @pytest.mark.parametrize("fault", FAULTS, ids=[f.name for f in FAULTS])
-def test_fault(fault: Fault, tmp_path):
+def test_fault(fault: Fault, tmp_path, cli_in_process):
     write_files(tmp_path, fault.files)
     if fault.setup is not None:
         fault.setup(tmp_path)
@@ -889,7 +897,10 @@ def test_fault(fault: Fault, tmp_path):
         command = ["bash", "-c", fault.shell.format(tmp=tmp_path, cli=cli)]
     else:
         command = [*CLI, *(a.format(tmp=tmp_path) for a in fault.argv)]
-    if fault.send is None:
+    if fault.shell is None and fault.send is None and not fault.process:
+        argv = [a.format(tmp=tmp_path) for a in fault.argv]
+        done = cli_in_process(argv, tmp_path, env)
+    elif fault.send is None:
         done = subprocess.run(
             command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240,
             stdin=subprocess.DEVNULL,
@@ -940,7 +951,7 @@ def test_a_large_sweep_answered_no_imports_nothing_and_named_its_code(tmp_path):
     untouched_place(tmp_path / "never")
 
 
-def test_a_sweep_of_user_code_imports_it_once_it_runs(tmp_path):
+def test_a_sweep_of_user_code_imports_it_once_it_runs(tmp_path, run):
     write_files(tmp_path, SWEEP_OF_MARKED)
     done = run(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "s"), "--quiet",
                 "--executor", "serial"], cwd=tmp_path)  # fmt: skip
