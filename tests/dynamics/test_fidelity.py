@@ -66,13 +66,16 @@ def test_unknown_ode_model_is_refused_with_the_valid_ones():
 @pytest.mark.parametrize("variant", mjcf.VARIANTS)
 def test_mujoco_plant_tracks_its_rigid_counterpart(variant):
     # Paper scenario (uncertainty on), MuJoCo vs ode(Pinocchio reduction of the same MJCF).
-    a = fidelity.plant_agreement(variant, duration=1.2)
+    # The late window starts at 0.7 s: the gap still shrinks there (1.2 s runs measured 7.3e-6
+    # rad from 1 s on), so the same bounds are met with less margin than later, at 2/3 of the
+    # cost (the ode plant is ~12 ms of CPU per simulated ms).
+    a = fidelity.plant_agreement(variant, duration=0.8, late=0.7)
     # First 50 ms (r from 0.44 rad, torques to ~25 N m): measured 6.0e-2 / 3.3e-2 N m
     # (distributed / lumped; 0.19 / 4.6 before the fix). The joint gap, 1.2e-4 rad, is MuJoCo's
     # first-order integrator (dt/2 x 2 rad/s; it halves with the physics step), not the loops.
     assert a["early_torque_rel"] < 5e-3
     assert a["early_joint"] < 2e-4
-    # After 1 s: measured 5.6e-4 N m and 7.3e-6 rad on both.
+    # From 0.7 s: measured 6.3e-4 N m and 1.2e-5 rad on both.
     assert a["late_torque"] < 2e-3
     assert a["late_joint"] < 2e-5
 

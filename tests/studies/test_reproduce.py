@@ -28,7 +28,9 @@ FIGURES = [
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
-    code = main(["reproduce", "--quick", "--out", str(out), "--quiet"])
+    # Serial: which executor runs the points is not what these tests check (test_sweep does),
+    # and a process pool would start two more interpreters beside the test workers.
+    code = main(["reproduce", "--quick", "--out", str(out), "--quiet", "--executor", "serial"])
     return code, out
 
 
