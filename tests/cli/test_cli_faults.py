@@ -26,6 +26,9 @@ from delta_arc.sim.runlog import RunLog
 CLI = [sys.executable, "-m", "delta_arc"]
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 SHORT = ["--set", "run.duration=0.05", "--set", "run.physics_dt=0.00025", "--no-video"]
+# Two writers at once: summary, log and recording are what assert_one_run compares; the figures
+# (3.5 s of CPU a process, most of each command) are not looked at.
+RACING = [*SHORT, "--no-figures"]
 
 
 def start(argv, cwd, **kwargs):
@@ -86,7 +89,7 @@ def assert_one_run(out: Path) -> None:
 
 def test_two_runs_on_one_out_at_once_never_mix(tmp_path):
     out = tmp_path / "same"
-    procs = [start(["simulate", "--out", str(out), *SHORT], tmp_path) for _ in range(2)]
+    procs = [start(["simulate", "--out", str(out), *RACING], tmp_path) for _ in range(2)]
     results = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
     codes = sorted(code for code, _ in results)
     assert codes in (
@@ -104,7 +107,7 @@ def test_two_runs_on_one_out_at_once_never_mix(tmp_path):
 
 def test_two_overwriting_runs_at_once_leave_one_complete_run(tmp_path):
     out = tmp_path / "same"
-    argv = ["simulate", "--out", str(out), "--overwrite", *SHORT]
+    argv = ["simulate", "--out", str(out), "--overwrite", *RACING]
     procs = [start(argv, tmp_path) for _ in range(2)]
     codes = sorted(p.wait(timeout=300) for p in procs)
     assert codes in ([0, 0], [0, 2])
@@ -117,7 +120,8 @@ def test_overwrite_replaces_the_previous_run_whole(tmp_path, run):
     out.mkdir()
     (out / "video.mp4").write_bytes(b"the previous run's video")
     (out / "summary.json").write_text('{"old": true}')
-    done = run(["simulate", "--out", str(out), "--overwrite", "--no-rrd", "--quiet", *SHORT])
+    argv = ["simulate", "--out", str(out), "--overwrite", "--no-rrd", "--no-figures", "--quiet"]
+    done = run([*argv, *SHORT])
     assert done.returncode == 0, done.stderr
     assert not (out / "video.mp4").exists()  # nothing of the old run is left beside the new
     assert "old" not in json.loads((out / "summary.json").read_text())
@@ -161,7 +165,8 @@ def test_simulate_killed_with_sigkill_leaves_the_previous_run_intact(tmp_path, r
     np.testing.assert_allclose(partial["t"], np.arange(partial.size) * 0.00025, atol=1e-12)
     assert partial.meta["scenario"]["run"]["duration"] == 30.0
     # The next run takes the directory over: the dead run's lock does not block it.
-    done = run(["simulate", "--out", str(out), "--overwrite", "--quiet", "--no-rrd", *SHORT])
+    argv = ["simulate", "--out", str(out), "--overwrite", "--quiet", "--no-rrd", "--no-figures"]
+    done = run([*argv, *SHORT])
     assert done.returncode == 0, done.stderr
     assert RunLog.load(out).size == 200
 

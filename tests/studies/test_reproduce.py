@@ -9,6 +9,7 @@ from delta_arc.cli import main
 from delta_arc.sim import runner
 from delta_arc.sim import scenario as sc
 from delta_arc.studies import analysis
+from delta_arc.studies import reproduce as reproduce_module
 from delta_arc.studies.reproduce import FIGURE_GRIDS, monte_carlo_points
 
 FIGURES = [
@@ -29,8 +30,13 @@ FIGURES = [
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     # Serial: which executor runs the points is not what these tests check (test_sweep does),
-    # and a process pool would start two more interpreters beside the test workers.
-    code = main(["reproduce", "--quick", "--out", str(out), "--quiet", "--executor", "serial"])
+    # and a process pool would start two more interpreters beside the test workers. Four Monte
+    # Carlo draws instead of the quick run's 16 (each 1.5 s, 40 % of its simulated time): the
+    # draws feed only the Monte Carlo figure and statistics, which four draws write alike.
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(reproduce_module, "MONTE_CARLO_DRAWS_QUICK", 4)
+        argv = ["reproduce", "--quick", "--out", str(out), "--quiet", "--executor", "serial"]
+        code = main(argv)
     return code, out
 
 
