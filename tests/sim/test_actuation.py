@@ -1,9 +1,6 @@
 """The actuation stage: ideal by default, the motor lag and torque noise as specified."""
 
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -82,13 +79,12 @@ def test_bad_actuation_values_raise_naming_field_value_and_range(key, value):
         ("actuation.bandwidth_hz=-5.0", "actuation.bandwidth_hz"),
     ],
 )
-def test_cli_refuses_bad_stage_settings_in_one_line_before_running(tmp_path, setting, field):
-    done = subprocess.run(
-        [sys.executable, "-m", "delta_arc", "simulate", "--out", "run", "--set", setting,
-         "--no-video", "--no-rrd", "--no-figures", "--quiet"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=120,
-        env={**os.environ, "MUJOCO_GL": "egl"},
-    )  # fmt: skip
+def test_cli_refuses_bad_stage_settings_in_one_line_before_running(
+    tmp_path, setting, field, cli_in_process
+):
+    argv = ["simulate", "--out", "run", "--set", setting, "--no-video", "--no-rrd",
+            "--no-figures", "--quiet"]  # fmt: skip
+    done = cli_in_process(argv, tmp_path, {"MUJOCO_GL": "egl"})  # as python -m delta_arc
     assert done.returncode != 0
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], done.stderr

@@ -17,7 +17,9 @@ def test_a_users_controller_sweeps_on_every_executor(tmp_path, executor):
         set={"controller.kind": SLIDING_MODE, "run.duration": 0.05},
         grid={"controller.k": [6.0, 12.0]},
     )
-    result = sweep.run_sweep(spec, tmp_path / executor, executor=executor, max_workers=2)
+    # One worker: the process or Dask worker imports the user's file by name all the same (what
+    # is checked); test_sweep compares the executors' tables with two workers each.
+    result = sweep.run_sweep(spec, tmp_path / executor, executor=executor, max_workers=1)
     rows = result.table
     assert [row["status"] for row in rows] == ["ok", "ok"], rows
     assert [row["controller.k"] for row in rows] == [6.0, 12.0]
