@@ -6,22 +6,45 @@ compiled kernel, the composed loop included, is cached on disk and loaded by eve
 clone nothing is cached yet: without a warm-up, each worker (and the first command line of a
 test that starts one) would compile the same kernels at the same time, and a subprocess with a
 timeout could run out of it while compiling. So the controlling process runs one short paper
-run before the workers start: it compiles (or, when cached, loads in about a second) the
-kernels of the default loop.
+run before the workers run a test: it compiles (or, when cached, loads in about a second) the
+kernels of the default loop. It runs in a thread while the workers start and collect the tests
+(several seconds each, nothing compiled), and the first test is handed out once it is done.
 """
 
 from __future__ import annotations
 
+import threading
+
 import pytest
+
+_WARM_UP: dict[str, object] = {}
 
 
 def pytest_configure(config: pytest.Config) -> None:
     distributed = getattr(config.option, "dist", "no") != "no" and getattr(config.option, "tx", [])
     if hasattr(config, "workerinput") or not distributed or config.option.collectonly:
         return
-    import delta_arc as da
 
-    da.run(da.load_scenario("paper").with_overrides({"run.duration": 0.0025}))
+    def warm_up() -> None:
+        try:
+            import delta_arc as da
+
+            da.run(da.load_scenario("paper").with_overrides({"run.duration": 0.0025}))
+        except BaseException as exc:  # raised again in the main thread, before any test
+            _WARM_UP["error"] = exc
+
+    _WARM_UP["thread"] = thread = threading.Thread(target=warm_up, name="warm-up", daemon=True)
+    thread.start()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_node_collection_finished(node, ids) -> None:
+    """Holds the scheduling of the first tests until the warm-up has compiled the kernels."""
+    thread = _WARM_UP.get("thread")
+    if isinstance(thread, threading.Thread):
+        thread.join()
+    if "error" in _WARM_UP:
+        raise _WARM_UP.pop("error")  # type: ignore[misc]
 
 
 # --- the command line in this process ------------------------------------------------------------
