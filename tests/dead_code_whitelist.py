@@ -11,7 +11,9 @@ _ = (
     _.__dir__,  # module protocol: dir(delta_arc) lists them
     _.mtime_ns,  # _jit._file_digest: part of the functools.cache key, so an edited file is re-read
     _.get_source_stamp,  # numba's cache locator interface, overridden in _jit
+    _._compile_child,  # _jit: the precompile child runs it by name (python -c "from ... import")
     _.pytest_configure,  # pytest's hook in tests/conftest.py
+    _.pytest_xdist_node_collection_finished,  # pytest-xdist's hook in tests/conftest.py
     _.start_http_server,  # Dask's Scheduler/Worker hook, overridden (studies/_dask_local.py)
     _.linkage,  # llvmlite GlobalVariable attribute, set for the callback's slot (sim/callback.py)
     _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
