@@ -227,44 +227,61 @@ def test_compile_elsewhere_declines_what_it_cannot_help():
     wait_elsewhere(None)  # nothing to wait for
 
 
+# The runner's side of it, in a process of its own (what this process compiled or loaded before
+# would blur which signature the block calls): a new composition (a fresh per-user cache), the
+# child replaced by a stand-in that records what it is asked. Prints what was asked, the order
+# of the compiles and whether the block called the model's kernel with the asked signature.
+BESIDE = """
+import json
+import delta_arc as da
+from delta_arc import _jit
+from delta_arc.sim import compiled_loop
+
+asked, order = [], []
+
+class Child:
+    def wait(self):
+        order.append("wait")
+
+def elsewhere(dispatcher, sig):
+    asked.append((dispatcher, sig))
+    return Child()
+
+runner = compiled_loop.block_runner
+
+def block_runner(step, terms, plant):
+    order.append("zero" if terms is compiled_loop.zero_terms else "block")
+    return runner(step, terms, plant)
+
+_jit.compile_elsewhere, compiled_loop.block_runner = elsewhere, block_runner
+s = da.load_scenario("paper").with_overrides(
+    {"run.duration": 0.01, "controller.nominal_model": "lumped"}
+)
+summary = da.run(s).summary
+(terms, sig), = asked
+print(json.dumps({"order": order, "asked": terms.py_func.__name__,
+                  "called_with_it": list(terms.overloads) == [sig],
+                  "diverged": summary["diverged"]}))
+"""
+
+
 def test_a_first_run_hands_the_child_its_models_kernel_with_the_signature_the_block_uses(
-    tmp_path, monkeypatch
+    tmp_path,
 ):
-    """The runner's side of it (the child's: the test above).
+    """The runner asks for the model's kernel with the signature the block calls it with.
 
-    On a composition's first compile it asks for the model's kernel with the signature the
-    block then calls it with, and compiles the rest meanwhile (the same block over zero terms)
-    before the block itself.
+    On a composition's first compile, and it compiles the rest meanwhile (the same block over
+    zero terms) before the block itself.
     """
-    import delta_arc as da
-    from delta_arc import _jit
-    from delta_arc.sim import compiled_loop
-
-    asked, order = [], []
-
-    class Child:
-        def wait(self):
-            order.append("wait")
-
-    def elsewhere(dispatcher, sig):
-        asked.append((dispatcher, sig))
-        return Child()
-
-    runner = compiled_loop.block_runner
-
-    def block_runner(step, terms, plant):
-        order.append("zero" if terms is compiled_loop.zero_terms else "block")
-        return runner(step, terms, plant)
-
-    monkeypatch.setattr(_jit, "compile_elsewhere", elsewhere)
-    monkeypatch.setattr(compiled_loop, "block_runner", block_runner)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # a new composition: its first compile
-    s = da.load_scenario("paper").with_overrides(
-        {"run.duration": 0.01, "controller.nominal_model": "lumped"}
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}  # a new composition: its first compile
+    env.pop("NUMBA_CACHE_DIR", None)
+    out = subprocess.run(
+        [sys.executable, "-c", BESIDE], env=env, capture_output=True, text=True, timeout=600
     )
-    summary = da.run(s).summary
-    assert len(asked) == 1 and order == ["block", "zero", "wait"]
-    ((terms, sig),) = asked
-    assert terms.py_func.__name__ == "lumped_model_terms"
-    assert sig in terms.overloads  # what the child compiles is what the block called
-    assert not summary["diverged"]
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == {
+        "order": ["block", "zero", "wait"],
+        "asked": "lumped_model_terms",
+        "called_with_it": True,
+        "diverged": False,
+    }
