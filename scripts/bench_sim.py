@@ -18,17 +18,18 @@ Cases: the built-in ARC with each nominal model (the scenario's default first), 
 Python; the compiled loop's floor (a bare compiled PD without a model); a user's controllers
 written only through the public protocol (examples/sliding_mode.py): the compiled
 `SlidingMode` and the pure-Python `PySlidingMode`. Each case is repeated ``--repeats`` times,
-each repeat timing the short run, the long run and bare physics one after the other: the
-``whole/bare`` ratio is the median of the repeats' own ratios (all of them printed after the
-table's columns), since this machine's speed drifts from minute to minute; the times in
-microseconds are the fastest of the repeats. Also printed: ``mj_step`` alone at a constant
-torque (``mujoco.mj_step(m, d, nstep)``), the former reference.
+each repeat timing the short run, the long run and bare physics one after the other (this
+machine's speed drifts from minute to minute: a slow minute then cannot fall on bare physics
+alone); the times are the fastest of the repeats and ``whole/bare`` is their ratio; each
+repeat's own ratio is printed after the table's columns, for the spread (a repeat's marginal is
+the difference of two noisy times, so it scatters more). Also printed: ``mj_step`` alone at a
+constant torque (``mujoco.mj_step(m, d, nstep)``), the former reference.
 
 Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
 of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
 compiled loop), the same marginal, against bare ``mj_step`` replaying the run's own torques on
 its plant (the same path, bit for bit, as for the Delta) in the same process; the ratio is
-bare / loop, the median of the repeats' as for the Delta.
+bare / loop, from the fastest of each, as for the Delta.
 
 Usage:
     python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 3] [--cases REGEX]
@@ -40,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -148,12 +148,12 @@ def five_bar_whole_loop(
         f"\nfive-bar ({scenario.n_actuated} actuated joints), {rs.control_rate_hz:g} Hz control, "
         f"{rs.physics_dt * 1e3:g} ms physics, controller {scenario.controller.kind!r} on "
         f"{scenario.controller.nominal_model!r}, whole loop of da.run ({long:g} s minus "
-        f"{short:g} s runs, {repeats} repeats: times the fastest, ratio the median):"
+        f"{short:g} s runs, {repeats} repeats, the fastest of each):"
     )
     print(f"  da.run       {loop_per_s * 1e3:8.2f} ms wall per simulated s")
     print(f"  bare mj_step {bare_per_s * 1e3:8.2f} ms wall per simulated s (the run's torques)")
     spread = ", ".join(f"{r:.3f}" for r in m["ratios"])
-    print(f"  whole loop / bare physics = {m['ratio']:.3f} (median of each repeat's: {spread})")
+    print(f"  whole loop / bare physics = {m['ratio']:.3f} (each repeat's: {spread})")
 
 
 def timed_run(scenario: da.Scenario, make) -> tuple[float, dict, da.RunLog]:
@@ -170,8 +170,9 @@ def measure(base: da.Scenario, make, short: float, long: float, repeats: int) ->
     """The case's whole-loop, block-only and bare-physics figures (wall s per simulated s).
 
     Each repeat times the short and the long run, then bare physics on the long run's path,
-    one right after the other: this machine's speed drifts between minutes, so a ratio is taken
-    within a repeat (``ratios``; ``ratio`` is their median), never across the whole case.
+    one right after the other, so that a slow minute of this machine cannot fall on one side
+    only. ``ratio`` is bare over whole from the fastest of each (the least disturbed samples);
+    ``ratios`` each repeat's own, for the spread.
     """
     timed_run(base.with_overrides({"run.duration": 0.01}), make)  # compiles or loads the loop
     best: dict[float, tuple[float, dict]] = {}
@@ -196,7 +197,7 @@ def measure(base: da.Scenario, make, short: float, long: float, repeats: int) ->
         "block": (s_long["timing"]["block_s"] - s_short["timing"]["block_s"]) / span,
         "summary": s_long["wall_time_s"] / s_long["final_time_s"],
         "bare": min(bares),
-        "ratio": statistics.median(ratios),
+        "ratio": min(bares) / ((t_long - t_short) / span),
         "ratios": ratios,
         "loop": s_long["loop"],
     }
@@ -233,8 +234,8 @@ def main() -> None:
     print(
         f"control {rs.control_rate_hz:g} Hz, physics {rs.physics_dt * 1e3:g} ms "
         f"({rs.substeps()} steps per tick), paper scenario, {args.long:g} s minus {args.short:g} s "
-        f"runs, default nominal model {default!r}, {args.repeats} repeats (times: the fastest; "
-        "whole/bare: the median)"
+        f"runs, default nominal model {default!r}, {args.repeats} repeats (the fastest of each; "
+        "then each repeat's whole/bare)"
     )
     print(
         f"mj_step alone at a constant torque: {steps:,.0f} steps/s = "
