@@ -1020,12 +1020,15 @@ def dask_is_private(tmp: Path) -> None:
 
 
 def caches_are_private(tmp: Path) -> None:
+    from numba.core import config
+
     from delta_arc import _cache
 
     env = {"XDG_CACHE_HOME": "relative/cache", "HOME": str(tmp / "home")}
     with pytest.MonkeyPatch.context() as mp:
         for key, value in env.items():
             mp.setenv(key, value)
+        mp.setattr(config, "CACHE_DIR", "")  # a NUMBA_CACHE_DIR of the caller's would be its choice
         mp.chdir(tmp)
         made = _cache.user_cache_dir("numba")
         assert made == tmp / "home" / ".cache" / "delta_arc" / "numba"  # relative XDG ignored
