@@ -493,27 +493,35 @@ class TrajectorySettings:
             )
 
 
+#: The defaults of `UncertaintySettings`: the paper's, as `Uncertainty` holds them.
+_PAPER_UNCERTAINTY, _PAPER_FRICTION = Uncertainty(), StribeckFriction()
+
+
 @dataclass(frozen=True)
 class UncertaintySettings:
-    """The injected uncertainty (`delta_arc.dynamics.uncertainty.Uncertainty` has each field)."""
+    """The injected uncertainty (`delta_arc.dynamics.uncertainty.Uncertainty` has each field).
 
-    dm: float = 0.8
-    dfn: float = 0.8
-    dfe: float = 0.8
-    platform_mass: float = 0.3
-    normal_force: float = 15.0
-    disturbance: tuple[float, ...] = (2.0, 4.0, 6.0)
-    friction_on: bool = True
-    disturbance_on: bool = True
-    phase_m: float = 0.0
-    phase_n: float = 0.0
-    phase_e: float = 0.0
-    mu_d: float = 0.1
-    mu_s: float = 0.2
-    mu_v: float = 2.0
-    stribeck_velocity: float = 0.1
-    friction_arm: float = 0.04
-    payload_body: str = ""
+    Flat (the friction's constants beside the rest, as in the ``[uncertainty]`` table); each
+    default is `Uncertainty`'s own, so the two cannot drift apart.
+    """
+
+    dm: float = _PAPER_UNCERTAINTY.dm
+    dfn: float = _PAPER_UNCERTAINTY.dfn
+    dfe: float = _PAPER_UNCERTAINTY.dfe
+    platform_mass: float = _PAPER_UNCERTAINTY.platform_mass
+    normal_force: float = _PAPER_UNCERTAINTY.normal_force
+    disturbance: tuple[float, ...] = _PAPER_UNCERTAINTY.disturbance
+    friction_on: bool = _PAPER_UNCERTAINTY.friction_on
+    disturbance_on: bool = _PAPER_UNCERTAINTY.disturbance_on
+    phase_m: float = _PAPER_UNCERTAINTY.phase_m
+    phase_n: float = _PAPER_UNCERTAINTY.phase_n
+    phase_e: float = _PAPER_UNCERTAINTY.phase_e
+    mu_d: float = _PAPER_FRICTION.mu_d
+    mu_s: float = _PAPER_FRICTION.mu_s
+    mu_v: float = _PAPER_FRICTION.mu_v
+    stribeck_velocity: float = _PAPER_FRICTION.stribeck_velocity
+    friction_arm: float = _PAPER_FRICTION.friction_arm
+    payload_body: str = ""  # "": the robot's payload body (Uncertainty's None)
 
     def __post_init__(self) -> None:
         self.build()  # validates every field through the Uncertainty it describes
