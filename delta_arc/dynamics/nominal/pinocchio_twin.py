@@ -267,20 +267,6 @@ def configuration(delta, p, rows, pi, pf, q):  # pragma: no cover - compiled
 
 
 @kernel(inline="always")
-def _joint_rotation(jtype, angle, out):  # pragma: no cover - compiled
-    c, s = math.cos(angle), math.sin(angle)
-    for a in range(3):
-        for b in range(3):
-            out[a, b] = 1.0 if a == b else 0.0
-    if jtype == RX:
-        out[1, 1], out[1, 2], out[2, 1], out[2, 2] = c, -s, s, c
-    elif jtype == RY:
-        out[0, 0], out[0, 2], out[2, 0], out[2, 2] = c, s, -s, c
-    elif jtype == RZ:
-        out[0, 0], out[0, 1], out[1, 0], out[1, 1] = c, -s, s, c
-
-
-@kernel(inline="always")
 def _quat_rotation(x, y, z, w, out):  # pragma: no cover - compiled
     n = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x * n, y * n, z * n, w * n
@@ -399,14 +385,24 @@ def _kinematics_at(
         if t == SPHERICAL:
             a = idx_q[i]
             _quat_rotation(q[a], q[a + 1], q[a + 2], q[a + 3], local)
-        else:
-            _joint_rotation(t, q[idx_q[i]], local)
-        for r in range(3):
-            opos[i, r] = ppos[r]
-            for c in range(3):
-                orot[i, r, c] = (
-                    prot[r, 0] * local[0, c] + prot[r, 1] * local[1, c] + prot[r, 2] * local[2, c]
-                )
+            for r in range(3):
+                opos[i, r] = ppos[r]
+                for c in range(3):
+                    orot[i, r, c] = (
+                        prot[r, 0] * local[0, c]
+                        + prot[r, 1] * local[1, c]
+                        + prot[r, 2] * local[2, c]
+                    )
+        else:  # prot Rot_axis(angle): the two columns off the axis turn, the axis stays
+            angle = q[idx_q[i]]
+            cos, sin = math.cos(angle), math.sin(angle)
+            u, w = (t + 1) % 3, (t + 2) % 3
+            for r in range(3):
+                opos[i, r] = ppos[r]
+                pu, pw = prot[r, u], prot[r, w]
+                orot[i, r, t] = prot[r, t]
+                orot[i, r, u] = pu * cos + pw * sin
+                orot[i, r, w] = pw * cos - pu * sin
         px, py, pz = opos[i, 0], opos[i, 1], opos[i, 2]
         for k in range(1 if t <= RZ else 3):
             axis = t if t <= RZ else k
@@ -507,7 +503,8 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     active, passive = _ints(pi, _ACTIVE_V, na), _ints(pi, _PASSIVE_V, npas)
     rows = _ints(pi, _ROWS, npas)
     nrows = 3 * (nf // 2)
-    kp, sp = np.empty((npas, npas)), np.empty((npas, na))
+    kp, two = np.empty((npas, npas)), np.empty((2, npas, na))
+    sp, kdot_sel = two[0], two[1]
     for r in range(npas):
         for c in range(npas):
             kp[r, c] = kmat[rows[r], passive[c]]
@@ -518,7 +515,8 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
         return STATUS_SINGULAR
     _lu_solve(kp, piv, sp)
     # S = [I; -K_p^-1 K_a] (rows in velocity order).
-    smat = np.zeros((nv, na))
+    s_and_sdot = np.zeros((2, nv, na))
+    smat, sdot = s_and_sdot[0], s_and_sdot[1]
     for c in range(na):
         smat[active[c], c] = 1.0
     for r in range(npas):
@@ -588,12 +586,10 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
                 kdot_s[r0, k] += e0 * smat[c, k]
                 kdot_s[r0 + 1, k] += e1 * smat[c, k]
                 kdot_s[r0 + 2, k] += e2 * smat[c, k]
-    kdot_sel = np.empty((npas, na))
     for r in range(npas):
         for k in range(na):
             kdot_sel[r, k] = kdot_s[rows[r], k]
     _lu_solve(kp, piv, kdot_sel)
-    sdot = np.zeros((nv, na))
     for r in range(npas):
         for c in range(na):
             sdot[passive[r], c] = -kdot_sel[r, c]
@@ -605,10 +601,14 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     mass[:, :] = 0.0
     cor[:, :] = 0.0
     grav[:] = 0.0
-    big_a, big_adot = np.empty((na, 6)), np.empty((na, 6))  # row k: column k of A, A_dot
-    ya, xs, terms = np.empty((na, 6)), np.empty((na, 6)), np.empty((na, 6))
-    half, h = np.empty((1, 6)), np.empty((1, 6))
-    tmp, ic = np.empty((3, 3)), np.empty((3, 3))
+    # Scratch grouped into few allocations (at this size an allocation costs about as much as
+    # the arithmetic on it); integer indexing gives views without a reshape.
+    per_body = np.empty((5, na, 6))
+    big_a, big_adot = per_body[0], per_body[1]  # row k: column k of A, A_dot
+    ya, xs, terms = per_body[2], per_body[3], per_body[4]
+    hh = np.empty((2, 6))  # row 0: v / 2, row 1: h / 2 = Y v / 2
+    t33 = np.empty((2, 3, 3))
+    tmp, ic = t33[0], t33[1]
     for i in range(1, nj):
         m = body_mass[i]
         if m == 0.0 and not np.any(inertia[i]):
@@ -662,17 +662,10 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
             acc = 0.0
             for k in range(na):
                 acc += big_a[k, r] * rate[k]
-            half[0, r] = 0.5 * acc
-        _inertia_row(m, cx, cy, cz, ic, half, 0, h, 0)  # h / 2 = Y v / 2
-        vx, vy, vz, wx, wy, wz = (
-            half[0, 0],
-            half[0, 1],
-            half[0, 2],
-            half[0, 3],
-            half[0, 4],
-            half[0, 5],
-        )
-        hx, hy, hz, gx, gy, gz = h[0, 0], h[0, 1], h[0, 2], h[0, 3], h[0, 4], h[0, 5]
+            hh[0, r] = 0.5 * acc
+        _inertia_row(m, cx, cy, cz, ic, hh, 0, hh, 1)  # h / 2 = Y v / 2
+        vx, vy, vz, wx, wy, wz = hh[0, 0], hh[0, 1], hh[0, 2], hh[0, 3], hh[0, 4], hh[0, 5]
+        hx, hy, hz, gx, gy, gz = hh[1, 0], hh[1, 1], hh[1, 2], hh[1, 3], hh[1, 4], hh[1, 5]
         for k in range(na):
             _inertia_row(m, cx, cy, cz, ic, big_a, k, ya, k)
             lx, ly, lz = big_a[k, 0], big_a[k, 1], big_a[k, 2]
@@ -790,7 +783,8 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
     frame_joint = _ints(pi, _FRAME_JOINT, nf)
     ft = _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3))
-    local, prot, ppos = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    t33 = np.empty((2, 3, 3))
+    local, prot, ppos = t33[0], t33[1], np.empty(3)
     dv = np.zeros(nv)
     for c in range(nv):
         acc = 0.0
