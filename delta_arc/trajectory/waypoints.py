@@ -83,7 +83,7 @@ def checked_waypoints(times, values, width: int | None, what: str):
     return t, x
 
 
-def quintic(t: np.ndarray, x: np.ndarray):
+def quintic(t: np.ndarray, x: np.ndarray) -> Quintic:
     """A quintic spline through (t, x) with zero first and second derivatives at both ends."""
     from scipy.interpolate import make_interp_spline
 
@@ -92,7 +92,34 @@ def quintic(t: np.ndarray, x: np.ndarray):
     if len(t) < 3:  # two knots leave a quintic no room for four end conditions: add the midpoint
         t = np.array([t[0], 0.5 * (t[0] + t[1]), t[1]])
         x = np.array([x[0], 0.5 * (x[0] + x[1]), x[1]])
-    return make_interp_spline(t, x, k=5, bc_type=(ends, ends), axis=0)
+    return Quintic(make_interp_spline(t, x, k=5, bc_type=(ends, ends), axis=0))
+
+
+class Quintic:
+    """A quintic B-spline evaluated as piecewise polynomials, with its first two derivatives.
+
+    The runner samples a reference block by block (2000 ticks at a time): Horner on each
+    piece's polynomial takes about a fifth of the time of de Boor's algorithm on the B-spline,
+    and agrees with it to rounding (a few 1e-16 relative).
+
+    Args:
+        spline: The B-spline (``scipy.interpolate.BSpline``, values along axis 0).
+    """
+
+    def __init__(self, spline) -> None:
+        from scipy.interpolate import BSpline, PPoly
+
+        columns = [
+            PPoly.from_spline(BSpline(spline.t, spline.c[:, j], spline.k))
+            for j in range(spline.c.shape[1])
+        ]
+        self._value = PPoly(np.stack([c.c for c in columns], axis=-1), columns[0].x)
+        self._rate = self._value.derivative()
+        self._acceleration = self._value.derivative(2)
+
+    def __call__(self, t: np.ndarray, nu: int = 0) -> np.ndarray:
+        """(T, n) values (``nu = 0``), rates (1) or accelerations (2) at times t."""
+        return (self._value, self._rate, self._acceleration)[nu](t)
 
 
 def read_csv_rows(path: str | Path, width: int, wanted: str, too_few: str) -> np.ndarray:

@@ -104,3 +104,20 @@ def test_a_joint_reference_of_the_wrong_shape_is_refused_naming_the_class():
 
     with pytest.raises(ShapeError, match="Flat.joint_reference delta_d"):
         Flat().joints(np.zeros(4))
+
+
+def test_the_quintic_as_piecewise_polynomials_equals_its_b_spline_to_rounding():
+    from scipy.interpolate import make_interp_spline
+
+    from delta_arc.trajectory.waypoints import quintic
+
+    t = np.array([0.0, 0.4, 1.1, 1.5, 2.3])
+    x = np.array([[0.1, -0.2], [0.3, 0.0], [-0.1, 0.4], [0.2, 0.1], [0.0, -0.3]])
+    ends = [(1, np.zeros(2)), (2, np.zeros(2))]
+    spline = make_interp_spline(t, x, k=5, bc_type=(ends, ends), axis=0)
+    samples = np.linspace(0.0, 2.3, 997)
+    fast = quintic(t, x)
+    for nu, scale in ((0, 1.0), (1, 10.0), (2, 100.0)):
+        np.testing.assert_allclose(
+            fast(samples, nu), spline(samples, nu), rtol=0, atol=1e-13 * scale
+        )
