@@ -378,6 +378,27 @@ class LogBuffer:
             values[self.size : self.size + n] = block[name]
         self.size += n
 
+    def next_rows(self, n: int) -> RunLog:
+        """The buffer's next ``n`` rows as an empty log of views, to fill in place.
+
+        Filling them and then calling `commit` takes a block without the copy of `append`;
+        the views stay valid (the buffer never reuses a row).
+
+        Raises:
+            DeltaArcError: If the rows would overflow the capacity.
+        """
+        if self.size + n > self.capacity:
+            raise DeltaArcError(
+                f"LogBuffer: {self.size} + {n} rows exceed its capacity of {self.capacity}"
+            )
+        end = self.size + n
+        arrays = {name: values[self.size : end] for name, values in self._arrays.items()}
+        return RunLog(arrays=arrays, meta=self.meta)
+
+    def commit(self, n: int) -> None:
+        """Takes the ``n`` rows of `next_rows`, filled."""
+        self.size += n
+
     def log(self) -> RunLog:
         """The rows taken so far, as a log (views of the buffer)."""
         arrays = {name: values[: self.size] for name, values in self._arrays.items()}

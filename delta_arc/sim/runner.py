@@ -61,7 +61,7 @@ from delta_arc.errors import (
 from delta_arc.robot.geometry import DeltaGeometry
 from delta_arc.sim import compiled_loop as cl
 from delta_arc.sim.actuation import Actuation
-from delta_arc.sim.runlog import CHANNELS, LogBuffer, RunLog
+from delta_arc.sim.runlog import CHANNELS, LogBuffer, RunLog, channel_shapes
 from delta_arc.sim.scenario import Scenario
 from delta_arc.sim.sensing import Sensing
 from delta_arc.trajectory import (
@@ -75,6 +75,9 @@ from delta_arc.trajectory import (
 
 #: Ticks per block: ~0.5 s simulated at 4 kHz; tens of milliseconds of wall time compiled.
 BLOCK_TICKS = 2000
+#: Log channels copied from the block's rows as they are, and those from the reference.
+_ROW_CHANNELS = ("delta", "delta_dot", "tau", "delta_meas", "delta_dot_meas", "tau_applied")
+_REFERENCE_CHANNELS = ("t", "delta_d", "delta_d_dot", "delta_d_ddot", "platform_pos_d")
 
 # --- building a scenario's parts -----------------------------------------------------------------
 
@@ -281,13 +284,16 @@ class Metrics:
             return
         t = log["t"]
         r = np.abs(log.r)
-        late = t >= self.settle_time - 1e-12
-        cart = np.linalg.norm(log["platform_pos"] - log["platform_pos_d"], axis=1)
-        if late.any():
-            self._late_n += int(late.sum()) * r.shape[1]
-            self._late_sq += float(np.sum(r[late] ** 2))
-            self._late_max = max(self._late_max, float(np.max(r[late])))
-            self._late_cart = max(self._late_cart, float(np.max(cart[late])))
+        first = int(np.searchsorted(t, self.settle_time - 1e-12))  # ticks are in time order
+        if first < n:
+            late = r[first:]
+            cart = np.linalg.norm(
+                log["platform_pos"][first:] - log["platform_pos_d"][first:], axis=1
+            )
+            self._late_n += late.size
+            self._late_sq += float(np.sum(late**2))
+            self._late_max = max(self._late_max, float(np.max(late)))
+            self._late_cart = max(self._late_cart, float(np.max(cart)))
         self._max_r = max(self._max_r, float(np.max(r)))
         self._final_r = float(np.max(r[-1]))
         rho = log["rho_hat"]
@@ -500,6 +506,13 @@ class _Run:
         self.nq = self.plant.nq
         self.signals = tuple(controller.signals)
         self.layout = cl.row_layout(self.n, len(self.signals))
+        filled = {*_ROW_CHANNELS, *self.signals, *plants.log_layout(self.n), *_REFERENCE_CHANNELS}
+        if record_qpos:
+            filled.add("qpos")
+        #: The channels `_block_log` leaves nan.
+        self._unfilled = tuple(
+            c for c in channel_shapes(self.nq, self.n, self.signals) if c not in filled
+        )
         self.limits = plants.limits_array(rs.max_joint_speed, rs.max_loop_closure_error)
         self.sensing = Sensing(scenario.sensing, self.dt, rs.seed, self.n)
         self.actuation = Actuation(scenario.actuation, self.dt, rs.seed, self.n)
@@ -669,7 +682,10 @@ class _Run:
             return k0
         clock, timing = _time.perf_counter, self.timing
         t0 = clock()
-        block = self._block_log(engine.rows[:rows], ref, rows)
+        # Every row kept (the default): the block is written straight into the kept log's rows.
+        in_place = kept is not None and self.log_every == 1 and keep_every == 1
+        into = kept.next_rows(rows) if in_place else None
+        block = self._block_log(engine.rows[:rows], ref, rows, into)
         t1 = clock()
         metrics.update(block)
         t2 = clock()
@@ -680,7 +696,9 @@ class _Run:
                 sink.append(stored)
             t3 = clock()
             timing["sinks_s"] += t3 - t2
-            if kept is not None:
+            if in_place:
+                kept.commit(rows)
+            elif kept is not None:
                 every = self.log_every * keep_every
                 kept.append(stored if keep_every == 1 else block.every(every, (-k0) % every))
             t2 = t3
@@ -698,12 +716,22 @@ class _Run:
     def _allocate(self, capacity: int) -> RunLog:
         return RunLog.allocate(capacity, self.nq, self.meta, self.n, self.signals)
 
-    def _block_log(self, rows: np.ndarray, ref: JointReference, n: int) -> RunLog:
-        """The block's rows as a log: the channels out of the row layout, then the reference."""
-        log = self._allocate(n)
+    def _block_log(
+        self, rows: np.ndarray, ref: JointReference, n: int, into: RunLog | None = None
+    ) -> RunLog:
+        """The block's rows as a log: the channels out of the row layout, then the reference.
+
+        ``into``: an empty log of n rows to fill (`LogBuffer.next_rows`) instead of a new one.
+        """
+        if into is None:
+            log = self._allocate(n)
+        else:
+            log = into
+            for name in self._unfilled:  # nan, as in a new log
+                log.arrays[name][:] = np.nan
         a = log.arrays
         lay = self.layout
-        for name in ("delta", "delta_dot", "tau", "delta_meas", "delta_dot_meas", "tau_applied"):
+        for name in _ROW_CHANNELS:
             lo, hi = lay[name]
             a[name][:] = rows[:, lo:hi]
         lo = lay["signals"][0]

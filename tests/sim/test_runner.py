@@ -327,3 +327,39 @@ def test_keep_rows_keeps_every_kth_stored_row_and_the_sinks_get_them_all(log_rat
 def test_keep_rows_must_be_a_whole_number(bad):
     with pytest.raises(ConfigError, match="keep_rows"):
         runner.run(paper(**{"run.duration": 0.01}), keep_rows=bad)
+
+
+# --- the log ------------------------------------------------------------------------------------
+
+
+class _Blocks:
+    """A sink keeping a copy of every block it is given."""
+
+    def __init__(self):
+        self.blocks = []
+
+    def append(self, block):
+        self.blocks.append({name: block[name].copy() for name in block.arrays})
+
+    def close(self, summary):
+        pass
+
+
+@pytest.mark.parametrize("record_qpos", [True, False])
+def test_the_kept_log_is_what_the_sinks_were_given_and_unfilled_channels_stay_nan(record_qpos):
+    # Every row kept, the blocks are written straight into the kept log's rows: the log must
+    # still equal the blocks the sinks saw, and a channel the run does not fill (ARC's signals
+    # under PD; the configuration when not recorded) must read nan, as in a new log.
+    s = paper(**{"run.duration": 1.2, "controller.kind": "pd"})  # three blocks of 2000 ticks
+    sink = _Blocks()
+    log = runner.run(s, sinks=[sink], record_qpos=record_qpos).log
+    assert len(sink.blocks) == 3 and log.size == 4800
+    for name in log.arrays:
+        joined = np.concatenate([b[name] for b in sink.blocks])
+        np.testing.assert_array_equal(log[name], joined, err_msg=name)
+    assert np.isnan(log["rho_hat"]).all() and np.isnan(log["gamma_bound"]).all()
+    assert np.isnan(log["qpos"]).all() != record_qpos
+    kept_every = runner.run(s, keep_rows=2400, record_qpos=record_qpos).log  # the copying path
+    assert kept_every.meta["kept_every"] == 2
+    for name in log.arrays:
+        np.testing.assert_array_equal(kept_every[name], log[name][::2], err_msg=name)
