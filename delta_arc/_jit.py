@@ -485,6 +485,14 @@ def compile_elsewhere(dispatcher: Any, sig: tuple) -> Any:
     return child
 
 
+def has_disk_cache(dispatcher: Any) -> bool:
+    """Whether numba's disk cache holds an index for this kernel (of any version), by a stat."""
+    try:
+        return Path(dispatcher._cache._cache_file._index_path).exists()
+    except AttributeError:  # not a cached dispatcher: nothing to load
+        return False
+
+
 def _spare_cores(window_s: float = 0.1) -> float:
     """Cores idle now (``/proc/stat`` over ``window_s``); the CPU count less one elsewhere."""
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()

@@ -9,7 +9,12 @@ import sys
 import time
 from pathlib import Path
 
+import numba
+import numpy as np
+import pytest
+
 import delta_arc
+from delta_arc import _jit
 
 PACKAGE = Path(delta_arc.__file__).resolve().parent
 
@@ -123,7 +128,6 @@ def test_a_composed_loop_is_compiled_once_then_loaded_and_an_edit_recompiles_onl
 
 
 def test_stale_compositions_are_pruned_to_the_most_recent(tmp_path, monkeypatch):
-    from delta_arc import _jit
 
     monkeypatch.setattr(_jit, "composed_dir", lambda: tmp_path / "composed")
     monkeypatch.setattr(_jit, "MAX_COMPOSED", 2)
@@ -162,7 +166,6 @@ def test_stale_compositions_are_pruned_to_the_most_recent(tmp_path, monkeypatch)
 def test_a_closure_over_something_else_than_kernels_still_compiles_in_the_process():
     import numpy as np
 
-    from delta_arc import _jit
 
     table = np.arange(4.0)
 
@@ -235,7 +238,7 @@ BESIDE = """
 import json
 import delta_arc as da
 from delta_arc import _jit
-from delta_arc.sim import compiled_loop
+from delta_arc.sim import compiled_loop, runner
 
 asked, order = [], []
 
@@ -245,15 +248,22 @@ class Child:
 
 def elsewhere(dispatcher, sig):
     asked.append((dispatcher, sig))
+    order.append("child")
     return Child()
 
-runner = compiled_loop.block_runner
-
-def block_runner(step, terms, plant):
+block_runner = compiled_loop.block_runner
+def traced_block_runner(step, terms, plant):
     order.append("zero" if terms is compiled_loop.zero_terms else "block")
-    return runner(step, terms, plant)
+    return block_runner(step, terms, plant)
 
-_jit.compile_elsewhere, compiled_loop.block_runner = elsewhere, block_runner
+precheck = runner._Run._precheck_path
+def traced_precheck(self):
+    order.append("precheck")
+    precheck(self)
+
+_jit.compile_elsewhere, compiled_loop.block_runner = elsewhere, traced_block_runner
+_jit.has_disk_cache = lambda dispatcher: False  # as on a new machine, for the model's kernel
+runner._Run._precheck_path = traced_precheck
 s = da.load_scenario("paper").with_overrides(
     {"run.duration": 0.01, "controller.nominal_model": "lumped"}
 )
@@ -270,8 +280,9 @@ def test_a_first_run_hands_the_child_its_models_kernel_with_the_signature_the_bl
 ):
     """The runner asks for the model's kernel with the signature the block calls it with.
 
-    On a composition's first compile, and it compiles the rest meanwhile (the same block over
-    zero terms) before the block itself.
+    On a first run (no cache of the model's kernel), once, as soon as the model exists: before
+    the rest of the set-up (the path's check, the plant); it compiles the rest meanwhile (the
+    same block over zero terms) before the block itself.
     """
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}  # a new composition: its first compile
     env.pop("NUMBA_CACHE_DIR", None)
@@ -280,8 +291,38 @@ def test_a_first_run_hands_the_child_its_models_kernel_with_the_signature_the_bl
     )
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout.strip().splitlines()[-1]) == {
-        "order": ["block", "zero", "wait"],
+        "order": ["child", "precheck", "block", "zero", "wait"],
         "asked": "lumped_model_terms",
         "called_with_it": True,
         "diverged": False,
     }
+
+
+def test_a_set_up_that_refuses_the_scenario_stops_the_models_compile(monkeypatch):
+    events = []
+
+    class Child:
+        def kill(self):
+            events.append("kill")
+
+        def wait(self):
+            events.append("wait")
+
+    monkeypatch.setattr(_jit, "has_disk_cache", lambda dispatcher: False)
+    monkeypatch.setattr(_jit, "compile_elsewhere", lambda d, sig: events.append("child") or Child())
+    s = delta_arc.load_scenario("paper").with_overrides(
+        {"trajectory.descent": 0.2, "run.duration": 2.0, "controller.nominal_model": "lumped"}
+    )
+    with pytest.raises(delta_arc.UnreachablePath):
+        delta_arc.run(s)
+    assert events == ["child", "kill", "wait"]
+
+
+def test_the_disk_cache_check_is_a_stat_of_numbas_index():
+    from delta_arc.dynamics.nominal.lumped import LumpedNominal, lumped_model_terms
+
+    form = LumpedNominal().compiled()
+    mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    form.terms(np.full(3, 0.3322), np.zeros(3), form.fparams, form.iparams, mass, cor, grav)
+    assert _jit.has_disk_cache(lumped_model_terms)  # compiled or loaded: its index is on disk
+    assert not _jit.has_disk_cache(numba.njit(lambda x: x))  # no disk cache at all

@@ -476,7 +476,6 @@ class _Run:
         self.ticks = int(math.floor(rs.duration / self.dt + 1e-9))
         self.log_every = rs.log_every()
         self.trajectory = trajectory or build_trajectory(scenario)
-        self._precheck_path()
         self.uncertainty = build_uncertainty(scenario)
         if controller is None:
             model = build_nominal(scenario, self.geometry)
@@ -492,6 +491,21 @@ class _Run:
                 ) from None  # fmt: skip
         self.controller = controller
         self.model = controller.model
+        #: The child compiling the model's kernel on a first run (`start_model_compile`).
+        self.beside = start_model_compile(controller, rs.loop)
+        try:
+            self._assemble(scenario, plant, record_qpos)
+        except BaseException:
+            if self.beside is not None:
+                from delta_arc._jit import wait_elsewhere
+
+                wait_elsewhere(self.beside, stop=True)
+            raise
+
+    def _assemble(self, scenario: Scenario, plant: Plant | None, record_qpos: bool) -> None:
+        """The rest of the set-up, once the controller and its model are known."""
+        rs, controller = self.rs, self.controller
+        self._precheck_path()
         if self.robot is None and self.model is not None and self.model.geometry != self.geometry:
             raise ConfigError(
                 "controller.model",
@@ -752,6 +766,44 @@ class _Run:
 
 
 # --- choosing the loop ---------------------------------------------------------------------------
+
+
+def model_signature(form: Any, n: int) -> tuple:
+    """The types the block calls a `CompiledNominal`'s ``terms`` with, for n actuated joints."""
+    import numba
+
+    vec, mat = numba.typeof(np.empty(n)), numba.typeof(np.empty((n, n)))
+    return (vec, vec, numba.typeof(form.fparams), numba.typeof(form.iparams), mat, mat, vec)
+
+
+def start_model_compile(controller: Controller, requested_loop: str) -> Any:
+    """On a first run, the child process compiling the nominal model's kernel, started now.
+
+    Started as soon as the model exists, the child compiles the costliest kernel on another core
+    while this process sets up the rest (compiling the path's check and the plant's kernels on
+    a first run) and then the block's other kernels (`_CompiledEngine._compile_beside`).
+
+    Returns:
+        The child, or None where it cannot help: a Python loop asked for, no model or no
+        compiled form, a kernel of the model on disk already (any version: a stale one falls
+        back to the start at the block's compile), or `delta_arc._jit.compile_elsewhere`
+        declining.
+    """
+    if requested_loop == "python" or controller.model is None:
+        return None
+    try:
+        if controller.compiled() is None:
+            return None
+        form = controller.model.compiled()
+    except DeltaArcError:
+        return None  # said at the loop's choice
+    if form is None or form.terms is cl.zero_terms:
+        return None
+    from delta_arc._jit import compile_elsewhere, has_disk_cache
+
+    if has_disk_cache(form.terms):
+        return None
+    return compile_elsewhere(form.terms, model_signature(form, model_size(controller.model)))
 
 
 def resolve_loop(requested: str, plant: Plant, controller: Controller) -> str:
@@ -1030,17 +1082,14 @@ class _CompiledEngine(_Engine):
         the block itself then loads the model's kernel from the disk cache. Nothing happens
         where `delta_arc._jit.compile_elsewhere` declines (see there).
         """
-        import numba
-
         from delta_arc._jit import compile_elsewhere, wait_elsewhere
 
         terms = self.model_form.terms
         if terms is cl.zero_terms:
             return
-        n = self.r.n
-        vec, mat = numba.typeof(np.empty(n)), numba.typeof(np.empty((n, n)))
-        nom_f, nom_i = numba.typeof(self.model_form.fparams), numba.typeof(self.model_form.iparams)
-        child = compile_elsewhere(terms, (vec, vec, nom_f, nom_i, mat, mat, vec))
+        child, self.r.beside = self.r.beside, None  # started with the run, or now
+        if child is None:
+            child = compile_elsewhere(terms, model_signature(self.model_form, self.r.n))
         if child is None:
             return
         try:
