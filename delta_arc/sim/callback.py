@@ -32,6 +32,7 @@ import numpy as np
 from llvmlite import ir
 from numba import carray, types
 from numba.core import cgutils
+from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 
 import delta_arc.dynamics.plants.mujoco_c  # noqa: F401  (loads MuJoCo's library: mj_getState)
@@ -268,6 +269,25 @@ def ivec(slot, j):  # pragma: no cover - compiled
     return carray(i64_ptr(slot[j]), (slot[j + 1],))
 
 
+@intrinsic
+def read_only(typingctx, array):  # pragma: no cover - compiled
+    """The same array typed read-only, as the compiled block passes the settings it never writes.
+
+    The tick kernel's callees (the controller's step, the nominal model's terms, the sensing,
+    actuation and uncertainty kernels) then take the argument types the block gives them, so
+    the callback loads their machine code from the block's cache entries instead of compiling
+    a second one of each (the Delta's Pinocchio twin alone takes some 17 s).
+    """
+    if not isinstance(array, types.Array):
+        return None
+    typed = array.copy(readonly=True)
+
+    def codegen(context, builder, signature, args):
+        return impl_ret_borrowed(context, builder, signature.return_type, args[0])
+
+    return typed(array), codegen
+
+
 @functools.cache
 def _cfunc(on_step: Any) -> tuple[Any, Any]:
     """The ``cfunc`` for a tick kernel and its ctypes pointer for ``set_mjcb_control``.
@@ -289,9 +309,10 @@ def _cfunc(on_step: Any) -> tuple[Any, Any]:
         on_step(
             time, vec(slot, qpos), vec(slot, qvel), vec(slot, ctrl), vec(slot, qfrc),
             vec(slot, bmass), mat(slot, binertia), mat(slot, sxpos), ivec(slot, ci),
-            vec(slot, cf), vec(slot, u), mat(slot, ref), vec(slot, nomf), ivec(slot, nomi),
-            vec(slot, cp), vec(slot, cs), vec(slot, cs0), vec(slot, sp), vec(slot, ss),
-            mat(slot, sn), vec(slot, ap), vec(slot, ast), mat(slot, an), vec(slot, st),
+            vec(slot, cf), read_only(vec(slot, u)), mat(slot, ref), read_only(vec(slot, nomf)),
+            read_only(ivec(slot, nomi)), read_only(vec(slot, cp)), vec(slot, cs), vec(slot, cs0),
+            read_only(vec(slot, sp)), vec(slot, ss), mat(slot, sn), read_only(vec(slot, ap)),
+            vec(slot, ast), mat(slot, an), vec(slot, st),
             vec(slot, scratch),
         )  # fmt: skip
 
