@@ -13,6 +13,7 @@ kernels of the default loop. It runs in a thread while the workers start and col
 
 from __future__ import annotations
 
+import os
 import threading
 
 import pytest
@@ -28,7 +29,13 @@ def pytest_configure(config: pytest.Config) -> None:
     def warm_up() -> None:
         try:
             import delta_arc as da
+            from delta_arc import _jit
 
+            # The nominal model's kernel compiles in a child on the other core, as a first run
+            # does on an idle machine, though the workers collecting keep both cores busy now:
+            # they are done long before the compile, which would then run on one core alone.
+            # (This process runs no test; the workers keep the package's own decision.)
+            _jit._spare_cores = lambda window_s=0.1: float(os.cpu_count() or 1)
             da.run(da.load_scenario("paper").with_overrides({"run.duration": 0.0025}))
         except BaseException as exc:  # raised again in the main thread, before any test
             _WARM_UP["error"] = exc
