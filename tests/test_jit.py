@@ -166,7 +166,6 @@ def test_stale_compositions_are_pruned_to_the_most_recent(tmp_path, monkeypatch)
 def test_a_closure_over_something_else_than_kernels_still_compiles_in_the_process():
     import numpy as np
 
-
     table = np.arange(4.0)
 
     def lookup(i):
