@@ -267,6 +267,19 @@ def configuration(delta, p, rows, pi, pf, q):  # pragma: no cover - compiled
 
 
 @kernel(inline="always")
+def _take(work, at, shape):  # pragma: no cover - compiled
+    """``work[at:]`` as an array of ``shape`` (a 1-, 2- or 3-tuple), and the offset after it.
+
+    The twin's scratch is carved out of one allocation per kernel: at these sizes an allocation
+    costs several times a view and a reshape.
+    """
+    size = 1
+    for d in shape:
+        size *= d
+    return work[at : at + size].reshape(shape), at + size
+
+
+@kernel(inline="always")
 def _quat_rotation(x, y, z, w, out):  # pragma: no cover - compiled
     n = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x * n, y * n, z * n, w * n
@@ -503,7 +516,12 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     active, passive = _ints(pi, _ACTIVE_V, na), _ints(pi, _PASSIVE_V, npas)
     rows = _ints(pi, _ROWS, npas)
     nrows = 3 * (nf // 2)
-    kp, two = np.empty((npas, npas)), np.empty((2, npas, na))
+    work = np.empty(
+        npas * npas + 2 * npas * na + 2 * nv * na + nv + 6 * nj + 6 * nv + nrows * na + 30 * na
+        + 30
+    )  # fmt: skip
+    kp, at = _take(work, 0, (npas, npas))
+    two, at = _take(work, at, (2, npas, na))
     sp, kdot_sel = two[0], two[1]
     for r in range(npas):
         for c in range(npas):
@@ -515,21 +533,23 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
         return STATUS_SINGULAR
     _lu_solve(kp, piv, sp)
     # S = [I; -K_p^-1 K_a] (rows in velocity order).
-    s_and_sdot = np.zeros((2, nv, na))
+    s_and_sdot, at = _take(work, at, (2, nv, na))
+    s_and_sdot[:] = 0.0
     smat, sdot = s_and_sdot[0], s_and_sdot[1]
     for c in range(na):
         smat[active[c], c] = 1.0
     for r in range(npas):
         for c in range(na):
             smat[passive[r], c] = sp[r, c]
-    qdot = np.empty(nv)
+    qdot, at = _take(work, at, (nv,))
     for c in range(nv):
         acc = 0.0
         for k in range(na):
             acc += smat[c, k] * rate[k]
         qdot[c] = acc
     # Body velocities v_i = J_i qdot, then dJ columns v_i x J_c for the joint's own columns.
-    ov = np.zeros((nj, 6))
+    ov, at = _take(work, at, (nj, 6))
+    ov[:] = 0.0
     for i in range(1, nj):
         for n in range(width):
             c = support[i, n]
@@ -538,7 +558,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
             for r in range(6):
                 ov[i, r] += jac[r, c] * qdot[c]
     idx_v, nvj = _ints(pi, _IDX_V, nj), _ints(pi, _NVJ, nj)
-    djac = np.empty((6, nv))
+    djac, at = _take(work, at, (6, nv))
     for i in range(1, nj):
         vx, vy, vz, wx, wy, wz = ov[i, 0], ov[i, 1], ov[i, 2], ov[i, 3], ov[i, 4], ov[i, 5]
         for c in range(idx_v[i], idx_v[i] + nvj[i]):
@@ -558,7 +578,8 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
             djac[4, c] = wz * ax - wx * az
             djac[5, c] = wx * ay - wy * ax
     # K_dot S: d/dt (v_c + w_c x x) = dv_c + dw_c x x + w_c x x_dot, x_dot the point's velocity.
-    kdot_s = np.zeros((nrows, na))
+    kdot_s, at = _take(work, at, (nrows, na))
+    kdot_s[:] = 0.0
     for f in range(nf):
         j = frame_joint[f]
         sign = 1.0 if f % 2 == 0 else -1.0
@@ -603,11 +624,11 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     grav[:] = 0.0
     # Scratch grouped into few allocations (at this size an allocation costs about as much as
     # the arithmetic on it); integer indexing gives views without a reshape.
-    per_body = np.empty((5, na, 6))
+    per_body, at = _take(work, at, (5, na, 6))
     big_a, big_adot = per_body[0], per_body[1]  # row k: column k of A, A_dot
     ya, xs, terms = per_body[2], per_body[3], per_body[4]
-    hh = np.empty((2, 6))  # row 0: v / 2, row 1: h / 2 = Y v / 2
-    t33 = np.empty((2, 3, 3))
+    hh, at = _take(work, at, (2, 6))  # row 0: v / 2, row 1: h / 2 = Y v / 2
+    t33, at = _take(work, at, (2, 3, 3))
     tmp, ic = t33[0], t33[1]
     for i in range(1, nj):
         m = body_mass[i]
@@ -783,9 +804,13 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
     frame_joint = _ints(pi, _FRAME_JOINT, nf)
     ft = _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3))
-    t33 = np.empty((2, 3, 3))
-    local, prot, ppos = t33[0], t33[1], np.empty(3)
-    dv = np.zeros(nv)
+    work = np.empty(21 + nv + npas * npas + npas)
+    t33, at = _take(work, 0, (2, 3, 3))
+    local, prot = t33[0], t33[1]
+    ppos, at = _take(work, at, (3,))
+    dv, at = _take(work, at, (nv,))
+    kp, at = _take(work, at, (npas, npas))
+    rhs, at = _take(work, at, (npas, 1))
     for c in range(nv):
         acc = 0.0
         for k in range(na):
@@ -796,7 +821,6 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     _integrate(q, dv, jtype, idx_q, idx_v)
     for k in range(na):
         q[iq_active[k]] = delta[k] - qa_offset[k]
-    kp, rhs = np.empty((npas, npas)), np.empty((npas, 1))
     piv = np.empty(npas, np.int64)
     gap = math.inf
     for _ in range(NEWTON_ITERATIONS):
@@ -842,9 +866,13 @@ def robot_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no c
     (`STATUS_NOT_CLOSED`, `STATUS_SINGULAR` or `STATUS_OK`).
     """
     nj, nv, nq, nf = iparams[0], iparams[1], iparams[2], iparams[3]
-    q = np.empty(nq)
-    orot, opos, jac = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((6, nv))
-    points, kmat = np.empty((nf, 3)), np.empty((3 * (nf // 2), nv))
+    work = np.empty(nq + 12 * nj + 6 * nv + 3 * nf + 3 * (nf // 2) * nv)
+    q, at = _take(work, 0, (nq,))
+    orot, at = _take(work, at, (nj, 3, 3))
+    opos, at = _take(work, at, (nj, 3))
+    jac, at = _take(work, at, (6, nv))
+    points, at = _take(work, at, (nf, 3))
+    kmat, at = _take(work, at, (3 * (nf // 2), nv))
     status = complete(delta, iparams, fparams, q, orot, opos, jac, points, kmat)
     if status != STATUS_OK:
         return status
