@@ -370,13 +370,10 @@ class LogBuffer:
             DeltaArcError: If the block would overflow the capacity.
         """
         n = int(block.size)
-        if self.size + n > self.capacity:
-            raise DeltaArcError(
-                f"LogBuffer: {self.size} + {n} rows exceed its capacity of {self.capacity}"
-            )
-        for name, values in self._arrays.items():
-            values[self.size : self.size + n] = block[name]
-        self.size += n
+        rows = self.next_rows(n)
+        for name, values in rows.arrays.items():
+            values[:] = block[name]
+        self.commit(n)
 
     def next_rows(self, n: int) -> RunLog:
         """The buffer's next ``n`` rows as an empty log of views, to fill in place.

@@ -75,9 +75,13 @@ from delta_arc.trajectory import (
 
 #: Ticks per block: ~0.5 s simulated at 4 kHz; tens of milliseconds of wall time compiled.
 BLOCK_TICKS = 2000
-#: Log channels copied from the block's rows as they are, and those from the reference.
+#: Log channels copied from the block's rows as they are, and those from the reference (channel
+#: -> `JointReference` field).
 _ROW_CHANNELS = ("delta", "delta_dot", "tau", "delta_meas", "delta_dot_meas", "tau_applied")
-_REFERENCE_CHANNELS = ("t", "delta_d", "delta_d_dot", "delta_d_ddot", "platform_pos_d")
+_REFERENCE_CHANNELS = {
+    "t": "t", "delta_d": "delta", "delta_d_dot": "delta_dot", "delta_d_ddot": "delta_ddot",
+    "platform_pos_d": "p",
+}  # fmt: skip
 
 # --- building a scenario's parts -----------------------------------------------------------------
 
@@ -758,9 +762,8 @@ class _Run:
             )
         if self.record_qpos:
             a["qpos"][:] = rows[:, lay["qpos"][0] :]
-        a["t"][:] = ref.t[:n]
-        a["delta_d"][:], a["delta_d_dot"][:] = ref.delta[:n], ref.delta_dot[:n]
-        a["delta_d_ddot"][:], a["platform_pos_d"][:] = ref.delta_ddot[:n], ref.p[:n]
+        for name, source in _REFERENCE_CHANNELS.items():
+            a[name][:] = getattr(ref, source)[:n]
         log.size = n
         return log
 

@@ -622,8 +622,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     mass[:, :] = 0.0
     cor[:, :] = 0.0
     grav[:] = 0.0
-    # Scratch grouped into few allocations (at this size an allocation costs about as much as
-    # the arithmetic on it); integer indexing gives views without a reshape.
+    # Per body: the rows of A, A_dot, Y A, x, terms; v / 2 and h / 2; R I R^T and I_c.
     per_body, at = _take(work, at, (5, na, 6))
     big_a, big_adot = per_body[0], per_body[1]  # row k: column k of A, A_dot
     ya, xs, terms = per_body[2], per_body[3], per_body[4]
