@@ -282,11 +282,68 @@ class _ComposedLocator(caching.InTreeCacheLocator):
         return super().from_function(py_func, py_file)
 
 
+#: The mangled names of a composed module's functions begin so (``composed_`` and 24 hex digits).
+_COMPOSED_SYMBOL = re.compile(r"(cfunc\.|_ZN7cpython)?_ZN33composed_[0-9a-f]{24}")
+
+
+def _is_composed(module: Any) -> bool:
+    """Whether an LLVM module defines a composed kernel (`compose`)."""
+    return any(_COMPOSED_SYMBOL.match(fn.name) for fn in module.functions if not fn.is_declaration)
+
+
+def _optimise_once(library: Any) -> bool:
+    """The first of numba's two final module passes only; False where this numba has no such."""
+    try:
+        codegen = library._codegen
+        passes, builder = codegen._module_pass_manager(
+            loop_vectorize=codegen._loopvect,
+            slp_vectorize=False,
+            opt=codegen._opt_level,
+            cost="cheap",
+        )
+        timings = library._recorded_timings
+        module = library._final_module
+        from numba.core.codegen import remove_redundant_nrt_refct
+    except (AttributeError, ImportError):  # another numba than 0.6x: its own two passes
+        return False
+    with timings.record("Module passes (composed kernel: one pass)", builder):
+        passes.run(module, builder)
+    if not getattr(config, "LLVM_REFPRUNE_PASS", True):
+        library._final_module = remove_redundant_nrt_refct(module)
+    return True
+
+
+def _composed_optimised_once(original: Callable[[Any], None]) -> Callable[[Any], None]:
+    """The final optimisation of a numba library, with one pass instead of two for a composed one.
+
+    numba links the optimised code of every callee into the caller's module and then optimises
+    the whole module again at -O3, twice: a pass that inlines, then the full suite once more. A
+    composed kernel is a loop over a controller's, a model's and a plant's kernels, each of them
+    optimised in its own library already; there the second pass took about 3 s of a 4 s compile
+    (the Delta's paper loop), and the first pass, -O3 itself, leaves it nothing measurable: the
+    block's speed is the same and its results bit for bit the same (bench_sim.py,
+    tests/sim/test_paper_unchanged.py). Every other kernel keeps numba's two passes.
+    """
+
+    @functools.wraps(original)
+    def optimise(library: Any) -> None:
+        if not (_is_composed(library._final_module) and _optimise_once(library)):
+            original(library)
+
+    optimise.__delta_arc__ = True  # type: ignore[attr-defined]
+    return optimise
+
+
 def _install() -> None:
     classes = caching.CacheImpl._locator_classes  # numba's ordered list of locators
     for cls in (_UserWideLocator, _InTreeLocator, _ComposedLocator):
         if cls not in classes:
             classes.insert(0, cls)
+    from numba.core.codegen import CPUCodeLibrary
+
+    final = CPUCodeLibrary._optimize_final_module
+    if not getattr(final, "__delta_arc__", False):
+        CPUCodeLibrary._optimize_final_module = _composed_optimised_once(final)  # type: ignore[method-assign]
 
 
 _install()

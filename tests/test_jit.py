@@ -163,6 +163,37 @@ def test_stale_compositions_are_pruned_to_the_most_recent(tmp_path, monkeypatch)
     assert {p.name.split(".")[0] for p in (tmp_path / "composed").iterdir()} == kept
 
 
+def test_a_composed_kernel_gets_one_final_pass_and_its_callees_numbas_two(tmp_path, monkeypatch):
+    monkeypatch.setattr(_jit, "composed_dir", lambda: tmp_path / "composed")
+    once: list[str] = []
+    real = _jit._optimise_once
+
+    def spy(library):
+        once.append(library.name)
+        return real(library)
+
+    monkeypatch.setattr(_jit, "_optimise_once", spy)
+    module = tmp_path / "parts_once.py"
+    module.write_text("import numba\n@numba.njit\ndef part(x):\n    return 2 * x + 1\n")
+    spec = importlib.util.spec_from_file_location("parts_once", module)
+    parts = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(parts)
+    part = parts.part
+
+    def total(n):
+        s = 0
+        for i in range(n):
+            s += part(i)
+        return s
+
+    fn = _jit.compose(total)
+    assert fn.py_func.__module__.startswith("composed_")
+    assert fn(4) == total(4) == 16  # compiled, and the same as the closure in Python
+    assert once == ["total"]  # the composed kernel alone took the one pass, not its callee
+    assert part.overloads  # which numba compiled (with its own two passes) beside it
+    assert real(object()) is False  # a numba without these attributes: its own two passes
+
+
 def test_a_closure_over_something_else_than_kernels_still_compiles_in_the_process():
     import numpy as np
 
