@@ -286,9 +286,11 @@ class _ComposedLocator(caching.InTreeCacheLocator):
 _COMPOSED_SYMBOL = re.compile(r"(cfunc\.|_ZN7cpython)?_ZN33composed_[0-9a-f]{24}")
 
 
-def _is_composed(module: Any) -> bool:
-    """Whether an LLVM module defines a composed kernel (`compose`)."""
-    return any(_COMPOSED_SYMBOL.match(fn.name) for fn in module.functions if not fn.is_declaration)
+def _is_composed(library: Any) -> bool:
+    """Whether a numba library defines a composed kernel (`compose`) in its LLVM module."""
+    module = getattr(library, "_final_module", None)
+    functions = getattr(module, "functions", ())
+    return any(_COMPOSED_SYMBOL.match(fn.name) for fn in functions if not fn.is_declaration)
 
 
 def _optimise_once(library: Any) -> bool:
@@ -327,7 +329,7 @@ def _composed_optimised_once(original: Callable[[Any], None]) -> Callable[[Any],
 
     @functools.wraps(original)
     def optimise(library: Any) -> None:
-        if not (_is_composed(library._final_module) and _optimise_once(library)):
+        if not (_is_composed(library) and _optimise_once(library)):
             original(library)
 
     optimise.__delta_arc__ = True  # type: ignore[attr-defined]

@@ -192,6 +192,7 @@ def test_a_composed_kernel_gets_one_final_pass_and_its_callees_numbas_two(tmp_pa
     assert once == ["total"]  # the composed kernel alone took the one pass, not its callee
     assert part.overloads  # which numba compiled (with its own two passes) beside it
     assert real(object()) is False  # a numba without these attributes: its own two passes
+    assert not _jit._is_composed(object())
 
 
 def test_a_closure_over_something_else_than_kernels_still_compiles_in_the_process():
