@@ -340,8 +340,15 @@ class LogBuffer:
     """A log filled block by block into arrays reserved up front: no copy when it is done.
 
     The arrays are reserved with ``np.empty``, so the operating system gives memory to a row only
-    when it is written: a run that stops early holds only what it logged. Unlike a list of blocks
-    joined at the end, the finished log needs no second copy.
+    when it is written: a run that stops early holds only what it logged (up to a page a
+    channel). Unlike a list of blocks joined at the end, the finished log needs no second copy.
+
+    The channels are consecutive parts of one reservation (each channel contiguous), not one
+    reservation each: numpy asks Linux for huge pages for a reservation of 4 MiB or more, so
+    writing a block's rows for the first time takes a page fault per 2 MiB instead of one per
+    4 KiB in every channel (about 3 us each on this project's 2-core machine). A 12 s paper run
+    in a fresh process: the log took 0.56-0.72 us a tick with a reservation a channel, 0.32-0.46
+    with one for all (``summary.json`` ``timing.log_s``, three runs each).
 
     Args:
         capacity: The most rows it will take.
@@ -358,10 +365,14 @@ class LogBuffer:
         self.capacity = int(capacity)
         self.size = 0
         self.meta = dict(meta or {})
-        self._arrays = {
-            name: np.empty((self.capacity, *shape))
-            for name, shape in channel_shapes(nq, n, signals).items()
-        }
+        shapes = channel_shapes(nq, n, signals)
+        sizes = {name: self.capacity * math.prod(shape) for name, shape in shapes.items()}
+        whole = np.empty(sum(sizes.values()))
+        self._arrays: dict[str, np.ndarray] = {}
+        at = 0
+        for name, shape in shapes.items():
+            self._arrays[name] = whole[at : at + sizes[name]].reshape((self.capacity, *shape))
+            at += sizes[name]
 
     def append(self, block: RunLog) -> None:
         """Copies the ``block.size`` valid rows of every channel after those already taken.

@@ -175,8 +175,9 @@ def test_a_log_buffer_holds_the_blocks_it_took_and_refuses_more_than_its_capacit
         buffer.append(log.rows(start, start + 128))
     kept = buffer.log()
     assert kept.size == 300 and kept.meta == {"control_rate_hz": 4000.0}
-    for name in CHANNELS:
+    for name in CHANNELS:  # one reservation for all channels: none overlaps another
         np.testing.assert_array_equal(kept[name], log[name], err_msg=name)
+        assert kept[name].flags.c_contiguous, name
     with pytest.raises(DeltaArcError, match="capacity of 300"):
         buffer.append(log.rows(0, 1))
     assert buffer.log().size == 300  # the refused block changed nothing
