@@ -185,6 +185,7 @@ def path_reference(p, p_dot, p_ddot, geo, delta, delta_dot, delta_ddot):  # prag
     """
     la, off, lp2 = geo[0], geo[1], geo[2]
     rows, b = np.empty((3, 3)), np.empty((3, 3))
+    sin_cos = np.empty((3, 2))  # of each delta, for the rates below
     for t in range(p.shape[0]):
         px, py, pz = p[t, 0], p[t, 1], p[t, 2]
         for k in range(3):
@@ -202,6 +203,7 @@ def path_reference(p, p_dot, p_ddot, geo, delta, delta_dot, delta_ddot):  # prag
                 return t
             delta[t, k] = d
             s, c = math.sin(d), math.cos(d)
+            sin_cos[k, 0], sin_cos[k, 1] = s, c
             radial = off + la * c
             rows[k, 0], rows[k, 1], rows[k, 2] = px - ca * radial, py - sa * radial, pz + la * s
             b[k, 0], b[k, 1], b[k, 2] = -la * s * ca, -la * s * sa, -la * c
@@ -216,8 +218,7 @@ def path_reference(p, p_dot, p_ddot, geo, delta, delta_dot, delta_ddot):  # prag
             sb = rows[k, 0] * b[k, 0] + rows[k, 1] * b[k, 1] + rows[k, 2] * b[k, 2]
             if not abs(sb) > geo[11]:
                 return t
-            d = delta[t, k]
-            s, c, ca, sa = math.sin(d), math.cos(d), geo[3 + k], geo[6 + k]
+            s, c, ca, sa = sin_cos[k, 0], sin_cos[k, 1], geo[3 + k], geo[6 + k]
             rate = (
                 rows[k, 0] * p_dot[t, 0] + rows[k, 1] * p_dot[t, 1] + rows[k, 2] * p_dot[t, 2]
             ) / sb
