@@ -7,13 +7,14 @@ command line's ``main`` in this process (``cli_in_process``, tests/conftest.py),
 what a subprocess would show at a fraction of its start-up cost.
 """
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -871,10 +872,33 @@ FAULTS = [
 ]
 
 
+@contextlib.contextmanager
+def not_ignored(signum: int) -> Iterator[None]:
+    """A child started in this block gets ``signum`` at its default action, ignored here or not.
+
+    A child inherits an ignored signal, and the command leaves an ignored signal ignored, as
+    ``nohup`` asks: a suite started in the background by a shell without job control (SIGINT
+    ignored) or under ``nohup`` (SIGHUP) would otherwise send a signal its child never sees.
+    A handler that does nothing is reset to the default action in the child, and ignores the
+    signal here meanwhile.
+    """
+    ignored = signal.getsignal(signum) == signal.SIG_IGN
+    if ignored:
+        signal.signal(signum, lambda *_: None)
+    try:
+        yield
+    finally:
+        if ignored:
+            signal.signal(signum, signal.SIG_IGN)
+
+
 def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProcess:
     """Runs command, sends signum once its log stream has rows, and waits (at most 60 s)."""
-    proc = subprocess.Popen(command, cwd=tmp, env=env, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    with not_ignored(signum):
+        proc = subprocess.Popen(
+            command, cwd=tmp, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline and proc.poll() is None:
         if any(p.stat().st_size >= 8 * 200 for p in tmp.glob(".out.tmp-*/log.stream/t.f8")):
