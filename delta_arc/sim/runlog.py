@@ -340,8 +340,9 @@ class LogBuffer:
     """A log filled block by block into arrays reserved up front: no copy when it is done.
 
     The arrays are reserved with ``np.empty``, so the operating system gives memory to a row only
-    when it is written: a run that stops early holds only what it logged (up to a page a
-    channel). Unlike a list of blocks joined at the end, the finished log needs no second copy.
+    when it is written: a run that stops early holds only what it logged (and the rest of a huge
+    page, 2 MiB, a channel). Unlike a list of blocks joined at the end, the finished log needs
+    no second copy.
 
     The channels are consecutive parts of one reservation (each channel contiguous), not one
     reservation each: numpy asks Linux for huge pages for a reservation of 4 MiB or more, so
