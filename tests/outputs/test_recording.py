@@ -537,11 +537,11 @@ def test_native_viewer_draws_the_robot_and_the_plots_of_a_short_run(tmp_path) ->
             "xvfb-run",
             "-a",
             "-s",
-            "-screen 0 1600x1000x24",
+            "-screen 0 1200x750x24",
             _rerun_cli(),
             str(written["rrd"]),
             "--window-size",
-            "1600x1000",
+            "1200x750",  # logical points; the screenshot has two pixels a point
             "--screenshot-to",
             str(shot),
         ],
