@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -280,8 +282,22 @@ class PinocchioNominal(NominalModel):
 
     def compiled(self) -> CompiledNominal:
         """The compiled twin (`pinocchio_twin.robot_terms`) on this model's arrays."""
+        return self._form(twin.robot_terms, lambda floats: floats)
+
+    def _form(self, kernel: Any, fparams: Callable[[np.ndarray], np.ndarray]) -> CompiledNominal:
+        """``kernel`` on this model's arrays, built once per export (and geometry).
+
+        `terms` runs through it at every call (the ode plant a dozen times a control period):
+        the form is what the arrays give, so it is kept until they (or the geometry) are
+        replaced.
+        """
         ints, floats = self.compiled_arrays()
-        return CompiledNominal(twin.robot_terms, floats, ints)
+        key = (ints, floats, getattr(self, "geometry", None))
+        cached = self.__dict__.get("_compiled_form")
+        if cached is None or any(a is not b for a, b in zip(cached[0], key, strict=True)):
+            cached = (key, CompiledNominal(kernel, fparams(floats), ints))
+            self._compiled_form = cached
+        return cached[1]
 
     def status_error(self, status: int, delta) -> ConfigurationOutsideWorkspace:
         """The twin's codes: loops that do not close, a singular loop-closure Jacobian."""
@@ -494,9 +510,10 @@ class DeltaPinocchioNominal(PinocchioNominal):
         Raises:
             ModelError: If the twin cannot take this model (joint types, sizes).
         """
-        ints, floats = self.compiled_arrays()
-        fparams = np.concatenate([self.geometry.scalar().params, floats])
-        return CompiledNominal(twin.pin_model_terms, fparams, ints)
+        return self._form(
+            twin.pin_model_terms,
+            lambda floats: np.concatenate([self.geometry.scalar().params, floats]),
+        )
 
     def status_error(self, status: int, delta) -> ConfigurationOutsideWorkspace:
         """Kinematics codes, or the twin's singular loop-closure Jacobian."""
