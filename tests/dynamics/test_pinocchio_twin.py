@@ -59,8 +59,11 @@ def test_compiled_twin_equals_pinocchio_over_the_workspace(pin_model):
 def test_compiled_twin_follows_a_new_platform_mass(pin_model):
     delta, rate = np.array([0.2, 0.4, 0.3]), np.array([1.0, -0.5, 0.2])
     before = pin_model.terms_compiled(delta, rate).mass_matrix
+    form = pin_model.compiled()
+    assert pin_model.compiled() is form  # kept between calls
     pin_model.set_platform_mass(0.6)
     try:
+        assert pin_model.compiled() is not form  # rebuilt on the new arrays
         assert_twin_equals_pinocchio(pin_model, delta, rate)
         assert not np.allclose(pin_model.terms_compiled(delta, rate).mass_matrix, before)
     finally:
