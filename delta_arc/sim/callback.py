@@ -98,7 +98,8 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
         physics_dt, substeps, dt = cf[0], int(cf[1]), cf[2]
         step = int(math.floor(time / physics_dt + 0.5))
         if step < st[LAST_STEP]:  # time went back: restart the controller and the stages
-            c_state[:] = c_state0
+            for j in range(c_state.shape[0]):  # a loop: numba types a[:] = b with the
+                c_state[j] = c_state0[j]  # formatting of its shape error, 3 s of the compile
             s_state[:] = 0.0
             a_state[:] = 0.0
             st[:HELD] = 0.0
