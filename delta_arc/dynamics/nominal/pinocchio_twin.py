@@ -29,6 +29,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from delta_arc._jit import kernel
 from delta_arc.errors import ModelError
@@ -225,16 +228,89 @@ def export_robot(nominal) -> tuple[np.ndarray, np.ndarray]:
     return _pack(model, ints, floats, n, len(nominal._frame_list))
 
 
+@intrinsic
+def _unrefcounted_view(typingctx, base, at, shape):  # pragma: no cover - compiled
+    """``base[at:at + prod(shape)]`` as a C-contiguous array of ``shape``, not reference-counted.
+
+    A borrowed view: numba counts references to a view's memory with an atomic increment at
+    each assignment and call and a decrement at its end, and reshapes a slice through a C
+    helper; in the five-bar's twin, a 4-joint model evaluated a few times a call, the two took
+    a fifth of its time (``perf``). The twin carves its scratch and reads its model's arrays
+    through such views; each lives only within the call whose arrays it views.
+    """
+    nd = len(shape) if isinstance(shape, types.BaseTuple) else 0
+    if not (isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C" and nd):
+        return None
+    result = base.copy(ndim=nd, layout="C")
+
+    def codegen(context, builder, signature, args):
+        base_type, at_type, shape_type = signature.args
+        array = make_array(base_type)(context, builder, value=args[0])
+        offset = context.cast(builder, args[1], at_type, types.intp)
+        dims = [
+            context.cast(builder, d, t, types.intp)
+            for d, t in zip(cgutils.unpack_tuple(builder, args[2], nd), shape_type, strict=True)
+        ]
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(array.data.type.pointee))
+        strides, stride = [], itemsize
+        for d in reversed(dims):
+            strides.insert(0, stride)
+            stride = builder.mul(stride, d)
+        view = make_array(signature.return_type)(context, builder)
+        populate_array(
+            view, data=builder.gep(array.data, [offset]), shape=dims, strides=strides,
+            itemsize=itemsize, meminfo=None,
+        )  # fmt: skip
+        return view._getvalue()
+
+    return result(base, at, shape), codegen
+
+
+@intrinsic
+def _keep_alive(typingctx, array):  # pragma: no cover - compiled
+    """A use of ``array`` that emits nothing: numba frees an array after its last use.
+
+    Views of `_unrefcounted_view` do not hold their base; a kernel that carves views out of
+    an array it allocated calls this on the array where its views are last used.
+    """
+
+    def codegen(context, builder, signature, args):
+        return context.get_dummy_value()
+
+    return types.none(array), codegen
+
+
+@kernel(inline="always")
+def _view(base, at, shape):  # pragma: no cover - compiled
+    """`_unrefcounted_view` after checking that it lies within ``base``."""
+    size = 1
+    for d in shape:
+        size *= d
+    if at < 0 or size < 0 or at + size > base.shape[0]:
+        raise IndexError("the twin's arrays are shorter than their layout says")
+    return _unrefcounted_view(base, at, shape)
+
+
 @kernel(inline="always")
 def _ints(pi, k, n):  # pragma: no cover - compiled
-    at = pi[_HEADER + k]
-    return pi[at : at + n]
+    return _view(pi, pi[_HEADER + k], (n,))
 
 
 @kernel(inline="always")
 def _floats(pi, pf, k, n):  # pragma: no cover - compiled
-    at = pi[_HEADER + _NI + k]
-    return pf[at : at + n]
+    return _view(pf, pi[_HEADER + _NI + k], (n,))
+
+
+@kernel(inline="always")
+def _ints_as(pi, k, shape):  # pragma: no cover - compiled
+    """`_ints` as an array of ``shape``."""
+    return _view(pi, pi[_HEADER + k], shape)
+
+
+@kernel(inline="always")
+def _floats_as(pi, pf, k, shape):  # pragma: no cover - compiled
+    """`_floats` as an array of ``shape``."""
+    return _view(pf, pi[_HEADER + _NI + k], shape)
 
 
 @kernel
@@ -276,7 +352,7 @@ def _take(work, at, shape):  # pragma: no cover - compiled
     size = 1
     for d in shape:
         size *= d
-    return work[at : at + size].reshape(shape), at + size
+    return _view(work, at, shape), at + size
 
 
 @kernel(inline="always")
@@ -346,8 +422,8 @@ def kinematics(q, pi, pf, orot, opos, jac):  # pragma: no cover - compiled
     nj = pi[0]
     _kinematics_at(
         q, _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj), _ints(pi, _IDX_Q, nj),
-        _ints(pi, _IDX_V, nj), _floats(pi, pf, _ROT, 9 * nj).reshape((nj, 3, 3)),
-        _floats(pi, pf, _TRANS, 3 * nj).reshape((nj, 3)), orot, opos, jac,
+        _ints(pi, _IDX_V, nj), _floats_as(pi, pf, _ROT, (nj, 3, 3)),
+        _floats_as(pi, pf, _TRANS, (nj, 3)), orot, opos, jac,
         np.empty((3, 3)), np.empty((3, 3)), np.empty(3),
     )  # fmt: skip
 
@@ -455,8 +531,8 @@ def _loop_jacobian(pi, pf, orot, opos, jac, points, kmat):  # pragma: no cover -
     """
     nj, nf, width = pi[0], pi[3], pi[5]
     _loop_jacobian_at(
-        _ints(pi, _SUPPORT, nj * width).reshape((nj, width)), _ints(pi, _FRAME_JOINT, nf),
-        _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3)), orot, opos, jac, points, kmat,
+        _ints_as(pi, _SUPPORT, (nj, width)), _ints(pi, _FRAME_JOINT, nf),
+        _floats_as(pi, pf, _FRAME_TRANS, (nf, 3)), orot, opos, jac, points, kmat,
     )  # fmt: skip
 
 
@@ -511,7 +587,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     nj, nv, nf, na = pi[0], pi[1], pi[3], pi[4]
     width = pi[5]
     npas = nv - na
-    support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
+    support = _ints_as(pi, _SUPPORT, (nj, width))
     frame_joint = _ints(pi, _FRAME_JOINT, nf)
     active, passive = _ints(pi, _ACTIVE_V, na), _ints(pi, _PASSIVE_V, npas)
     rows = _ints(pi, _ROWS, npas)
@@ -616,8 +692,8 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
             sdot[passive[r], c] = -kdot_sel[r, c]
     # Sum over bodies of A^T Y A, A^T (Y A_dot + B A), A^T Y a_g (world frame), A = J_body S.
     body_mass = _floats(pi, pf, _MASS, nj)
-    lever = _floats(pi, pf, _LEVER, 3 * nj).reshape((nj, 3))
-    inertia = _floats(pi, pf, _INERTIA, 9 * nj).reshape((nj, 3, 3))
+    lever = _floats_as(pi, pf, _LEVER, (nj, 3))
+    inertia = _floats_as(pi, pf, _INERTIA, (nj, 3, 3))
     gravity = _floats(pi, pf, _GRAVITY, 3)
     mass[:, :] = 0.0
     cor[:, :] = 0.0
@@ -733,6 +809,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
                 for c in range(nv):
                     acc += armature[c] * smat[c, j] * smat[c, k]
                 mass[j, k] += acc
+    _keep_alive(work)  # the views carved out of it end here
     return STATUS_OK
 
 
@@ -793,16 +870,16 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     passive = _ints(pi, _PASSIVE_V, npas)
     rows, iq_active = _ints(pi, _ROWS, npas), _ints(pi, _IQ_ACTIVE, na)
     q_home = _floats(pi, pf, _Q_HOME, nq)
-    s_home = _floats(pi, pf, _S_HOME, nv * na).reshape((nv, na))
+    s_home = _floats_as(pi, pf, _S_HOME, (nv, na))
     qa_home, qa_offset = _floats(pi, pf, _QA_HOME, na), _floats(pi, pf, _QA_OFFSET, na)
     # The model's arrays unpacked and the scratch allocated once for every evaluation below.
     jtype, parent = _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj)
     idx_q, idx_v = _ints(pi, _IDX_Q, nj), _ints(pi, _IDX_V, nj)
-    rot = _floats(pi, pf, _ROT, 9 * nj).reshape((nj, 3, 3))
-    trans = _floats(pi, pf, _TRANS, 3 * nj).reshape((nj, 3))
-    support = _ints(pi, _SUPPORT, nj * width).reshape((nj, width))
+    rot = _floats_as(pi, pf, _ROT, (nj, 3, 3))
+    trans = _floats_as(pi, pf, _TRANS, (nj, 3))
+    support = _ints_as(pi, _SUPPORT, (nj, width))
     frame_joint = _ints(pi, _FRAME_JOINT, nf)
-    ft = _floats(pi, pf, _FRAME_TRANS, 3 * nf).reshape((nf, 3))
+    ft = _floats_as(pi, pf, _FRAME_TRANS, (nf, 3))
     work = np.empty(21 + nv + npas * npas + npas)
     t33, at = _take(work, 0, (2, 3, 3))
     local, prot = t33[0], t33[1]
@@ -854,6 +931,7 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     for r in range(npas):
         loop, axis = rows[r] // 3, rows[r] % 3
         gap = max(gap, abs(points[2 * loop + 1, axis] - points[2 * loop, axis]))
+    _keep_alive(work)  # the views carved out of it end here
     return STATUS_OK if gap <= CLOSURE_TOLERANCE else STATUS_NOT_CLOSED
 
 
@@ -873,9 +951,10 @@ def robot_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no c
     points, at = _take(work, at, (nf, 3))
     kmat, at = _take(work, at, (3 * (nf // 2), nv))
     status = complete(delta, iparams, fparams, q, orot, opos, jac, points, kmat)
-    if status != STATUS_OK:
-        return status
-    return _reduce_at(rate, iparams, fparams, orot, opos, jac, points, kmat, mass, cor, grav)
+    if status == STATUS_OK:
+        status = _reduce_at(rate, iparams, fparams, orot, opos, jac, points, kmat, mass, cor, grav)
+    _keep_alive(work)  # the views carved out of it end here
+    return status
 
 
 _NGEO = len(GEOMETRY_FIELDS)
