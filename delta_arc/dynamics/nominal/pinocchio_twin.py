@@ -416,18 +416,6 @@ def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
                     b[r, c] -= f * b[k, c]
 
 
-@kernel(inline="always")
-def kinematics(q, pi, pf, orot, opos, jac):  # pragma: no cover - compiled
-    """World joint placements (orot, opos) and motion subspaces ``jac`` (6, nv) at q."""
-    nj = pi[0]
-    _kinematics_at(
-        q, _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj), _ints(pi, _IDX_Q, nj),
-        _ints(pi, _IDX_V, nj), _floats_as(pi, pf, _ROT, (nj, 3, 3)),
-        _floats_as(pi, pf, _TRANS, (nj, 3)), orot, opos, jac,
-        np.empty((3, 3)), np.empty((3, 3)), np.empty(3),
-    )  # fmt: skip
-
-
 @kernel
 def _kinematics_at(
     q, jtype, parent, idx_q, idx_v, rot, trans, orot, opos, jac, local, prot, ppos
@@ -562,23 +550,6 @@ def _loop_jacobian_at(
             kmat[r0, c] += sign * (jac[0, c] + wy * x2 - wz * x1)
             kmat[r0 + 1, c] += sign * (jac[1, c] + wz * x0 - wx * x2)
             kmat[r0 + 2, c] += sign * (jac[2, c] + wx * x1 - wy * x0)
-
-
-@kernel(inline="always")
-def reduce(q, rate, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
-    """M, C, G reduced to the active joints at a closed configuration q; a status code.
-
-    ``S = [I; -K_p^-1 K_a]`` and ``S_dot = [0; -K_p^-1 K_dot S]`` on the independent rows of K
-    (``rows``), then the sums over bodies (module docstring). `STATUS_SINGULAR` where K_p is.
-    """
-    nj, nv, nf = pi[0], pi[1], pi[3]
-    orot, opos = np.empty((nj, 3, 3)), np.empty((nj, 3))
-    jac = np.empty((6, nv))
-    kinematics(q, pi, pf, orot, opos, jac)
-    points = np.empty((nf, 3))
-    kmat = np.empty((3 * (nf // 2), nv))
-    _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
-    return _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav)
 
 
 @kernel
@@ -817,18 +788,39 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
 def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - compiled
     """M, C, G of the Delta's reduced Pinocchio model (closed-form completion); a status code.
 
-    The `STATUS_*` codes of `jacobians`, or `STATUS_SINGULAR`.
+    The closed chain from the closed forms (`configuration`), its kinematics and loop
+    Jacobian, then `_reduce_at`: ``S = [I; -K_p^-1 K_a]`` and ``S_dot = [0; -K_p^-1 K_dot S]``
+    on the independent rows of K (``rows``) and the sums over bodies (module docstring). The
+    `STATUS_*` codes of `jacobians`, or `STATUS_SINGULAR` where K_p is. Every array of the
+    call is carved out of one allocation.
     """
-    nq = pi[2]
-    p, rows = np.empty(3), np.empty((3, 3))
-    if not forward(delta, geo, p, rows):
-        return STATUS_UNASSEMBLABLE
-    status = workspace_status(delta, rows, geo)
-    if status != STATUS_OK:
-        return status
-    q = np.empty(nq)
-    configuration(delta, p, rows, pi, pf, q)
-    return reduce(q, rate, pi, pf, mass, cor, grav)
+    nj, nv, nq, nf = pi[0], pi[1], pi[2], pi[3]
+    work = np.empty(33 + nq + 12 * nj + 6 * nv + 3 * nf + 3 * (nf // 2) * nv)
+    p, at = _take(work, 0, (3,))
+    rows, at = _take(work, at, (3, 3))
+    q, at = _take(work, at, (nq,))
+    orot, at = _take(work, at, (nj, 3, 3))
+    opos, at = _take(work, at, (nj, 3))
+    jac, at = _take(work, at, (6, nv))
+    points, at = _take(work, at, (nf, 3))
+    kmat, at = _take(work, at, (3 * (nf // 2), nv))
+    local, at = _take(work, at, (3, 3))
+    prot, at = _take(work, at, (3, 3))
+    ppos, at = _take(work, at, (3,))
+    status = STATUS_UNASSEMBLABLE
+    if forward(delta, geo, p, rows):
+        status = workspace_status(delta, rows, geo)
+    if status == STATUS_OK:
+        configuration(delta, p, rows, pi, pf, q)
+        _kinematics_at(
+            q, _ints(pi, _JTYPE, nj), _ints(pi, _PARENT, nj), _ints(pi, _IDX_Q, nj),
+            _ints(pi, _IDX_V, nj), _floats_as(pi, pf, _ROT, (nj, 3, 3)),
+            _floats_as(pi, pf, _TRANS, (nj, 3)), orot, opos, jac, local, prot, ppos,
+        )  # fmt: skip
+        _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
+        status = _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav)
+    _keep_alive(work)  # the views carved out of it end here
+    return status
 
 
 @kernel
