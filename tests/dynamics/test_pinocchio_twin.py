@@ -92,3 +92,23 @@ def test_compiled_twin_counts_a_massless_body_with_rotational_inertia():
     model.model.inertias[arm] = pin.Inertia(0.0, np.zeros(3), np.diag([1e-3, 2e-3, 3e-3]))
     model.set_platform_mass(model.platform_mass)  # drops the exported arrays: re-exported
     assert_twin_equals_pinocchio(model, np.array([0.2, 0.4, 0.3]), np.array([1.0, -0.5, 0.2]))
+
+
+def test_the_twins_views_are_its_scratch_in_c_order_and_the_scratch_is_checked():
+    import numba
+
+    from delta_arc.dynamics.nominal import pinocchio_twin as tw
+
+    @numba.njit
+    def carve(n):
+        work = np.zeros(n)
+        head, at = tw._take(work, 0, (1,))
+        block, at = tw._take(work, at, (2, 3))
+        tw._carved(work, at)
+        head[0], block[1, 2] = 1.0, 5.0
+        tw._keep_alive(work)
+        return work
+
+    np.testing.assert_array_equal(carve(7), [1.0, 0, 0, 0, 0, 0, 5.0])  # row 1, column 2
+    with pytest.raises(IndexError, match="scratch"):
+        carve(6)

@@ -237,6 +237,10 @@ def _unrefcounted_view(typingctx, base, at, shape):  # pragma: no cover - compil
     helper; in the five-bar's twin, a 4-joint model evaluated a few times a call, the two took
     a fifth of its time (``perf``). The twin carves its scratch and reads its model's arrays
     through such views; each lives only within the call whose arrays it views.
+
+    Unchecked, for its compile cost (a check that raises, at each of its thirty call sites,
+    made the twin's compile 13 s -> 19 s): the model's arrays are laid out by `_pack` from the
+    same fields the kernels read, and each kernel checks its scratch once (`_carved`).
     """
     nd = len(shape) if isinstance(shape, types.BaseTuple) else 0
     if not (isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C" and nd):
@@ -281,36 +285,25 @@ def _keep_alive(typingctx, array):  # pragma: no cover - compiled
 
 
 @kernel(inline="always")
-def _view(base, at, shape):  # pragma: no cover - compiled
-    """`_unrefcounted_view` after checking that it lies within ``base``."""
-    size = 1
-    for d in shape:
-        size *= d
-    if at < 0 or size < 0 or at + size > base.shape[0]:
-        raise IndexError("the twin's arrays are shorter than their layout says")
-    return _unrefcounted_view(base, at, shape)
-
-
-@kernel(inline="always")
 def _ints(pi, k, n):  # pragma: no cover - compiled
-    return _view(pi, pi[_HEADER + k], (n,))
+    return _unrefcounted_view(pi, pi[_HEADER + k], (n,))
 
 
 @kernel(inline="always")
 def _floats(pi, pf, k, n):  # pragma: no cover - compiled
-    return _view(pf, pi[_HEADER + _NI + k], (n,))
+    return _unrefcounted_view(pf, pi[_HEADER + _NI + k], (n,))
 
 
 @kernel(inline="always")
 def _ints_as(pi, k, shape):  # pragma: no cover - compiled
     """`_ints` as an array of ``shape``."""
-    return _view(pi, pi[_HEADER + k], shape)
+    return _unrefcounted_view(pi, pi[_HEADER + k], shape)
 
 
 @kernel(inline="always")
 def _floats_as(pi, pf, k, shape):  # pragma: no cover - compiled
     """`_floats` as an array of ``shape``."""
-    return _view(pf, pi[_HEADER + _NI + k], shape)
+    return _unrefcounted_view(pf, pi[_HEADER + _NI + k], shape)
 
 
 @kernel
@@ -352,7 +345,14 @@ def _take(work, at, shape):  # pragma: no cover - compiled
     size = 1
     for d in shape:
         size *= d
-    return _view(work, at, shape), at + size
+    return _unrefcounted_view(work, at, shape), at + size
+
+
+@kernel(inline="always")
+def _carved(work, at):  # pragma: no cover - compiled
+    """Checks that the views taken up to ``at`` lie within ``work`` (they are not checked)."""
+    if at > work.shape[0]:
+        raise IndexError("the twin's scratch is smaller than the views carved out of it")
 
 
 @kernel(inline="always")
@@ -675,6 +675,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     ya, xs, terms = per_body[2], per_body[3], per_body[4]
     hh, at = _take(work, at, (2, 6))  # row 0: v / 2, row 1: h / 2 = Y v / 2
     t33, at = _take(work, at, (2, 3, 3))
+    _carved(work, at)
     tmp, ic = t33[0], t33[1]
     for i in range(1, nj):
         m = body_mass[i]
@@ -807,6 +808,7 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
     local, at = _take(work, at, (3, 3))
     prot, at = _take(work, at, (3, 3))
     ppos, at = _take(work, at, (3,))
+    _carved(work, at)
     status = STATUS_UNASSEMBLABLE
     if forward(delta, geo, p, rows):
         status = workspace_status(delta, rows, geo)
@@ -879,6 +881,7 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     dv, at = _take(work, at, (nv,))
     kp, at = _take(work, at, (npas, npas))
     rhs, at = _take(work, at, (npas, 1))
+    _carved(work, at)
     for c in range(nv):
         acc = 0.0
         for k in range(na):
@@ -942,6 +945,7 @@ def robot_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no c
     jac, at = _take(work, at, (6, nv))
     points, at = _take(work, at, (nf, 3))
     kmat, at = _take(work, at, (3 * (nf // 2), nv))
+    _carved(work, at)
     status = complete(delta, iparams, fparams, q, orot, opos, jac, points, kmat)
     if status == STATUS_OK:
         status = _reduce_at(rate, iparams, fparams, orot, opos, jac, points, kmat, mass, cor, grav)
