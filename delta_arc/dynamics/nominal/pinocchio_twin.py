@@ -420,7 +420,9 @@ def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
 def _kinematics_at(
     q, jtype, parent, idx_q, idx_v, rot, trans, orot, opos, jac, local, prot, ppos
 ):  # pragma: no cover - compiled
-    """`kinematics` on the model's arrays already unpacked, with its scratch (3x3, 3x3, 3).
+    """World joint placements (orot, opos) and motion subspaces ``jac`` (6, nv) at q.
+
+    On the model's arrays already unpacked, with its scratch (3x3, 3x3, 3).
 
     Newton (`complete`) evaluates the kinematics several times a call: unpacking the arrays
     (views, reshapes) and allocating the scratch once a call instead of once an evaluation
@@ -554,7 +556,12 @@ def _loop_jacobian_at(
 
 @kernel
 def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  # pragma: no cover
-    """`reduce` from the kinematics and loop Jacobian already evaluated at q."""
+    """M, C, G reduced to the active joints at a closed q; a status code.
+
+    From the kinematics and loop Jacobian already evaluated at q: ``S = [I; -K_p^-1 K_a]`` and
+    ``S_dot = [0; -K_p^-1 K_dot S]`` on the independent rows of K (``rows``), then the sums
+    over bodies (module docstring). `STATUS_SINGULAR` where K_p is.
+    """
     nj, nv, nf, na = pi[0], pi[1], pi[3], pi[4]
     width = pi[5]
     npas = nv - na
@@ -856,7 +863,7 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     Newton on the independent rows of the loops' residual, from the keyframe moved to first
     order along its velocity map (``q_home + S_home (delta - qa_home)``), as
     `delta_arc.robot.base.Robot.complete` does: the same assembly branch. On success the
-    kinematics and loop Jacobian at q are left in the other arrays (see `kinematics`,
+    kinematics and loop Jacobian at q are left in the other arrays (see `_kinematics_at`,
     `_loop_jacobian`).
     """
     nj, nv, nq, nf, na, width = pi[0], pi[1], pi[2], pi[3], pi[4], pi[5]
