@@ -285,25 +285,25 @@ def _keep_alive(typingctx, array):  # pragma: no cover - compiled
 
 
 @kernel(inline="always")
-def _ints(pi, k, n):  # pragma: no cover - compiled
-    return _unrefcounted_view(pi, pi[_HEADER + k], (n,))
-
-
-@kernel(inline="always")
-def _floats(pi, pf, k, n):  # pragma: no cover - compiled
-    return _unrefcounted_view(pf, pi[_HEADER + _NI + k], (n,))
-
-
-@kernel(inline="always")
 def _ints_as(pi, k, shape):  # pragma: no cover - compiled
-    """`_ints` as an array of ``shape``."""
+    """The model's int field ``k`` as an array of ``shape``."""
     return _unrefcounted_view(pi, pi[_HEADER + k], shape)
 
 
 @kernel(inline="always")
 def _floats_as(pi, pf, k, shape):  # pragma: no cover - compiled
-    """`_floats` as an array of ``shape``."""
+    """The model's float field ``k`` as an array of ``shape``."""
     return _unrefcounted_view(pf, pi[_HEADER + _NI + k], shape)
+
+
+@kernel(inline="always")
+def _ints(pi, k, n):  # pragma: no cover - compiled
+    return _ints_as(pi, k, (n,))
+
+
+@kernel(inline="always")
+def _floats(pi, pf, k, n):  # pragma: no cover - compiled
+    return _floats_as(pi, pf, k, (n,))
 
 
 @kernel
