@@ -19,6 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.layout_engine import PlaceHolderLayoutEngine  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from delta_arc.sim.runlog import RunLog  # noqa: E402
@@ -45,6 +46,10 @@ def save_figure(fig: plt.Figure, png_path: str | Path, dpi: int = PNG_DPI) -> Pa
     """
     png_path = Path(png_path)
     decimate_lines(fig, dpi)
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        # `Figure.tight_layout` leaves this inert engine behind, and savefig runs a whole
+        # dry-run draw first for a figure with any engine: twice the text layout, for nothing.
+        fig.set_layout_engine(None)
     fig.savefig(png_path, dpi=dpi)
     fig.savefig(png_path.with_suffix(".pdf"))
     plt.close(fig)
