@@ -367,6 +367,7 @@ class Fault:
     check: Callable[[Path], None] | None = None  # more to assert on {tmp}
     setup: Callable[[Path], None] | None = None
     send: int | None = None  # a signal sent once {tmp}/out's log stream has rows
+    settle_s: float = 0.3  # then this long into the run before the signal
     process: str = ""  # why the row needs a process of its own (shell and send rows need one)
 
 
@@ -551,6 +552,7 @@ FAULTS = [
         "did not return",
         files={"stuck.py": STUCK},
         send=signal.SIGINT,
+        settle_s=1.0,  # the rows stream until t = 0.5 s; then the kernel spins
         check=stream_kept,
     ),  # fmt: skip
     # --- lost or corrupted data ---
@@ -892,8 +894,10 @@ def not_ignored(signum: int) -> Iterator[None]:
             signal.signal(signum, signal.SIG_IGN)
 
 
-def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProcess:
-    """Runs command, sends signum once its log stream has rows, and waits (at most 60 s)."""
+def signalled(
+    command, tmp: Path, env, signum: int, settle_s: float
+) -> subprocess.CompletedProcess:
+    """Runs command, sends signum ``settle_s`` after its log stream has rows; waits (<= 60 s)."""
     with not_ignored(signum):
         proc = subprocess.Popen(
             command, cwd=tmp, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
@@ -904,7 +908,7 @@ def signalled(command, tmp: Path, env, signum: int) -> subprocess.CompletedProce
         if any(p.stat().st_size >= 8 * 200 for p in tmp.glob(".out.tmp-*/log.stream/t.f8")):
             break
         time.sleep(0.05)
-    time.sleep(1.0)  # into the run (or into the stuck kernel)
+    time.sleep(settle_s)  # into the run (or into the stuck kernel)
     proc.send_signal(signum)
     try:
         out, err = proc.communicate(timeout=60)  # no hang: the watchdog's grace is 3 s
@@ -935,7 +939,7 @@ def test_fault(fault: Fault, tmp_path, cli_in_process):
             stdin=subprocess.DEVNULL,
         )  # fmt: skip
     else:
-        done = signalled(command, tmp_path, env, fault.send)
+        done = signalled(command, tmp_path, env, fault.send, fault.settle_s)
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert done.returncode == fault.status, done.stderr
     assert "Traceback" not in done.stderr and "a bug" not in done.stderr, done.stderr
