@@ -21,10 +21,31 @@ import pytest
 _WARM_UP: dict[str, object] = {}
 
 
+def _package_bytecode() -> None:
+    """Compiles the package's modules to bytecode once, when imports are told not to write it.
+
+    With PYTHONDONTWRITEBYTECODE set (as in many CI images), every process that imports
+    delta_arc would compile its seventy-odd modules from source again: each worker, and each of
+    the command lines and pool workers the tests start, about a quarter of a CPU-second apiece.
+    The variable only stops imports from writing; they still read bytecode that is there. So the
+    controlling process writes the package's own bytecode into its ``__pycache__`` (where an
+    import would put it without the variable), once, before any worker starts. Nothing is
+    written beside a test's or a user's files.
+    """
+    import compileall
+    import sys
+    from pathlib import Path
+
+    if sys.dont_write_bytecode:
+        package = Path(__file__).resolve().parents[1] / "delta_arc"
+        compileall.compile_dir(package, quiet=2, workers=1)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     distributed = getattr(config.option, "dist", "no") != "no" and getattr(config.option, "tx", [])
     if hasattr(config, "workerinput") or not distributed or config.option.collectonly:
         return
+    _package_bytecode()
 
     def warm_up() -> None:
         try:
