@@ -65,6 +65,33 @@ def pytest_configure(config: pytest.Config) -> None:
     thread.start()
 
 
+#: The test files that take longest (CPU-seconds on a 2-core machine, as measured), heaviest
+#: first. Each worker runs whole files (``--dist loadfile``) in the order collected, so these go
+#: first and the two workers end together, instead of one running a long file alone at the end.
+_LONGEST_FIRST = (
+    "tests/cli/test_cli_faults.py",  # 55
+    "tests/test_jit.py",  # 30: compiles in fresh processes
+    "tests/sim/test_runner.py",  # 29
+    "tests/studies/test_sweep.py",  # 24
+    "tests/studies/test_robustness.py",  # 23
+    "tests/studies/test_reproduce.py",  # 21
+    "tests/dynamics/test_fidelity.py",  # 16
+    "tests/outputs/test_render.py",  # 14
+    "tests/outputs/test_recording.py",  # 14
+    "tests/sim/test_robots.py",  # 14
+    "tests/outputs/test_viewer.py",  # 13
+    "tests/sim/test_callback.py",  # 12
+    "tests/test_readme.py",  # 10
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Puts the files of `_LONGEST_FIRST` first, in that order; the rest keep theirs."""
+    rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
+    late = len(rank)
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], late))  # stable
+
+
 @pytest.hookimpl(optionalhook=True)
 def pytest_xdist_node_collection_finished(node, ids) -> None:
     """Holds the scheduling of the first tests until the warm-up has compiled the kernels."""
