@@ -894,9 +894,7 @@ def not_ignored(signum: int) -> Iterator[None]:
             signal.signal(signum, signal.SIG_IGN)
 
 
-def signalled(
-    command, tmp: Path, env, signum: int, settle_s: float
-) -> subprocess.CompletedProcess:
+def signalled(command, tmp: Path, env, signum: int, settle_s: float) -> subprocess.CompletedProcess:
     """Runs command, sends signum ``settle_s`` after its log stream has rows; waits (<= 60 s)."""
     with not_ignored(signum):
         proc = subprocess.Popen(
