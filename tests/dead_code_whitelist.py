@@ -14,6 +14,7 @@ _ = (
     _._compile_child,  # _jit: the precompile child runs it by name (python -c "from ... import")
     _.pytest_configure,  # pytest's hook in tests/conftest.py
     _.pytest_xdist_node_collection_finished,  # pytest-xdist's hook in tests/conftest.py
+    _.pytest_collection_modifyitems,  # pytest's hook in tests/conftest.py
     _.start_http_server,  # Dask's Scheduler/Worker hook, overridden (studies/_dask_local.py)
     _.linkage,  # llvmlite GlobalVariable attribute, set for the callback's slot (sim/callback.py)
     _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
