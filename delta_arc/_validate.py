@@ -70,6 +70,16 @@ def batch_of_vectors(name: str, value: Any, size: int = 3) -> np.ndarray:
     return arr
 
 
+def writable(arr: np.ndarray) -> np.ndarray:
+    """``arr``, or a writable C-contiguous copy of it: the kind of array the compiled loop passes.
+
+    numba compiles a kernel once per argument type, and a read-only array (an observation's
+    views are) is a type of its own: a kernel handed one from Python would compile a second
+    time, for a second or more, instead of running the machine code the loop already has.
+    """
+    return arr if arr.flags.writeable and arr.flags.c_contiguous else np.array(arr, order="C")
+
+
 def read_only(arr: np.ndarray) -> np.ndarray:
     """Marks ``arr`` read-only and returns it (derived arrays handed out are immutable)."""
     arr.setflags(write=False)

@@ -357,3 +357,57 @@ def test_the_disk_cache_check_is_a_stat_of_numbas_index():
     form.terms(np.full(3, 0.3322), np.zeros(3), form.fparams, form.iparams, mass, cor, grav)
     assert _jit.has_disk_cache(lumped_model_terms)  # compiled or loaded: its index is on disk
     assert not _jit.has_disk_cache(numba.njit(lambda x: x))  # no disk cache at all
+
+
+# --- one machine code per kernel: the Python paths pass the argument kinds the loop does ---------
+
+
+def test_read_only_inputs_from_python_reuse_the_kernels_machine_code():
+    # An observation's arrays are read-only views, and numba types a read-only array apart from
+    # a writable one: each kernel below would compile a second time (0.4 to 2 s) for them.
+    from delta_arc.control import ARC, ARCParameters, Observation
+    from delta_arc.control import arc as arc_module
+    from delta_arc.dynamics import uncertainty
+    from delta_arc.dynamics.nominal import LumpedNominal, lumped
+    from delta_arc.robot import kinematics
+    from delta_arc.robot.geometry import HOME_DELTA
+    from delta_arc.sim import sensing
+    from delta_arc.sim.scenario import SensingSettings
+
+    model = LumpedNominal()
+    scalar = model.geometry.scalar()
+    arc = ARC(model, ARCParameters(rho_hat0=0.3))
+    q, rate = np.full(3, HOME_DELTA) + [0.02, -0.01, 0.03], np.array([0.1, -0.2, 0.3])
+
+    def frozen(a):
+        a = np.array(a, dtype=float)
+        a.setflags(write=False)
+        return a
+
+    def results(kind):
+        stage = sensing.Sensing(SensingSettings(), 1e-3, seed=0)
+        p, rows = scalar.forward(kind(q))
+        scalar.check(kind(q), frozen(rows))
+        o = Observation(0.0, kind(q), kind(rate), kind(q + 0.01), kind(rate), kind(rate))
+        return (
+            model.terms(kind(q), kind(rate)),
+            p,
+            scalar.jacobians(kind(q), kind(rate)),
+            stage.measure(kind(q), kind(rate), np.zeros(3)),
+            arc.parts(o),
+        )
+
+    kernels = (
+        lumped.lumped_terms,
+        kinematics.forward,
+        kinematics.jacobians,
+        kinematics.workspace_status,
+        sensing.sense,
+        arc_module.arc_parts,
+        uncertainty.joint_load,
+    )
+    writable = results(lambda a: np.array(a, dtype=float))
+    compiled = {k.py_func.__name__: len(k.signatures) for k in kernels}
+    read_only = results(frozen)
+    assert {k.py_func.__name__: len(k.signatures) for k in kernels} == compiled
+    np.testing.assert_equal(read_only, writable)

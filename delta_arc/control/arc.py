@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from delta_arc import _validate as v
 from delta_arc._jit import kernel
 from delta_arc.control.base import BuildContext, Controller, KernelController, observation
 from delta_arc.control.parameters import ARC_FIELDS, ARCParameters
@@ -115,9 +116,9 @@ class ARC(KernelController):
         obs = o.as_array()
         n = o.n
         c1, c2, s = np.empty(n), np.empty(n), np.empty(n)
-        prm = self.kernel_params()
+        prm = v.read_only(self.kernel_params())  # the types arc_step passes, so no compile
         load = np.empty(n)
-        joint_load(0.0, np.asarray(o.delta_dot, dtype=float), prm[_NARC:], load)
+        joint_load(0.0, v.writable(np.asarray(o.delta_dot, dtype=float)), prm[_NARC:], load)
         g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
         return c1.tolist(), c2.tolist(), s.tolist(), float(g)
 

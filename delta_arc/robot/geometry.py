@@ -397,7 +397,10 @@ class DeltaGeometry:
 
 
 def vec3(name: str, x) -> np.ndarray:
-    """Three numbers as a contiguous float64 array, what the kernels take (they check no shape).
+    """Three numbers as a writable contiguous float64 array, what the kernels take.
+
+    The kernels check no shape. Writable as the compiled loop's arrays are (`_validate.writable`),
+    so a kernel called with an observation's read-only views does not compile again.
 
     Raises:
         ShapeError: Unless x has shape (3,).
@@ -405,7 +408,7 @@ def vec3(name: str, x) -> np.ndarray:
     arr = np.asarray(x, dtype=np.float64)
     if arr.shape != (3,):
         raise ShapeError(name, arr.shape, (3,))
-    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
+    return v.writable(arr)
 
 
 def _diag(x: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from delta_arc._jit import kernel
+from delta_arc._validate import writable
 from delta_arc.sim.scenario import SensingSettings
 
 #: Layout of the parameter array.
@@ -155,6 +156,7 @@ class Sensing:
             ((n,) measured angles [rad], (n,) measured rates [rad/s]).
         """
         delta_m, rate_m = np.empty(self.n), np.empty(self.n)
+        delta, rate = writable(delta), writable(rate)  # the compiled loop's argument types
         sense(delta, rate, noise, self.params, self.state, delta_m, rate_m)
         return delta_m, rate_m
 

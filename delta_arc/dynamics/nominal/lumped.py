@@ -60,7 +60,7 @@ class LumpedNominal(NominalModel):
         """
         d, dd = vec3("delta", delta), vec3("delta_dot", delta_dot)
         mass, cor, grav = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-        lump = self.params(platform_mass)
+        lump = v.read_only(self.params(platform_mass))  # as lumped_model_terms passes it
         status = lumped_terms(d, dd, self._kernel.params, lump, mass, cor, grav)
         if status:
             raise self._kernel.error(status, d)
