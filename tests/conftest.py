@@ -41,19 +41,9 @@ def _package_bytecode() -> None:
         compileall.compile_dir(package, quiet=2, workers=1)
 
 
-#: The workers' niceness: below the controlling process's warm-up (see `pytest_configure`).
-WORKER_NICENESS = 10
-
-
 def pytest_configure(config: pytest.Config) -> None:
     distributed = getattr(config.option, "dist", "no") != "no" and getattr(config.option, "tx", [])
-    if hasattr(config, "workerinput"):
-        # Every test waits for the warm-up, so it goes first: the workers (and what they start)
-        # run at a lower priority, and collect their tests in the time the warm-up leaves, not
-        # beside it on the same cores. After the warm-up, they are all there is to run.
-        os.nice(WORKER_NICENESS)
-        return
-    if not distributed or config.option.collectonly:
+    if hasattr(config, "workerinput") or not distributed or config.option.collectonly:
         return
     _package_bytecode()
 
