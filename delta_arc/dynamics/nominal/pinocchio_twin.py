@@ -797,10 +797,8 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
     """M, C, G of the Delta's reduced Pinocchio model (closed-form completion); a status code.
 
     The closed chain from the closed forms (`configuration`), its kinematics and loop
-    Jacobian, then `_reduce_at`: ``S = [I; -K_p^-1 K_a]`` and ``S_dot = [0; -K_p^-1 K_dot S]``
-    on the independent rows of K (``rows``) and the sums over bodies (module docstring). The
-    `STATUS_*` codes of `jacobians`, or `STATUS_SINGULAR` where K_p is. Every array of the
-    call is carved out of one allocation.
+    Jacobian, then the reduction (`_reduce_at`). The `STATUS_*` codes of `jacobians`, or
+    `STATUS_SINGULAR` where K_p is. Every array of the call is carved out of one allocation.
     """
     nj, nv, nq, nf = pi[0], pi[1], pi[2], pi[3]
     work = np.empty(33 + nq + 12 * nj + 6 * nv + 3 * nf + 3 * (nf // 2) * nv)
