@@ -30,6 +30,8 @@ FOREIGN_RAISES = {
     ("cli/__init__.py", "KeyboardInterrupt"): "SIGTERM/SIGHUP handled as the user's Ctrl-C is",
     ("cli/simulate.py", "KeptRunBrokenPipe"): "a closed pipe after the run was kept: main's 141",
     ("_jit.py", "TypeError"): "a programming error in the package's own use of compose",
+    ("_native.py", "TypingError"): "numba's at compile time, for a kernel of the wrong arity or "
+    "argument types; the runner turns it into a ConfigError",
     ("dynamics/nominal/pinocchio_twin.py", "IndexError"): "a programming error: a kernel's "
     "scratch sized smaller than the views it carves (compiled code, `_carved`)",
     ("design/optimal.py", "ValueError"): "scipy.optimize.brentq's contract, kept by its port",

@@ -61,10 +61,10 @@ def test_an_edited_kernel_in_another_file_is_recompiled_not_loaded_stale(tmp_pat
     assert after["g"][1:] == first["g"][1:]
 
 
-# --- the composed loop: compiled once per composition, then loaded in every process ---------------
+# --- the composed loop: compiled once per plant, then loaded in every process --------------------
 
 # Runs the scenario's ARC and each given controller kind for 10 ms; prints their peak torques.
-# The closed-form model keeps each composition small to compile (what is checked is the cache).
+# The closed-form model keeps the model's kernel small to compile (what is checked is the cache).
 RUNS = """
 import json, sys
 import delta_arc as da
@@ -94,7 +94,7 @@ def cache_files(*roots: Path) -> set[Path]:
     return {p for root in roots for p in root.rglob("*.nb[ic]")}
 
 
-def test_a_composed_loop_is_compiled_once_then_loaded_and_an_edit_recompiles_only_it(tmp_path):
+def test_one_loop_serves_every_controller_and_an_edit_recompiles_only_the_edited_kernel(tmp_path):
     user = tmp_path / "user" / "user_smc.py"
     user.parent.mkdir()
     shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "sliding_mode.py", user)
@@ -102,7 +102,10 @@ def test_a_composed_loop_is_compiled_once_then_loaded_and_an_edit_recompiles_onl
     doubled = {**kind, "controller.k": 24.0}
     cache = tmp_path / "cache"
     composed = cache / "delta_arc" / "numba" / "composed"
-    first, _ = run_controllers(cache, kind, doubled)  # compiles both compositions
+    first, log = run_controllers(cache, kind, doubled)  # compiles the loop and the user's step
+    saved = [line for line in log if "data saved" in line]
+    assert sum(str(composed) in line for line in saved) == 1  # one loop for both controllers
+    assert any(str(user.parent) in line for line in saved)  # the user's kernel, beside its file
 
     roots = (cache, user.parent, PACKAGE)
     before = cache_files(*roots)
@@ -111,17 +114,16 @@ def test_a_composed_loop_is_compiled_once_then_loaded_and_an_edit_recompiles_onl
     assert cache_files(*roots) == before  # a warm run adds no cache file
     assert not [line for line in log if "saved" in line]
     loaded = [line for line in log if "data loaded" in line and str(composed) in line]
-    assert len(loaded) == 2  # the built-in ARC's loop and the user's, from disk
+    assert len(loaded) == 1  # the loop of the built-in ARC and of the user's controller, from disk
 
     text = user.read_text()  # the user doubles the switching gain in the kernel's own code
     old = "lam, k, phi = params[0], params[1], params[2]"
     user.write_text(text.replace(old, "lam, k, phi = params[0], 2.0 * params[1], params[2]"))
     edited, log = run_controllers(cache, kind)
     saved = [line for line in log if "data saved" in line]
-    assert saved and all(str(user.parent) in line or str(composed) in line for line in saved)
-    assert any(str(composed) in line for line in saved)  # the user's loop, compiled again
-    arc_loop = [line for line in log if "data loaded" in line and str(composed) in line]
-    assert len(arc_loop) == 1  # the built-in ARC's loop did not depend on the user's file
+    assert saved and all(str(user.parent) in line for line in saved)  # the user's kernel only
+    loaded = [line for line in log if "data loaded" in line and str(composed) in line]
+    assert len(loaded) == 1  # the loop did not depend on the user's file
     spec = json.dumps(kind)
     assert edited[spec] == first[json.dumps(doubled)] != first[spec]  # k = 2 x 12 in the code
     assert edited["null"] == first["null"]
@@ -268,8 +270,8 @@ def test_compile_elsewhere_declines_what_it_cannot_help():
 BESIDE = """
 import json
 import delta_arc as da
-from delta_arc import _jit
-from delta_arc.sim import compiled_loop, runner
+from delta_arc import _jit, _native
+from delta_arc.sim import runner
 
 asked, order = [], []
 
@@ -282,17 +284,23 @@ def elsewhere(dispatcher, sig):
     order.append("child")
     return Child()
 
-block_runner = compiled_loop.block_runner
-def traced_block_runner(step, terms, plant):
-    order.append("zero" if terms is compiled_loop.zero_terms else "block")
-    return block_runner(step, terms, plant)
+native = _native.NativeKernel.__init__
+def traced_native(self, dispatcher, args):
+    order.append(dispatcher.py_func.__name__)
+    native(self, dispatcher, args)
+
+signature = runner._CompiledEngine._signature
+def traced_signature(self, terms_type):
+    order.append("block")
+    return signature(self, terms_type)
 
 precheck = runner._Run._precheck_path
 def traced_precheck(self):
     order.append("precheck")
     precheck(self)
 
-_jit.compile_elsewhere, compiled_loop.block_runner = elsewhere, traced_block_runner
+_jit.compile_elsewhere, _native.NativeKernel.__init__ = elsewhere, traced_native
+runner._CompiledEngine._signature = traced_signature
 _jit.has_disk_cache = lambda dispatcher: False  # as on a new machine, for the model's kernel
 runner._Run._precheck_path = traced_precheck
 s = da.load_scenario("paper").with_overrides(
@@ -312,8 +320,8 @@ def test_a_first_run_hands_the_child_its_models_kernel_with_the_signature_the_bl
     """The runner asks for the model's kernel with the signature the block calls it with.
 
     On a first run (no cache of the model's kernel), once, as soon as the model exists: before
-    the rest of the set-up (the path's check, the plant); it compiles the rest meanwhile (the
-    same block over zero terms) before the block itself.
+    the rest of the set-up (the path's check, the plant); it compiles the controller's kernel
+    and the block meanwhile, and takes the model's kernel (from the child's cache entry) last.
     """
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}  # a new composition: its first compile
     env.pop("NUMBA_CACHE_DIR", None)
@@ -322,7 +330,7 @@ def test_a_first_run_hands_the_child_its_models_kernel_with_the_signature_the_bl
     )
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout.strip().splitlines()[-1]) == {
-        "order": ["child", "precheck", "block", "zero", "wait"],
+        "order": ["child", "precheck", "arc_step", "block", "wait", "lumped_model_terms"],
         "asked": "lumped_model_terms",
         "called_with_it": True,
         "diverged": False,

@@ -1,12 +1,14 @@
 """The compiled loop: a block of control ticks over the plant in one compiled call.
 
-`block_runner` composes the components' compiled forms into one kernel: the controller's
-``step`` (`delta_arc.control.CompiledController`), the nominal model's ``terms``
-(`delta_arc.dynamics.nominal.CompiledNominal`) and the plant's kernels
-(`delta_arc.dynamics.plants.CompiledPlant`: observe, set control, step, check, record,
-configuration), captured by a closure, with the sensing and actuation stages' kernels.
-Built-in and user components go through the same door: the runner never asks which class a
-component is, nor which engine the plant is. One call runs up to a block of ticks, each:
+`block_runner` composes the plant's kernels (`delta_arc.dynamics.plants.CompiledPlant`:
+observe, set control, step, check, record, configuration), captured by a closure, with the
+sensing and actuation stages' kernels into one kernel. The controller's ``step``
+(`delta_arc.control.CompiledController`) and the nominal model's ``terms``
+(`delta_arc.dynamics.nominal.CompiledNominal`) come in as arguments, each a
+`delta_arc._native.NativeKernel` called through its address: one compiled loop per plant serves
+every controller and model, built-in or the user's, and a new controller compiles only its own
+kernel. The runner never asks which class a component is, nor which engine the plant is. One
+call runs up to a block of ticks, each:
 
 1. checks the state the last period left (the plant's divergence check), for every tick but
    the run's first;
@@ -25,9 +27,9 @@ same log bit for bit.
 
 It stops early with a status code (`delta_arc.status`: the plant's range, ``STATUS_TORQUE``
 of the loop's, or the nominal model's) the runner turns into the divergence's reason. The
-closure is compiled by `delta_arc._jit.compose`: once per composition, then loaded from the
+closure is compiled by `delta_arc._jit.compose`: once per plant's kernels, then loaded from the
 disk cache in every later process; an edit of a user's controller file recompiles only the
-compositions over it.
+controller's kernel (numba's own cache), not the loop.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import numpy as np
 
 from delta_arc import status
 from delta_arc._jit import compose, kernel
+from delta_arc._native import call
 from delta_arc.control.base import OBS_Q, OBS_Q_D, OBS_Q_DOT, obs_offset, obs_size
 from delta_arc.dynamics.plants import base as plant_base
 from delta_arc.sim.actuation import actuate
@@ -97,6 +100,36 @@ LOOP_FIELDS = ("torque_limit", "max_torque")
 L_TORQUE_LIMIT, L_MAX_TORQUE = 0, 1
 
 
+def _vector_and_matrix() -> tuple:
+    import numba
+
+    return numba.types.float64[::1], numba.types.float64[:, ::1]  # as np.empty makes them
+
+
+def step_types(params: np.ndarray, state: np.ndarray, signals: np.ndarray) -> tuple:
+    """The types the block calls a controller's ``step`` with (its arrays as the block gets them).
+
+    ``step(obs, mass, coriolis, gravity, params, state, dt, tau, signals)``.
+    """
+    import numba
+
+    vec, mat = _vector_and_matrix()
+    typeof = numba.typeof
+    return (vec, mat, mat, vec, typeof(params), typeof(state), numba.types.float64, vec,
+            typeof(signals))  # fmt: skip
+
+
+def terms_types(fparams: np.ndarray, iparams: np.ndarray) -> tuple:
+    """The types the block calls a nominal model's ``terms`` with.
+
+    ``terms(delta, delta_dot, fparams, iparams, mass, coriolis, gravity)``.
+    """
+    import numba
+
+    vec, mat = _vector_and_matrix()
+    return (vec, vec, numba.typeof(fparams), numba.typeof(iparams), mat, mat, vec)
+
+
 @kernel
 def zero_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no cover - compiled
     """The nominal terms of a controller without a model: all zero."""
@@ -110,28 +143,28 @@ def zero_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no co
 
 
 @functools.cache
-def block_runner(controller_step, nominal_terms, plant_kernels):
-    """The compiled block kernel for this controller step, nominal model and plant (memoised).
+def block_runner(plant_kernels):
+    """The compiled block kernel for this plant's kernels (memoised).
 
     Args:
-        controller_step: A `CompiledController.step`.
-        nominal_terms: A `CompiledNominal.terms`.
         plant_kernels: `CompiledPlant.kernels`.
 
     Returns:
-        ``run(k0, n_ticks, pa, pi, pf, limits, ref, nom_f, nom_i, c_params, c_state,
-        c_signals, n_signals, s_params, s_state, s_noise, a_params, a_state, a_noise, dt,
-        substeps, lp, record_qpos, rows, out) -> status``: runs ticks k0 .. k0 + n_ticks - 1
-        (``ref``, ``rows`` and the stages' noise hold this block's rows; ``pa``, ``pi``, ``pf``
-        the plant's arrays and parameters, ``limits`` its divergence limits, ``lp`` the
-        `LOOP_FIELDS`), leaving in ``out`` [value of the status, rows written].
+        ``run(k0, n_ticks, pa, pi, pf, limits, ref, terms, nom_f, nom_i, controller_step,
+        c_params, c_state, c_signals, n_signals, s_params, s_state, s_noise, a_params, a_state,
+        a_noise, dt, substeps, lp, record_qpos, rows, out) -> status``: runs ticks k0 .. k0 +
+        n_ticks - 1 (``ref``, ``rows`` and the stages' noise hold this block's rows; ``pa``,
+        ``pi``, ``pf`` the plant's arrays and parameters, ``limits`` its divergence limits,
+        ``terms`` and ``controller_step`` the model's and the controller's `NativeKernel`
+        (`step_types`, `terms_types`), ``lp`` the `LOOP_FIELDS`), leaving in ``out`` [value of
+        the status, rows written].
     """
     observe, set_control, step, check, record, configuration = plant_kernels
 
     def run_block(
-        k0, n_ticks, pa, pi, pf, limits, ref, nom_f, nom_i, c_params, c_state, c_signals,
-        n_signals, s_params, s_state, s_noise, a_params, a_state, a_noise, dt, substeps, lp,
-        record_qpos, rows, out,
+        k0, n_ticks, pa, pi, pf, limits, ref, terms, nom_f, nom_i, controller_step, c_params,
+        c_state, c_signals, n_signals, s_params, s_state, s_noise, a_params, a_state, a_noise,
+        dt, substeps, lp, record_qpos, rows, out,
     ):  # fmt: skip  # pragma: no cover - compiled
         n = s_noise.shape[1]
         obs = np.empty(obs_size(n))
@@ -156,12 +189,12 @@ def block_runner(controller_step, nominal_terms, plant_kernels):
                 obs[measured + j], obs[measured_rate + j] = q_m[j], rate_m[j]
             for j in range(3 * n):
                 obs[reference + j] = r[1 + j]
-            code = nominal_terms(q_m, rate_m, nom_f, nom_i, mass, cor, grav)
+            code = call(terms, q_m, rate_m, nom_f, nom_i, mass, cor, grav)
             if code != STATUS_OK:
                 return code
             for j in range(c_signals.shape[0]):
                 c_signals[j] = np.nan
-            controller_step(obs, mass, cor, grav, c_params, c_state, dt, tau, c_signals)
+            call(controller_step, obs, mass, cor, grav, c_params, c_state, dt, tau, c_signals)
             (row_q, row_rate, row_tau, row_qm, row_ratem, row_applied, row_signals, row_plant,
              row_qpos) = row_views(rows[i], n, n_signals)  # fmt: skip
             peak = 0.0

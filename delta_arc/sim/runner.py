@@ -771,20 +771,12 @@ class _Run:
 # --- choosing the loop ---------------------------------------------------------------------------
 
 
-def model_signature(form: Any, n: int) -> tuple:
-    """The types the block calls a `CompiledNominal`'s ``terms`` with, for n actuated joints."""
-    import numba
-
-    vec, mat = numba.typeof(np.empty(n)), numba.typeof(np.empty((n, n)))
-    return (vec, vec, numba.typeof(form.fparams), numba.typeof(form.iparams), mat, mat, vec)
-
-
 def start_model_compile(controller: Controller, requested_loop: str) -> Any:
     """On a first run, the child process compiling the nominal model's kernel, started now.
 
     Started as soon as the model exists, the child compiles the costliest kernel on another core
     while this process sets up the rest (compiling the path's check and the plant's kernels on
-    a first run) and then the block's other kernels (`_CompiledEngine._compile_beside`).
+    a first run) and then the block's other kernels (`_CompiledEngine.prepare`).
 
     Returns:
         The child, or None where it cannot help: a Python loop asked for, no model or no
@@ -806,7 +798,7 @@ def start_model_compile(controller: Controller, requested_loop: str) -> Any:
 
     if has_disk_cache(form.terms):
         return None
-    return compile_elsewhere(form.terms, model_signature(form, model_size(controller.model)))
+    return compile_elsewhere(form.terms, cl.terms_types(form.fparams, form.iparams))
 
 
 def resolve_loop(requested: str, plant: Plant, controller: Controller) -> str:
@@ -1027,7 +1019,9 @@ class _CompiledEngine(_Engine):
         self.out = np.zeros(2)
         self.loop_params = np.array([run.limit, run.rs.max_torque])
         self.zero_noise = np.zeros((BLOCK_TICKS, run.n))
-        self.fn = cl.block_runner(self.form.step, model_form.terms, plant_form.kernels)
+        self.fn = cl.block_runner(plant_form.kernels)
+        self.step: Any = None  # the controller's and the model's NativeKernel, from `prepare`
+        self.terms: Any = None
 
     def _args(
         self, k0: int, n: int, sense_noise: np.ndarray | None = None,
@@ -1039,28 +1033,31 @@ class _CompiledEngine(_Engine):
         sn = self.zero_noise[:n] if sense_noise is None else sense_noise
         tn = self.zero_noise[:n] if torque_noise is None else torque_noise
         return (
-            k0, n, p.arrays, p.ints, p.floats, r.limits, self.ref[:n], self.model_form.fparams,
-            self.model_form.iparams, self.form.params, self.state, self.signals,
-            len(r.signals), r.sensing.params, r.sensing.state, sn, r.actuation.params,
-            r.actuation.state, tn, r.dt, r.substeps, self.loop_params, r.record_qpos,
-            self.rows[:n], self.out,
+            k0, n, p.arrays, p.ints, p.floats, r.limits, self.ref[:n], self.terms,
+            self.model_form.fparams, self.model_form.iparams, self.step, self.form.params,
+            self.state, self.signals, len(r.signals), r.sensing.params, r.sensing.state, sn,
+            r.actuation.params, r.actuation.state, tn, r.dt, r.substeps, self.loop_params,
+            r.record_qpos, self.rows[:n], self.out,
         )  # fmt: skip
 
     def prepare(self, progress: Progress | None) -> None:
+        """Compiles (or loads) the controller's and the model's kernels, then the block over them.
+
+        On a first run the model's kernel compiles in a child process on another core
+        (`start_model_compile`) while this process compiles the controller's and the block's;
+        the block is compiled for the status a model's ``terms`` returns (an int64), and again
+        should the model's kernel return another type.
+        """
         import numba
 
         from delta_arc._jit import warm_marker
 
-        args = self._args(0, 0)
-        marker = warm_marker(self.fn)
-        first = not marker.exists()
+        markers = [warm_marker(k) for k in (self.fn, self.form.step, self.model_form.terms)]
+        first = not all(m.exists() for m in markers)
         if first and progress is not None:
             progress("compile", 0, 1)
-        sig = tuple(numba.typeof(a) for a in args)
         try:
-            if first:
-                self._compile_beside(sig)
-            self.fn.compile(sig)
+            self._compile(first)
         except numba.core.errors.NumbaError as exc:
             detail = next((x.strip() for x in str(exc).splitlines() if x.strip()), "")
             raise ConfigError(
@@ -1073,36 +1070,47 @@ class _CompiledEngine(_Engine):
             ) from None
         self.r.plant.check_divergence(self.r.limits)  # its kernel, for the final check
         if first:
-            marker.touch()
+            for marker in markers:
+                marker.touch()
             if progress is not None:
                 progress("compile", 1, 1)
 
-    def _compile_beside(self, sig: tuple) -> None:
-        """A first compile on two cores: the nominal model's kernel in a child process.
+    def _compile(self, first: bool) -> None:
+        import numba
 
-        Meanwhile this process compiles every other kernel of the block, by compiling the same
-        block over `compiled_loop.zero_terms` (the same arguments, so the same signatures);
-        the block itself then loads the model's kernel from the disk cache. Nothing happens
-        where `delta_arc._jit.compile_elsewhere` declines (see there).
-        """
         from delta_arc._jit import compile_elsewhere, wait_elsewhere
+        from delta_arc._native import NativeKernel, NativeKernelType
 
         terms = self.model_form.terms
-        if terms is cl.zero_terms:
-            return
+        terms_types = cl.terms_types(self.model_form.fparams, self.model_form.iparams)
         child, self.r.beside = self.r.beside, None  # started with the run, or now
-        if child is None:
-            child = compile_elsewhere(terms, model_signature(self.model_form, self.r.n))
-        if child is None:
-            return
+        if child is None and first and terms is not cl.zero_terms:
+            child = compile_elsewhere(terms, terms_types)
         try:
-            plant = self.r.plant.compiled()
-            assert plant is not None  # checked in __init__
-            cl.block_runner(self.form.step, cl.zero_terms, plant.kernels).compile(sig)
+            self.step = NativeKernel(
+                self.form.step, cl.step_types(self.form.params, self.state, self.signals)
+            )
+            if child is None:
+                self.terms = NativeKernel(terms, terms_types)
+                terms_type = self.terms.numba_type
+            else:  # meanwhile in the child: what a model's terms return, its status
+                terms_type = NativeKernelType(numba.types.int64, terms_types)
+            self.fn.compile(self._signature(terms_type))
         except BaseException:
             wait_elsewhere(child, stop=True)  # the block does not compile: say so at once
             raise
-        wait_elsewhere(child)
+        if child is not None:
+            wait_elsewhere(child)
+            self.terms = NativeKernel(terms, terms_types)  # loaded from the child's cache entry
+            if self.terms.numba_type != terms_type:
+                self.fn.compile(self._signature(self.terms.numba_type))
+
+    def _signature(self, terms_type: Any) -> tuple:
+        import numba
+
+        args = list(self._args(0, 0))
+        args[7] = terms_type  # the model's kernel, perhaps still compiling elsewhere
+        return tuple(a if isinstance(a, numba.types.Type) else numba.typeof(a) for a in args)
 
     def block(
         self, k0: int, ref: JointReference, sense_noise: np.ndarray, torque_noise: np.ndarray
