@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_arc._jit import kernel
+from delta_arc._jit import compose, kernel
 from delta_arc.control import CompiledController, Controller, KernelController, Observation
 from delta_arc.errors import ConfigError
 
@@ -30,16 +30,19 @@ def held_torque_step(obs, mass, cor, grav, params, state, dt, tau, signals):  # 
 
 @functools.cache
 def residual_step(base_step: Any) -> Any:
-    """A step that runs ``base_step`` on ``state[n:]`` and adds the held action ``state[:n]``."""
+    """A step that runs ``base_step`` on ``state[n:]`` and adds the held action ``state[:n]``.
 
-    @kernel
+    Composed (`delta_arc._jit.compose`): a closure over a kernel would miss numba's disk cache
+    in every process, and add an entry to it each time.
+    """
+
     def step(obs, mass, cor, grav, params, state, dt, tau, signals):  # pragma: no cover
         n = tau.shape[0]
         base_step(obs, mass, cor, grav, params, state[n:], dt, tau, signals)
         for j in range(n):
             tau[j] += state[j]
 
-    return step
+    return compose(step)
 
 
 class HeldAction(KernelController):
