@@ -27,7 +27,7 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.core.errors import TypingError
-from numba.extending import NativeValue, intrinsic, models, register_model, typeof_impl, unbox
+from numba.extending import NativeValue, intrinsic, models, register_model, unbox
 
 __all__ = ["NativeKernel", "NativeKernelType", "call"]
 
@@ -60,7 +60,7 @@ class NativeKernel:
             ``TypingError`` for a kernel that takes another number of arguments).
     """
 
-    __slots__ = ("address", "args", "return_type", "_compiled")
+    __slots__ = ("address", "args", "numba_type", "return_type", "_compiled", "_numba_type_")
 
     def __init__(self, dispatcher: Any, args: tuple[types.Type, ...]) -> None:
         args = tuple(args)
@@ -71,20 +71,11 @@ class NativeKernel:
             raise TypingError(f"{dispatcher.py_func.__name__}{parameters}: {exc}") from None
         dispatcher.compile(args)
         compiled = dispatcher.overloads[args]
-        self.address: int = compiled.library.get_pointer_to_function(
-            compiled.fndesc.llvm_func_name
-        )
+        self.address: int = compiled.library.get_pointer_to_function(compiled.fndesc.llvm_func_name)
         self.args, self.return_type = args, compiled.signature.return_type
+        self.numba_type = NativeKernelType(self.return_type, self.args)
+        self._numba_type_ = self.numba_type  # numba's typeof reads it: the quickest dispatch
         self._compiled = (dispatcher, compiled)
-
-    @property
-    def numba_type(self) -> NativeKernelType:
-        return NativeKernelType(self.return_type, self.args)
-
-
-@typeof_impl.register(NativeKernel)
-def _typeof_native(value: NativeKernel, context: Any) -> NativeKernelType:
-    return value.numba_type
 
 
 @register_model(NativeKernelType)

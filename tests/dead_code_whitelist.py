@@ -20,9 +20,9 @@ _ = (
     _._py_file,  # numba's UserProvidedCacheLocator reads these attributes
     _._lineno,
     _._cache_path,
-    _._typeof_native,  # _native: registered with numba by their decorators (typeof, model,
-    _._NativeKernelModel,  # unbox of a NativeKernel argument)
-    _._unbox_native,
+    _._numba_type_,  # numba's typeof reads it (delta_arc._native.NativeKernel)
+    _._NativeKernelModel,  # _native: registered with numba by their decorators (the data
+    _._unbox_native,  # model and the unboxing of a NativeKernel argument)
     _.typingctx,  # numba @intrinsic: (typingctx, *args) and codegen(context, builder, sig, args)
     _.signature,
     _.model_address,  # the intrinsic's arguments: typed by the signature, not read in Python
