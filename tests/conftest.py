@@ -69,19 +69,20 @@ def pytest_configure(config: pytest.Config) -> None:
 #: first. Each worker runs whole files (``--dist loadfile``) in the order collected, so these go
 #: first and the two workers end together, instead of one running a long file alone at the end.
 _LONGEST_FIRST = (
-    "tests/cli/test_cli_faults.py",  # 55
-    "tests/test_jit.py",  # 30: compiles in fresh processes
-    "tests/sim/test_runner.py",  # 29
-    "tests/studies/test_sweep.py",  # 24
-    "tests/studies/test_robustness.py",  # 23
-    "tests/studies/test_reproduce.py",  # 21
-    "tests/dynamics/test_fidelity.py",  # 16
+    "tests/cli/test_cli_faults.py",  # 42
+    "tests/test_jit.py",  # 28: compiles in fresh processes
+    "tests/studies/test_robustness.py",  # 27
+    "tests/studies/test_sweep.py",  # 20
+    "tests/studies/test_reproduce.py",  # 17
+    "tests/dynamics/test_fidelity.py",  # 15
     "tests/outputs/test_render.py",  # 14
     "tests/outputs/test_recording.py",  # 14
-    "tests/sim/test_robots.py",  # 14
-    "tests/outputs/test_viewer.py",  # 13
-    "tests/sim/test_callback.py",  # 12
-    "tests/test_readme.py",  # 10
+    "tests/outputs/test_viewer.py",  # 14
+    "tests/sim/test_runner.py",  # 12
+    "tests/sim/test_callback.py",  # 10
+    "tests/outputs/test_interact.py",  # 9
+    "tests/cli/test_cli_bad_inputs.py",  # 7
+    "tests/test_readme.py",  # 7
 )
 
 
