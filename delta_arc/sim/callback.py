@@ -15,8 +15,12 @@ MuJoCo also calls the callback from every ``mj_forward``; the tick counts physic
 going backwards (a reset, the viewer's reset button) restarts the controller and the stages.
 
 A controller with a compiled form (a `KernelController` and a compiled nominal model) goes in
-as a numba ``cfunc``: no Python runs inside ``mj_step``. Any other controller runs through a
-Python callback. MuJoCo's callback is one per process: installing a second one is refused.
+as a numba ``cfunc``: no Python runs inside ``mj_step``. The ``cfunc`` calls the controller's
+``step`` and the model's ``terms`` through their addresses (`delta_arc._native`), read from the
+slot with the arrays, so one compiled callback serves every controller and model. Any other
+controller (or a compiled one whose kernels return other types than the callback's) runs
+through a Python callback. MuJoCo's callback is one per process: installing a second one is
+refused.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import delta_arc.dynamics.plants.mujoco_c  # noqa: F401  (loads MuJoCo's library
 from delta_arc import _validate as v
 from delta_arc import status
 from delta_arc._jit import compose, kernel
+from delta_arc._native import NativeKernel, NativeKernelType, call
 from delta_arc.control import Controller, Observation
 from delta_arc.dynamics.plants import base as plants
 from delta_arc.dynamics.plants import mujoco as mp
@@ -72,20 +77,36 @@ def first_status(st, status, t, value):  # pragma: no cover - compiled
         st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = float(status), t, value
 
 
+_VEC, _MAT = types.float64[::1], types.float64[:, ::1]  # as np.empty and carray make them
+#: The types the tick calls a controller's ``step`` and a model's ``terms`` with (`read_only`:
+#: the settings, as the compiled block passes them), and what each returns.
+STEP_TYPE = NativeKernelType(
+    types.none,
+    (_VEC, _MAT, _MAT, _VEC, _VEC.copy(readonly=True), _VEC, types.float64, _VEC, _VEC),
+)
+TERMS_TYPE = NativeKernelType(
+    types.int64,
+    (_VEC, _VEC, _VEC.copy(readonly=True), types.int64[::1].copy(readonly=True), _MAT, _MAT,
+     _VEC),
+)  # fmt: skip
+
+
 @functools.cache
-def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
-    """The compiled callback body for a controller step and a nominal model (memoised).
+def tick_kernel() -> Any:
+    """The compiled callback body (memoised): one for every controller and model.
 
     Returns:
         ``on_step(time, qpos, qvel, ctrl, qfrc_applied, body_mass, body_inertia, site_xpos,
         ci, cf, u_plant, ref, nom_f, nom_i, c_params, c_state, c_state0, s_params, s_state,
-        s_noise, a_params, a_state, a_noise, st, scratch)``: one call of MuJoCo's callback.
+        s_noise, a_params, a_state, a_noise, st, scratch, controller_step, nominal_terms)``: one
+        call of MuJoCo's callback; the last two are the controller's and the model's kernels
+        (`STEP_TYPE`, `TERMS_TYPE`).
     """
 
     def on_step(
         time, qpos, qvel, ctrl, qfrc_applied, body_mass, body_inertia, site_xpos, ci, cf,
         u_plant, ref, nom_f, nom_i, c_params, c_state, c_state0, s_params, s_state, s_noise,
-        a_params, a_state, a_noise, st, scratch,
+        a_params, a_state, a_noise, st, scratch, controller_step, nominal_terms,
     ):  # fmt: skip  # pragma: no cover - compiled
         n, platform, loops = ci[0], ci[1], ci[2]
         qadr, dadr, act = (
@@ -146,7 +167,7 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
                 obs[1 + 4 * n + j] = 0.0 if past else ref[i, 1 + 2 * n + j]
             mass, cor, grav = np.empty((n, n)), np.empty((n, n)), np.empty(n)
             tau, signals = np.empty(n), st[HELD + n :]
-            status = nominal_terms(delta_m, rate_m, nom_f, nom_i, mass, cor, grav)
+            status = call(nominal_terms, delta_m, rate_m, nom_f, nom_i, mass, cor, grav)
             st[LAST_STEP] = step
             st[T_CONTROL] = obs[0]
             if status != 0:
@@ -154,7 +175,7 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
             else:
                 for j in range(signals.shape[0]):
                     signals[j] = math.nan
-                controller_step(obs, mass, cor, grav, c_params, c_state, dt, tau, signals)
+                call(controller_step, obs, mass, cor, grav, c_params, c_state, dt, tau, signals)
                 peak, err = 0.0, 0.0
                 for j in range(n):
                     if tau[j] > cf[3]:
@@ -186,14 +207,16 @@ def tick_kernel(controller_step: Any, nominal_terms: Any) -> Any:
 
 # --- the compiled callback: a numba cfunc reading its arrays from one slot ---------------------
 
-#: The installed callback's arrays: [installed, model address, data address], then address,
-#: dim0, dim1 per array of `_ARRAYS`. One per process, as MuJoCo's callback is.
+#: The installed callback's arrays: [installed, model address, data address, the controller's
+#: step's and the model's terms' machine code addresses], then address, dim0, dim1 per array of
+#: `_ARRAYS`. One per process, as MuJoCo's callback is.
 _ARRAYS = (
     "qpos", "qvel", "ctrl", "qfrc_applied", "body_mass", "body_inertia", "site_xpos", "ci", "cf",
     "u_plant", "ref", "nom_f", "nom_i", "c_params", "c_state", "c_state0", "s_params", "s_state",
     "s_noise", "a_params", "a_state", "a_noise", "st", "scratch", "time",
 )  # fmt: skip
-_SLOT = np.zeros(3 + 3 * len(_ARRAYS), dtype=np.int64)
+_HEAD = 5
+_SLOT = np.zeros(_HEAD + 3 * len(_ARRAYS), dtype=np.int64)
 #: The slot reaches the machine code as a symbol the JIT linker resolves in each process (not as
 #: a constant address), so the compiled callback is cached on disk like the compiled loop.
 _SLOT_SYMBOL = "delta_arc_control_callback_slot"
@@ -255,6 +278,22 @@ def get_time(typingctx, model, data, out):  # pragma: no cover - compiled
     return types.void(types.voidptr, types.voidptr, types.CPointer(types.float64)), codegen
 
 
+def _kernel_at(kernel_type: NativeKernelType) -> Any:
+    @intrinsic
+    def kernel_at(typingctx, address):  # pragma: no cover - compiled
+        """A `NativeKernel` of ``kernel_type`` from its address (the slot holds it)."""
+
+        def codegen(context, builder, signature, args):
+            return args[0]  # a NativeKernel is its address
+
+        return kernel_type(types.int64), codegen
+
+    return kernel_at
+
+
+step_at, terms_at = _kernel_at(STEP_TYPE), _kernel_at(TERMS_TYPE)
+
+
 @kernel(inline="always")
 def vec(slot, j):  # pragma: no cover - compiled
     return carray(f64_ptr(slot[j]), (slot[j + 1],))
@@ -293,11 +332,11 @@ def read_only(typingctx, array):  # pragma: no cover - compiled
 def _cfunc(on_step: Any) -> tuple[Any, Any]:
     """The ``cfunc`` for a tick kernel and its ctypes pointer for ``set_mjcb_control``.
 
-    Composed like the compiled loop (`delta_arc._jit.compose`): compiled once per tick kernel,
-    then loaded from the disk cache in every later process.
+    Composed like the compiled loop (`delta_arc._jit.compose`): compiled once, then loaded from
+    the disk cache in every later process.
     """
     size = _SLOT.size
-    idx = [3 + 3 * i for i in range(len(_ARRAYS))]
+    idx = [_HEAD + 3 * i for i in range(len(_ARRAYS))]
     (qpos, qvel, ctrl, qfrc, bmass, binertia, sxpos, ci, cf, u, ref, nomf, nomi, cp, cs, cs0,
      sp, ss, sn, ap, ast, an, st, scratch, tbuf) = idx  # fmt: skip
 
@@ -314,7 +353,7 @@ def _cfunc(on_step: Any) -> tuple[Any, Any]:
             read_only(ivec(slot, nomi)), read_only(vec(slot, cp)), vec(slot, cs), vec(slot, cs0),
             read_only(vec(slot, sp)), vec(slot, ss), mat(slot, sn), read_only(vec(slot, ap)),
             vec(slot, ast), mat(slot, an), vec(slot, st),
-            vec(slot, scratch),
+            vec(slot, scratch), step_at(slot[3]), terms_at(slot[4]),
         )  # fmt: skip
 
     compiled = compose(callback, cfunc="void(voidptr, voidptr)")
@@ -648,11 +687,15 @@ class ControlCallback:
         model_form = model.compiled() if model is not None else None
         if model_form is None:
             model_form = CompiledNominal(cl.zero_terms, np.zeros(1), np.zeros(1, np.int64))
-        self._form = form
+        step = NativeKernel(form.step, STEP_TYPE.args)
+        terms = NativeKernel(model_form.terms, TERMS_TYPE.args)
+        if (step.numba_type, terms.numba_type) != (STEP_TYPE, TERMS_TYPE):
+            return None  # returns another type than the callback's: the Python callback
+        self._form, self._kernels = form, (step, terms)  # kept alive while the slot has them
         self._c_params = np.array(form.params, dtype=np.float64)
         self._nom_f = np.array(model_form.fparams, dtype=np.float64)
         self._nom_i = np.array(model_form.iparams, dtype=np.int64)
-        return _cfunc(tick_kernel(form.step, model_form.terms))
+        return _cfunc(tick_kernel())
 
     def _bind(self) -> None:
         """Writes this callback's arrays into the slot the cfunc reads."""
@@ -675,11 +718,12 @@ class ControlCallback:
             a = arrays[name]
             if not a.flags.c_contiguous:
                 raise ConfigError(f"callback array {name}", "not contiguous", "C-contiguous")
-            j = 3 + 3 * i
+            j = _HEAD + 3 * i
             _SLOT[j] = a.ctypes.data
             _SLOT[j + 1] = a.shape[0]
             _SLOT[j + 2] = a.shape[1] if a.ndim > 1 else 1
         _SLOT[1], _SLOT[2] = m._address, d._address
+        _SLOT[3], _SLOT[4] = self._kernels[0].address, self._kernels[1].address
         _SLOT[0] = 1
 
     def _python_step(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import mujoco
+import numba
 import numpy as np
 import pytest
 
@@ -111,6 +112,32 @@ def test_a_python_controller_runs_through_a_python_callback_like_the_python_loop
     cb = da.ControlCallback.from_scenario(scenario, controller=PythonPD())
     assert not cb.compiled
     np.testing.assert_array_equal(user_loop(cb, len(ref)), ref["delta"])
+
+
+@numba.njit
+def pd_that_returns(obs, mass, cor, grav, params, state, dt, tau, signals):
+    n = tau.shape[0]
+    t, q, q_dot, q_d, q_d_dot, q_d_ddot = da.observation(obs, n)
+    for i in range(n):
+        tau[i] = grav[i] - 40.0 * (q[i] - q_d[i]) - 2.0 * (q_dot[i] - q_d_dot[i])
+    return tau[0]  # nothing reads it
+
+
+class ReturningPD(da.KernelController):
+    name = "returning_pd"
+    kernel = pd_that_returns
+
+
+def test_a_compiled_step_that_returns_a_value_runs_through_the_python_callback():
+    # The compiled callback calls a step that returns nothing; the compiled loop any step.
+    scenario = paper(**{"run.duration": 0.05, "controller.nominal_model": "lumped"})
+    ref = da.run(scenario, controller=ReturningPD(da.build_nominal(scenario)))
+    assert ref.summary["loop"] == "compiled"
+    cb = da.ControlCallback.from_scenario(
+        scenario, controller=ReturningPD(da.build_nominal(scenario))
+    )
+    assert not cb.compiled
+    np.testing.assert_array_equal(user_loop(cb, len(ref.log)), ref.log["delta"])
 
 
 def test_repeated_mj_forward_calls_do_not_tick_and_time_runs_by_d_time():
