@@ -3,9 +3,9 @@
 numba compiles a call from one kernel to another by linking the callee's code into the caller's
 module and generating machine code for all of it again. The compiled loop calls a controller's
 ``step`` and a nominal model's ``terms``: linked in, every pairing of controller and model was a
-composition of its own, compiled on its first use (2-3 s each, a third of it the callees' code
-generated again, the Delta's Pinocchio twin the largest), and a user's controller recompiled the
-whole loop at each edit.
+composition of its own, compiled on its first use (2-3 s each, a third of it the callees'
+machine code generated again, the Delta's Pinocchio twin the largest), and a user's controller
+recompiled the whole loop at each edit.
 
 Here a kernel compiled for one signature is a value instead, a `NativeKernel`: its machine
 code's address, typed by its signature (`NativeKernelType`). The loop takes it as an argument
@@ -14,8 +14,9 @@ linked callee: the same arguments, the same return value, an exception raised in
 propagates to the caller. So one compiled loop serves every controller and model whose kernels
 take the same argument types, and the loop's machine code, cached on disk, holds no address:
 the addresses come in with the arguments of each call. A callee linked in was not inlined
-either (numba runs its inlining pass at -O0 on the final module), so the loop runs as fast
-(scripts/bench_sim.py).
+either (numba runs its inlining pass at -O0 on the final module), so the loop runs as fast: the
+same block both ways, alternating in one process, took the same time a tick to within 1 %
+(the README's speed section).
 """
 
 from __future__ import annotations
