@@ -61,7 +61,7 @@ class NativeKernel:
             ``TypingError`` for a kernel that takes another number of arguments).
     """
 
-    __slots__ = ("address", "args", "numba_type", "return_type", "_compiled", "_numba_type_")
+    __slots__ = ("address", "args", "return_type", "_compiled", "_numba_type_")
 
     def __init__(self, dispatcher: Any, args: tuple[types.Type, ...]) -> None:
         args = tuple(args)
@@ -74,9 +74,13 @@ class NativeKernel:
         compiled = dispatcher.overloads[args]
         self.address: int = compiled.library.get_pointer_to_function(compiled.fndesc.llvm_func_name)
         self.args, self.return_type = args, compiled.signature.return_type
-        self.numba_type = NativeKernelType(self.return_type, self.args)
-        self._numba_type_ = self.numba_type  # numba's typeof reads it: the quickest dispatch
-        self._compiled = (dispatcher, compiled)
+        self._numba_type_ = NativeKernelType(self.return_type, self.args)  # numba's typeof
+        self._compiled = (dispatcher, compiled)  # reads it: the quickest dispatch
+
+    @property
+    def numba_type(self) -> NativeKernelType:
+        """Its numba type (what compiled code that takes it is compiled for)."""
+        return self._numba_type_
 
 
 @register_model(NativeKernelType)

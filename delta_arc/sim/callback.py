@@ -77,7 +77,7 @@ def first_status(st, status, t, value):  # pragma: no cover - compiled
         st[STATUS], st[STATUS_TIME], st[STATUS_VALUE] = float(status), t, value
 
 
-_VEC, _MAT = types.float64[::1], types.float64[:, ::1]  # as np.empty and carray make them
+_VEC, _MAT = cl.VECTOR, cl.MATRIX  # as np.empty and carray make them
 #: The types the tick calls a controller's ``step`` and a model's ``terms`` with (`read_only`:
 #: the settings, as the compiled block passes them), and what each returns.
 STEP_TYPE = NativeKernelType(

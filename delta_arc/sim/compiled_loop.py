@@ -37,6 +37,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from numba import typeof, types
 
 from delta_arc import status
 from delta_arc._jit import compose, kernel
@@ -100,10 +101,8 @@ LOOP_FIELDS = ("torque_limit", "max_torque")
 L_TORQUE_LIMIT, L_MAX_TORQUE = 0, 1
 
 
-def _vector_and_matrix() -> tuple:
-    import numba
-
-    return numba.types.float64[::1], numba.types.float64[:, ::1]  # as np.empty makes them
+#: The types of the arrays the block makes itself (np.empty): C-contiguous float64.
+VECTOR, MATRIX = types.float64[::1], types.float64[:, ::1]
 
 
 def step_types(params: np.ndarray, state: np.ndarray, signals: np.ndarray) -> tuple:
@@ -111,11 +110,8 @@ def step_types(params: np.ndarray, state: np.ndarray, signals: np.ndarray) -> tu
 
     ``step(obs, mass, coriolis, gravity, params, state, dt, tau, signals)``.
     """
-    import numba
-
-    vec, mat = _vector_and_matrix()
-    typeof = numba.typeof
-    return (vec, mat, mat, vec, typeof(params), typeof(state), numba.types.float64, vec,
+    vec, mat = VECTOR, MATRIX
+    return (vec, mat, mat, vec, typeof(params), typeof(state), types.float64, vec,
             typeof(signals))  # fmt: skip
 
 
@@ -124,10 +120,7 @@ def terms_types(fparams: np.ndarray, iparams: np.ndarray) -> tuple:
 
     ``terms(delta, delta_dot, fparams, iparams, mass, coriolis, gravity)``.
     """
-    import numba
-
-    vec, mat = _vector_and_matrix()
-    return (vec, vec, numba.typeof(fparams), numba.typeof(iparams), mat, mat, vec)
+    return (VECTOR, VECTOR, typeof(fparams), typeof(iparams), MATRIX, MATRIX, VECTOR)
 
 
 @kernel
