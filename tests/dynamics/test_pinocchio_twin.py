@@ -112,3 +112,45 @@ def test_the_twins_views_are_its_scratch_in_c_order_and_the_scratch_is_checked()
     np.testing.assert_array_equal(carve(7), [1.0, 0, 0, 0, 0, 0, 5.0])  # row 1, column 2
     with pytest.raises(IndexError, match="scratch"):
         carve(6)
+
+
+def _loop_block(rng, loops: int, shared: int) -> np.ndarray:
+    """A loop-closure block's pattern: each loop's 3 rows on its 2 own columns and the shared."""
+    n = 2 * loops + shared
+    a = np.zeros((3 * loops, n))
+    for loop in range(loops):
+        rows = slice(3 * loop, 3 * loop + 3)
+        a[rows, 2 * loop : 2 * loop + 2] = rng.normal(size=(3, 2))
+        a[rows, 2 * loops :] = rng.normal(size=(3, shared)) * (rng.random((3, shared)) < 0.7)
+    return a
+
+
+def test_the_masked_lu_does_the_dense_elimination_operation_for_operation():
+    """`_lu_factor` visits only entries that may be nonzero: the same LU and solutions, bit for bit.
+
+    On loop-closure patterns (the Delta's: 6 loops, 6 shared joints) and dense systems, against
+    the dense loops it replaces; a singular block is refused by both; a system larger than the
+    bit masks takes the dense loops.
+    """
+    from delta_arc.dynamics.nominal import pinocchio_twin as tw
+
+    rng = np.random.default_rng(3)
+    cases = [_loop_block(rng, 6, 6) for _ in range(20)]
+    cases += [rng.normal(size=(9, 9)) for _ in range(5)]
+    cases.append(rng.normal(size=(tw._MASK_BITS + 2, tw._MASK_BITS + 2)))
+    for a in cases:
+        n = a.shape[0]
+        b = rng.normal(size=(n, 3))
+        lu, piv, x = a.copy(), np.zeros(4 * n, np.int64), b.copy()
+        lu_d, piv_d, x_d = a.copy(), np.zeros(4 * n, np.int64), b.copy()
+        assert tw._lu_factor(lu, piv) and tw._lu_factor_dense(lu_d, piv_d)
+        tw._lu_solve(lu, piv, x)
+        tw._lu_solve_dense(lu_d, piv_d, x_d)
+        np.testing.assert_array_equal(lu, lu_d)
+        np.testing.assert_array_equal(piv[:n], piv_d[:n])
+        np.testing.assert_array_equal(x, x_d)
+        np.testing.assert_allclose(a @ x, b, atol=1e-9)  # and it solves the system
+    singular = _loop_block(rng, 6, 6)
+    singular[:, 13] = 0.0  # a shared joint no loop constrains
+    assert not tw._lu_factor(singular.copy(), np.zeros(4 * 18, np.int64))
+    assert not tw._lu_factor_dense(singular.copy(), np.zeros(4 * 18, np.int64))

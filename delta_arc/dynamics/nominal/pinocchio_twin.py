@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
@@ -100,6 +101,9 @@ def _tree_arrays(model, path) -> tuple[dict, dict]:
             cols.extend(range(lo, lo + model.joints[j].nv))
             j = model.parents[j]
         supports.append(sorted(cols))
+        own = list(range(model.joints[i].idx_v, model.joints[i].idx_v + model.joints[i].nv))
+        if supports[i] != supports[model.parents[i]] + own:  # `_reduce_at` sums along the tree
+            raise ModelError(path, f"joint {model.names[i]!r} comes before one of its ancestors")
     width = max(1, max(len(c) for c in supports))
     support = np.full((nj, width), -1, np.int64)
     for i, cols in enumerate(supports):
@@ -366,9 +370,128 @@ def _quat_rotation(x, y, z, w, out):  # pragma: no cover - compiled
     out[2, 2] = 1 - 2 * (x * x + y * y)
 
 
+#: The largest system `_lu_factor` tracks with bit masks (one int64 per row and column).
+_MASK_BITS = 63
+
+
+@intrinsic
+def _lowest_bit(typingctx, x):  # pragma: no cover - compiled
+    """The index of the lowest set bit of a nonzero int64 (``cttz``)."""
+    if not isinstance(x, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        value = context.cast(builder, args[0], signature.args[0], types.int64)
+        return builder.cttz(value, ir.Constant(ir.IntType(1), 1))
+
+    return types.int64(x), codegen
+
+
 @kernel
 def _lu_factor(a, piv):  # pragma: no cover - compiled
-    """In-place LU with partial pivoting of a square a (row swaps in piv); False if singular."""
+    """In-place LU with partial pivoting of a square a (n, n); False if singular.
+
+    ``piv`` (4 n int64) gets the row swaps, then the patterns `_lu_solve` reads: each row's
+    possibly nonzero columns, then each column's rows of L below and of U above the diagonal.
+    The loop-closure blocks are sparse (each loop's rows touch its own rods and the shared
+    joints only), and testing each entry for zero mispredicted branches for most of the time
+    the solves took: the masks visit only entries that may be nonzero. The elimination is the
+    dense one, operation for operation; what it skips are updates by an exact zero, which leave
+    every value as it was (but for the sign of a zero). Systems larger than `_MASK_BITS` take
+    the dense loops.
+    """
+    n = a.shape[0]
+    if n > _MASK_BITS:
+        return _lu_factor_dense(a, piv)
+    for r in range(n):
+        m = 0
+        for c in range(n):
+            if a[r, c] != 0.0:
+                m |= 1 << c
+        piv[n + r] = m
+    for k in range(n):
+        bit = 1 << k
+        best, row = abs(a[k, k]), k
+        for r in range(k + 1, n):
+            if piv[n + r] & bit:
+                value = abs(a[r, k])
+                if value > best:
+                    best, row = value, r
+        if best == 0.0:
+            return False
+        piv[k] = row
+        if row != k:
+            both = piv[n + k] | piv[n + row]
+            while both:
+                c = _lowest_bit(both)
+                both &= both - 1
+                a[k, c], a[row, c] = a[row, c], a[k, c]
+            piv[n + k], piv[n + row] = piv[n + row], piv[n + k]
+        inv = 1.0 / a[k, k]
+        upper = piv[n + k] & ~((bit << 1) - 1)  # the pivot row's columns right of k
+        for r in range(k + 1, n):
+            if piv[n + r] & bit:
+                f = a[r, k] * inv
+                a[r, k] = f
+                if f != 0.0:
+                    cols = upper
+                    while cols:
+                        c = _lowest_bit(cols)
+                        cols &= cols - 1
+                        a[r, c] -= f * a[k, c]
+                    piv[n + r] |= upper
+    for k in range(n):
+        piv[2 * n + k] = 0
+        piv[3 * n + k] = 0
+    for r in range(n):
+        m = piv[n + r]
+        while m:
+            c = _lowest_bit(m)
+            m &= m - 1
+            if c < r:
+                piv[2 * n + c] |= 1 << r
+            elif c > r:
+                piv[3 * n + c] |= 1 << r
+    return True
+
+
+@kernel
+def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
+    """Solves lu x = b in place for every column of b (n, m), on `_lu_factor`'s ``piv``."""
+    n, m = b.shape
+    if n > _MASK_BITS:
+        _lu_solve_dense(lu, piv, b)
+        return
+    for k in range(n):
+        if piv[k] != k:
+            for c in range(m):
+                b[k, c], b[piv[k], c] = b[piv[k], c], b[k, c]
+    for k in range(n):
+        rows = piv[2 * n + k]
+        while rows:
+            r = _lowest_bit(rows)
+            rows &= rows - 1
+            f = lu[r, k]
+            if f != 0.0:
+                for c in range(m):
+                    b[r, c] -= f * b[k, c]
+    for k in range(n - 1, -1, -1):
+        inv = 1.0 / lu[k, k]
+        for c in range(m):
+            b[k, c] *= inv
+        rows = piv[3 * n + k]
+        while rows:
+            r = _lowest_bit(rows)
+            rows &= rows - 1
+            f = lu[r, k]
+            if f != 0.0:
+                for c in range(m):
+                    b[r, c] -= f * b[k, c]
+
+
+@kernel
+def _lu_factor_dense(a, piv):  # pragma: no cover - compiled
+    """`_lu_factor` on every entry (the row swaps in piv); False if singular."""
     n = a.shape[0]
     for k in range(n):
         best, row = abs(a[k, k]), k
@@ -392,8 +515,8 @@ def _lu_factor(a, piv):  # pragma: no cover - compiled
 
 
 @kernel
-def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
-    """Solves lu x = b in place for every column of b (n, m)."""
+def _lu_solve_dense(lu, piv, b):  # pragma: no cover - compiled
+    """`_lu_solve` on every entry."""
     n, m = b.shape
     for k in range(n):
         if piv[k] != k:
@@ -571,8 +694,8 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     rows = _ints(pi, _ROWS, npas)
     nrows = 3 * (nf // 2)
     work = np.empty(
-        npas * npas + 2 * npas * na + 2 * nv * na + nv + 6 * nj + 6 * nv + nrows * na + 30 * na
-        + 30
+        npas * npas + 2 * npas * na + 2 * nv * na + nv + 6 * nj + 6 * nv + nrows * na
+        + 12 * nj * na + 18 * na + 30
     )  # fmt: skip
     kp, at = _take(work, 0, (npas, npas))
     two, at = _take(work, at, (2, npas, na))
@@ -582,7 +705,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
             kp[r, c] = kmat[rows[r], passive[c]]
         for c in range(na):
             sp[r, c] = -kmat[rows[r], active[c]]
-    piv = np.empty(npas, np.int64)
+    piv = np.empty(4 * npas, np.int64)  # the swaps and patterns (`_lu_factor`)
     if not _lu_factor(kp, piv):
         return STATUS_SINGULAR
     _lu_solve(kp, piv, sp)
@@ -676,29 +799,36 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     mass[:, :] = 0.0
     cor[:, :] = 0.0
     grav[:] = 0.0
-    # Per body: the rows of A, A_dot, Y A, x, terms; v / 2 and h / 2; R I R^T and I_c.
-    per_body, at = _take(work, at, (5, na, 6))
-    big_a, big_adot = per_body[0], per_body[1]  # row k: column k of A, A_dot
-    ya, xs, terms = per_body[2], per_body[3], per_body[4]
+    # Per joint i: rows 2 na i + k and (2 i + 1) na + k of ``chain`` are column k of its A and
+    # A_dot. A joint's support is its parent's followed by its own columns (`_tree_arrays`):
+    # its sums continue its parent's, the same additions in the same order.
+    chain, at = _take(work, at, (2 * nj * na, 6))
+    # Per body: the rows of Y A, x, terms; v / 2 and h / 2; R I R^T and I_c.
+    per_body, at = _take(work, at, (3, na, 6))
+    ya, xs, terms = per_body[0], per_body[1], per_body[2]
     hh, at = _take(work, at, (2, 6))  # row 0: v / 2, row 1: h / 2 = Y v / 2
     t33, at = _take(work, at, (2, 3, 3))
     _carved(work, at)
     tmp, ic = t33[0], t33[1]
+    parent = _ints(pi, _PARENT, nj)
+    for k in range(2 * na):
+        for r in range(6):
+            chain[k, r] = 0.0
     for i in range(1, nj):
-        m = body_mass[i]
-        if m == 0.0 and not np.any(inertia[i]):
-            continue  # no inertia at all (the carriages, massless joint frames): nothing to add
-        big_a[:, :] = 0.0
-        big_adot[:, :] = 0.0
-        for n in range(width):
-            c = support[i, n]
-            if c < 0:
-                break
+        ia, iad = 2 * na * i, (2 * i + 1) * na  # this joint's rows of A and A_dot
+        pa = 2 * na * parent[i]
+        for k in range(2 * na):
+            for r in range(6):
+                chain[ia + k, r] = chain[pa + k, r]
+        for c in range(idx_v[i], idx_v[i] + nvj[i]):
             for k in range(na):
                 s_ck, sd_ck = smat[c, k], sdot[c, k]
                 for r in range(6):
-                    big_a[k, r] += jac[r, c] * s_ck
-                    big_adot[k, r] += djac[r, c] * s_ck + jac[r, c] * sd_ck
+                    chain[ia + k, r] += jac[r, c] * s_ck
+                    chain[iad + k, r] += djac[r, c] * s_ck + jac[r, c] * sd_ck
+        m = body_mass[i]
+        if m == 0.0 and not np.any(inertia[i]):
+            continue  # no inertia at all (the carriages, massless joint frames): nothing to add
         cx, cy, cz = (
             (
                 orot[i, 0, 0] * lever[i, 0]
@@ -736,22 +866,22 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
         for r in range(6):
             acc = 0.0
             for k in range(na):
-                acc += big_a[k, r] * rate[k]
+                acc += chain[ia + k, r] * rate[k]
             hh[0, r] = 0.5 * acc
         _inertia_row(m, cx, cy, cz, ic, hh, 0, hh, 1)  # h / 2 = Y v / 2
         vx, vy, vz, wx, wy, wz = hh[0, 0], hh[0, 1], hh[0, 2], hh[0, 3], hh[0, 4], hh[0, 5]
         hx, hy, hz, gx, gy, gz = hh[1, 0], hh[1, 1], hh[1, 2], hh[1, 3], hh[1, 4], hh[1, 5]
         for k in range(na):
-            _inertia_row(m, cx, cy, cz, ic, big_a, k, ya, k)
-            lx, ly, lz = big_a[k, 0], big_a[k, 1], big_a[k, 2]
-            ax, ay, az = big_a[k, 3], big_a[k, 4], big_a[k, 5]
+            _inertia_row(m, cx, cy, cz, ic, chain, ia + k, ya, k)
+            lx, ly, lz = chain[ia + k, 0], chain[ia + k, 1], chain[ia + k, 2]
+            ax, ay, az = chain[ia + k, 3], chain[ia + k, 4], chain[ia + k, 5]
             # x = a_dot - (v/2) x a (motion cross), then Y x.
-            xs[k, 0] = big_adot[k, 0] - (wy * lz - wz * ly + vy * az - vz * ay)
-            xs[k, 1] = big_adot[k, 1] - (wz * lx - wx * lz + vz * ax - vx * az)
-            xs[k, 2] = big_adot[k, 2] - (wx * ly - wy * lx + vx * ay - vy * ax)
-            xs[k, 3] = big_adot[k, 3] - (wy * az - wz * ay)
-            xs[k, 4] = big_adot[k, 4] - (wz * ax - wx * az)
-            xs[k, 5] = big_adot[k, 5] - (wx * ay - wy * ax)
+            xs[k, 0] = chain[iad + k, 0] - (wy * lz - wz * ly + vy * az - vz * ay)
+            xs[k, 1] = chain[iad + k, 1] - (wz * lx - wx * lz + vz * ax - vx * az)
+            xs[k, 2] = chain[iad + k, 2] - (wx * ly - wy * lx + vx * ay - vy * ax)
+            xs[k, 3] = chain[iad + k, 3] - (wy * az - wz * ay)
+            xs[k, 4] = chain[iad + k, 4] - (wz * ax - wx * az)
+            xs[k, 5] = chain[iad + k, 5] - (wx * ay - wy * ax)
             _inertia_row(m, cx, cy, cz, ic, xs, k, terms, k)
             # + (v/2) x* (Y a) (force cross: (w x f_l, v x f_l + w x f_a)) + X(h/2) a with
             # X(f) a = (-f_l x a_a, -f_l x a_l - f_a x a_a) (Pinocchio's forceCross).
@@ -774,8 +904,8 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
                 mj = 0.0
                 cj = 0.0
                 for r in range(6):
-                    mj += big_a[j, r] * ya[k, r]
-                    cj += big_a[j, r] * terms[k, r]
+                    mj += chain[ia + j, r] * ya[k, r]
+                    cj += chain[ia + j, r] * terms[k, r]
                 mass[j, k] += mj
                 cor[j, k] += cj
             # a_g = -gravity (linear): the generalized force that holds the body up.
@@ -897,7 +1027,7 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     _integrate(q, dv, jtype, idx_q, idx_v)
     for k in range(na):
         q[iq_active[k]] = delta[k] - qa_offset[k]
-    piv = np.empty(npas, np.int64)
+    piv = np.empty(4 * npas, np.int64)  # the swaps and patterns (`_lu_factor`)
     gap = math.inf
     for _ in range(NEWTON_ITERATIONS):
         _kinematics_at(
