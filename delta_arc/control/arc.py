@@ -119,7 +119,7 @@ class ARC(KernelController):
         prm = v.read_only(self.kernel_params())  # the types arc_step passes, so no compile
         load = np.empty(n)
         joint_load(0.0, v.writable(np.asarray(o.delta_dot, dtype=float)), prm[_NARC:], load)
-        g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
+        g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s, np.empty(4 * n))
         return c1.tolist(), c2.tolist(), s.tolist(), float(g)
 
 
@@ -127,13 +127,16 @@ class ARC(KernelController):
 
 
 @kernel
-def arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s):  # pragma: no cover - compiled
-    """C1, C2 and s into the given arrays; returns the bound factor g (`ARC.parts`)."""
+def arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s, work):  # pragma: no cover - compiled
+    """C1, C2 and s into the given arrays; returns the bound factor g (`ARC.parts`).
+
+    ``work``: 4 n floats of scratch (the step allocates once a tick, not once an array).
+    """
     a = prm[0]
     n = c1.shape[0]
     _, q, q_dot, q_d, q_d_dot, q_d_ddot = observation(obs, n)
-    r, r_dot = np.empty(n), np.empty(n)
-    acc_ref, vel_ref = np.empty(n), np.empty(n)
+    r, r_dot = work[:n], work[n : 2 * n]
+    acc_ref, vel_ref = work[2 * n : 3 * n], work[3 * n : 4 * n]
     for k in range(n):
         r[k] = q[k] - q_d[k]
         r_dot[k] = q_dot[k] - q_d_dot[k]
@@ -181,10 +184,10 @@ def arc_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma: no 
     """C1 + C2 + C3, then rho_hat (``state[0]``) advanced over ``dt``; signals = (rho, Gamma)."""
     n = tau.shape[0]
     _, _, q_dot, _, _, _ = observation(obs, n)
-    load = np.empty(n)
+    work = np.empty(8 * n)  # load, C1, C2, s, then arc_parts' scratch
+    load, c1, c2, s = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n : 4 * n]
     joint_load(0.0, q_dot, prm[_NARC:], load)  # the nominal friction and disturbance
-    c1, c2, s = np.empty(n), np.empty(n), np.empty(n)
-    g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
+    g = arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s, work[4 * n :])
     rho = state[0]
     gamma_bound = rho * g
     signals[0], signals[1] = rho, gamma_bound
@@ -203,10 +206,10 @@ def nominal_step(obs, mass, cor, grav, prm, state, dt, tau, signals):  # pragma:
     """C1 + C2 only (`NominalControl`); same parameter array as `arc_step`."""
     n = tau.shape[0]
     _, _, q_dot, _, _, _ = observation(obs, n)
-    load = np.empty(n)
+    work = np.empty(8 * n)  # as in arc_step
+    load, c1, c2, s = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n : 4 * n]
     joint_load(0.0, q_dot, prm[_NARC:], load)
-    c1, c2, s = np.empty(n), np.empty(n), np.empty(n)
-    arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s)
+    arc_parts(mass, cor, grav, load, obs, prm, c1, c2, s, work[4 * n :])
     for k in range(n):
         tau[k] = c1[k] + c2[k]
 
