@@ -21,7 +21,7 @@ call runs up to a block of ticks, each:
    the applied torque to the plant and steps it ``n_substeps`` physics steps.
 
 Everything is sized by n, the number of actuated joints, and addressed through the named
-offsets below (`row_layout`, `row_views`, `ref_width`). The stages' noise is drawn by the runner
+offsets below (`row_layout`, `row_offsets`, `ref_width`). The stages' noise is drawn by the runner
 for the block and handed in as arrays, so the Python loop, calling the same kernels, gives the
 same log bit for bit.
 
@@ -78,17 +78,15 @@ def row_width(n: int, n_signals: int, nq: int) -> int:
 
 
 @kernel
-def row_views(row, n, n_signals):  # pragma: no cover - compiled
-    """Views of a row, in the `row_layout` order.
+def row_offsets(n, n_signals):  # pragma: no cover - compiled
+    """Where each field of a row starts, in the `row_layout` order.
 
-    ``(q, q_dot, tau, q_meas, q_dot_meas, tau_applied, signals, plant, qpos)``.
+    ``(q, q_dot, tau, q_meas, q_dot_meas, tau_applied, signals, plant, qpos)``. The block
+    writes a row element by element at these offsets: a view of the row per field costs
+    reference counting at every tick.
     """
     plant = 6 * n + n_signals
-    qpos = plant + plant_base.log_width(n)
-    return (
-        row[0:n], row[n : 2 * n], row[2 * n : 3 * n], row[3 * n : 4 * n], row[4 * n : 5 * n],
-        row[5 * n : 6 * n], row[6 * n : plant], row[plant:qpos], row[qpos:],
-    )  # fmt: skip
+    return (0, n, 2 * n, 3 * n, 4 * n, 5 * n, 6 * n, plant, plant + plant_base.log_width(n))
 
 
 def ref_width(n: int) -> int:
@@ -168,46 +166,46 @@ def block_runner(plant_kernels):
         measured, measured_rate = obs_offset(OBS_Q, n), obs_offset(OBS_Q_DOT, n)
         reference = obs_offset(OBS_Q_D, n)  # q_d, q_d_dot, q_d_ddot: the ref row after t
         limit, max_torque = lp[L_TORQUE_LIMIT], lp[L_MAX_TORQUE]
+        (at_q, at_rate, at_tau, at_qm, at_ratem, at_applied, at_signals, at_plant,
+         at_qpos) = row_offsets(n, n_signals)  # fmt: skip
         out[1] = 0.0
         for i in range(n_ticks):
             if k0 + i > 0:
                 code = check(pa, pi, pf, limits, out)
                 if code != STATUS_OK:
                     return code
-            r = ref[i]
-            obs[0] = r[0]
+            t = ref[i, 0]
+            obs[0] = t
             observe(pa, pi, pf, q, rate)
             sense(q, rate, s_noise[i], s_params, s_state, q_m, rate_m)
             for j in range(n):
                 obs[measured + j], obs[measured_rate + j] = q_m[j], rate_m[j]
             for j in range(3 * n):
-                obs[reference + j] = r[1 + j]
+                obs[reference + j] = ref[i, 1 + j]
             code = call(terms, q_m, rate_m, nom_f, nom_i, mass, cor, grav)
             if code != STATUS_OK:
                 return code
             for j in range(c_signals.shape[0]):
                 c_signals[j] = np.nan
             call(controller_step, obs, mass, cor, grav, c_params, c_state, dt, tau, c_signals)
-            (row_q, row_rate, row_tau, row_qm, row_ratem, row_applied, row_signals, row_plant,
-             row_qpos) = row_views(rows[i], n, n_signals)  # fmt: skip
             peak = 0.0
             for j in range(n):
                 if tau[j] > limit:  # comparisons keep a nan torque nan: reported below
                     tau[j] = limit
                 elif tau[j] < -limit:
                     tau[j] = -limit
-                row_q[j], row_rate[j], row_tau[j] = q[j], rate[j], tau[j]
-                row_qm[j], row_ratem[j] = q_m[j], rate_m[j]
+                rows[i, at_q + j], rows[i, at_rate + j], rows[i, at_tau + j] = q[j], rate[j], tau[j]
+                rows[i, at_qm + j], rows[i, at_ratem + j] = q_m[j], rate_m[j]
                 if abs(tau[j]) > peak or tau[j] != tau[j]:  # a nan becomes and stays the peak
                     peak = abs(tau[j])
             for j in range(n_signals):
-                row_signals[j] = c_signals[j]
-            record(pa, pi, pf, r[0], row_plant)
+                rows[i, at_signals + j] = c_signals[j]
+            record(pa, pi, pf, t, rows[i, at_plant:at_qpos])
             actuate(tau, a_noise[i], a_params, a_state, applied)
             for j in range(n):
-                row_applied[j] = applied[j]
+                rows[i, at_applied + j] = applied[j]
             if record_qpos:
-                configuration(pa, pi, pf, row_qpos)
+                configuration(pa, pi, pf, rows[i, at_qpos:])
             out[1] = i + 1.0
             if not peak <= max_torque:
                 out[0] = peak
@@ -226,7 +224,7 @@ __all__ = [
     "block_runner",
     "ref_width",
     "row_layout",
-    "row_views",
+    "row_offsets",
     "row_width",
     "zero_terms",
 ]

@@ -173,6 +173,15 @@ def test_compiled_loop_gives_the_python_loops_log_bit_for_bit(overrides):
     assert same[0::2] == same[1::2]
 
 
+@pytest.mark.parametrize(("n", "n_signals"), [(3, 2), (2, 0), (6, 1)])
+def test_the_blocks_row_offsets_are_the_row_layouts(n, n_signals):
+    from delta_arc.sim import compiled_loop as cl
+
+    layout = cl.row_layout(n, n_signals)
+    starts = [layout[name][0] for name, _ in cl.ROW_FIELDS] + [layout["qpos"][0]]
+    assert cl.row_offsets(n, n_signals) == tuple(starts)
+
+
 def test_compiled_loop_reports_a_divergence_like_the_python_loop():
     s = paper(**{"run.duration": 1.0, "run.control_rate_hz": 1000.0, **TWO_STEPS})
     compiled, python = both_loops(s)
