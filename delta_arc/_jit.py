@@ -356,7 +356,7 @@ kernel: Callable[..., Any] = functools.partial(njit, cache=True)  # typed loosel
 # type a decorated function as a dispatcher that takes no arguments
 
 
-def compose(fn: Any, cfunc: str | None = None) -> Any:
+def compose(fn: Any, cfunc: str | None = None, nogil: bool = False) -> Any:
     """Compiles a closure over kernels as one kernel, cached on disk across processes.
 
     ``fn`` is a plain (undecorated) nested function whose free variables are compiled functions
@@ -378,15 +378,17 @@ def compose(fn: Any, cfunc: str | None = None) -> Any:
         fn: The closure.
         cfunc: A C signature (``"void(voidptr, voidptr)"``): compile ``fn`` as a numba
             ``cfunc`` of it (a C callback, MuJoCo's control callback) instead of a kernel.
+        nogil: Release the GIL while the kernel runs (numba's ``nogil``), so other Python
+            threads run meanwhile (the runner samples the next block's reference so).
 
     Returns:
         The composed kernel (a numba dispatcher, or a ``cfunc`` object).
     """
     cells = [cell.cell_contents for cell in fn.__closure__ or ()]
     bound = dict(zip(fn.__code__.co_freevars, cells, strict=True))
-    digest = _composition_digest(fn, bound, cfunc)
+    digest = _composition_digest(fn, bound, cfunc, nogil)
     if digest is None:
-        return _compiled_here(fn, cfunc)
+        return _compiled_here(fn, cfunc, nogil)
     name = f"composed_{digest[:24]}"
     directory = composed_dir()
     path = directory / f"{name}.py"
@@ -395,22 +397,24 @@ def compose(fn: Any, cfunc: str | None = None) -> Any:
     try:
         directory.mkdir(parents=True, exist_ok=True)
         if not path.exists():
-            _write_atomically(path, _composed_source(fn, bound, cfunc))
+            _write_atomically(path, _composed_source(fn, bound, cfunc, nogil))
         os.utime(path)  # its last use, for pruning (numba's stamp is the content, not the time)
     except OSError:
-        return _compiled_here(fn, cfunc)
+        return _compiled_here(fn, cfunc, nogil)
     namespace = {k: v for k, v in fn.__globals__.items() if not k.startswith("__")}
     module = _load_module(name, path, {**namespace, **bound})
     _prune(directory, keep=path)
     return getattr(module, fn.__name__)
 
 
-def _compiled_here(fn: Any, cfunc: str | None) -> Any:
+def _compiled_here(fn: Any, cfunc: str | None, nogil: bool = False) -> Any:
     """``fn`` compiled in this process only (a composition that cannot be cached)."""
-    return njit(fn) if cfunc is None else numba_cfunc(cfunc)(fn)
+    return njit(nogil=nogil)(fn) if cfunc is None else numba_cfunc(cfunc)(fn)
 
 
-def _composition_digest(fn: Any, bound: dict[str, Any], cfunc: str | None = None) -> str | None:
+def _composition_digest(
+    fn: Any, bound: dict[str, Any], cfunc: str | None = None, nogil: bool = False
+) -> str | None:
     """The digest that names a composition, or None if it cannot be cached."""
     try:
         h = hashlib.sha256(textwrap.dedent(inspect.getsource(fn)).encode())
@@ -418,6 +422,8 @@ def _composition_digest(fn: Any, bound: dict[str, Any], cfunc: str | None = None
         return None
     if cfunc is not None:
         h.update(f"cfunc={cfunc};".encode())
+    if nogil:
+        h.update(b"nogil;")
     files = _kernel_files(fn)
     for key, value in sorted(bound.items()):
         if isinstance(value, CPUDispatcher):
@@ -434,7 +440,9 @@ def _composition_digest(fn: Any, bound: dict[str, Any], cfunc: str | None = None
     return h.hexdigest()
 
 
-def _composed_source(fn: Any, bound: dict[str, Any], cfunc: str | None = None) -> str:
+def _composed_source(
+    fn: Any, bound: dict[str, Any], cfunc: str | None = None, nogil: bool = False
+) -> str:
     source = textwrap.dedent(inspect.getsource(fn))
     if not source.startswith("def "):
         raise TypeError(f"compose takes an undecorated nested function, not {fn.__qualname__}")
@@ -447,7 +455,8 @@ def _composed_source(fn: Any, bound: dict[str, Any], cfunc: str | None = None) -
 
     lines = "".join(f"    {key} = {origin(value)}\n" for key, value in sorted(bound.items()))
     if cfunc is None:
-        imports, decorator = "from delta_arc._jit import kernel as _kernel", "_kernel"
+        imports = "from delta_arc._jit import kernel as _kernel"
+        decorator = "_kernel(nogil=True)" if nogil else "_kernel"
     else:
         imports, decorator = "from numba import cfunc as _cfunc", f"_cfunc({cfunc!r}, cache=True)"
     return (

@@ -214,7 +214,7 @@ def block_runner(plant_kernels):
             step(pa, pi, pf, substeps)
         return STATUS_OK
 
-    return compose(run_block)
+    return compose(run_block, nogil=True)  # the runner samples the next reference meanwhile
 
 
 __all__ = [

@@ -384,6 +384,45 @@ SUMMARY_KEYS = (
 TIMING_PARTS = ("reference_s", "stages_s", "block_s", "metrics_s", "log_s", "sinks_s")
 
 
+class _ReferenceAhead:
+    """The reference of each block, the next one sampled on a thread while this one runs.
+
+    The compiled block releases the GIL (`compiled_loop.block_runner`): on a second core the next
+    block's reference (a trajectory's `reference`, whatever Python computes it) is ready when the
+    block ends, and ``timing["reference_s"]`` is what the loop still waits for it. The samples
+    are the same either way: a trajectory is a function of the times it is given. The Python
+    loop holds the GIL, so there the reference is sampled in turn, as before.
+    """
+
+    def __init__(self, run: Any, threaded: bool) -> None:
+        self.run = run
+        self.pool = None
+        if threaded and run.ticks > BLOCK_TICKS:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self.pool = ThreadPoolExecutor(1, thread_name_prefix="delta-arc-reference")
+        self.next: tuple[int, Any] | None = None
+
+    def _sample(self, k0: int, n: int) -> JointReference:
+        run = self.run
+        return run.trajectory.reference((k0 + np.arange(n)) * run.dt, run.kinematics)
+
+    def reference(self, k0: int, n: int) -> JointReference:
+        """Block ``k0``'s reference (n ticks); starts sampling the next block's."""
+        pending, self.next = self.next, None
+        ref = pending[1].result() if pending and pending[0] == k0 else self._sample(k0, n)
+        k1 = k0 + n
+        if self.pool is not None and k1 < self.run.ticks:
+            n1 = min(BLOCK_TICKS, self.run.ticks - k1)
+            self.next = (k1, self.pool.submit(self._sample, k1, n1))
+        return ref
+
+    def close(self) -> None:
+        """Waits for a reference still being sampled (a run that stopped early drops it)."""
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
 class _Divergence(Exception):
     def __init__(self, time: float, reason: str) -> None:
         self.time, self.reason = time, reason
@@ -622,12 +661,13 @@ class _Run:
         divergence: SimulationDiverged | None = None
         interrupted = closed_pipe = False
         done = 0
+        ahead = _ReferenceAhead(self, engine.releases_gil)
         start = clock()  # the simulate phase: everything per block, the sinks included
         try:
             for k0 in range(0, self.ticks, BLOCK_TICKS):
                 n = min(BLOCK_TICKS, self.ticks - k0)
                 t0 = clock()
-                ref = self.trajectory.reference((k0 + np.arange(n)) * self.dt, self.kinematics)
+                ref = ahead.reference(k0, n)
                 t1 = clock()
                 noise = (self.sensing.draw(n), self.actuation.draw(n))
                 t2 = clock()
@@ -652,6 +692,8 @@ class _Run:
             interrupted = True
         except BrokenPipeError:  # a controller printing into a closed pipe: kept as on Ctrl-C
             interrupted = closed_pipe = True
+        finally:
+            ahead.close()
         wall = clock() - start
         engine.finish()
         final_time = done * self.dt if divergence is None else divergence.time
@@ -841,6 +883,9 @@ def compiled_unsupported(plant: Plant, controller: Controller) -> str | None:
 class _Engine(ABC):
     """Runs blocks of ticks into ``rows`` (the `compiled_loop.row_layout` of the run)."""
 
+    #: Whether `block` releases the GIL while it runs (other threads run meanwhile).
+    releases_gil = False
+
     def __init__(self, run: _Run) -> None:
         self.r = run
         width = cl.row_width(run.n, len(run.signals), run.nq)
@@ -996,6 +1041,8 @@ class _PythonEngine(_Engine):
 
 class _CompiledEngine(_Engine):
     """Blocks of ticks in one compiled call each (`compiled_loop.block_runner`)."""
+
+    releases_gil = True  # the block is composed with nogil
 
     def __init__(self, run: _Run) -> None:
         super().__init__(run)

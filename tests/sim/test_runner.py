@@ -182,6 +182,33 @@ def test_the_blocks_row_offsets_are_the_row_layouts(n, n_signals):
     assert cl.row_offsets(n, n_signals) == tuple(starts)
 
 
+def test_the_next_blocks_reference_is_sampled_ahead_on_a_thread_and_gives_the_same_log(
+    monkeypatch,
+):
+    import threading
+
+    from delta_arc.trajectory.base import Trajectory
+
+    calls = []
+    sample = Trajectory.reference
+
+    def recorded(self, t, geometry):
+        calls.append((threading.current_thread().name, round(float(t[0]) / 0.00025), len(t)))
+        return sample(self, t, geometry)
+
+    monkeypatch.setattr(Trajectory, "reference", recorded)
+    s = paper(**{"run.duration": 1.1, **TWO_STEPS, "run.loop": "compiled"})  # 4400 ticks
+    ahead = runner.run(s)
+    threaded, calls[:] = list(calls), []
+    monkeypatch.setattr(runner._CompiledEngine, "releases_gil", False)  # sampled in turn
+    in_turn = runner.run(s)
+    blocks = [(0, 4400), (0, 2000), (2000, 2000), (4000, 400)]  # the path's check, the blocks
+    assert [c[1:] for c in threaded] == [c[1:] for c in calls] == blocks
+    assert [c[0] == "MainThread" for c in threaded] == [True, True, False, False]
+    assert all(c[0] == "MainThread" for c in calls)
+    assert_same_logs(ahead.log, in_turn.log)
+
+
 def test_compiled_loop_reports_a_divergence_like_the_python_loop():
     s = paper(**{"run.duration": 1.0, "run.control_rate_hz": 1000.0, **TWO_STEPS})
     compiled, python = both_loops(s)
