@@ -40,6 +40,7 @@ import numpy as np
 from numba import typeof, types
 
 from delta_arc import status
+from delta_arc._borrow import borrowed
 from delta_arc._jit import compose, kernel
 from delta_arc._native import call
 from delta_arc.control.base import OBS_Q, OBS_Q_D, OBS_Q_DOT, obs_offset, obs_size
@@ -157,6 +158,19 @@ def block_runner(plant_kernels):
         c_state, c_signals, n_signals, s_params, s_state, s_noise, a_params, a_state, a_noise,
         dt, substeps, lp, record_qpos, rows, out,
     ):  # fmt: skip  # pragma: no cover - compiled
+        # The arguments borrowed (the caller holds them): no reference counting in the loop.
+        pa, pi, pf, limits, ref, rows, out = (
+            borrowed(pa), borrowed(pi), borrowed(pf), borrowed(limits), borrowed(ref),
+            borrowed(rows), borrowed(out),
+        )  # fmt: skip
+        nom_f, nom_i, c_params, c_state, c_signals = (
+            borrowed(nom_f), borrowed(nom_i), borrowed(c_params), borrowed(c_state),
+            borrowed(c_signals),
+        )  # fmt: skip
+        s_params, s_state, s_noise, a_params, a_state, a_noise, lp = (
+            borrowed(s_params), borrowed(s_state), borrowed(s_noise), borrowed(a_params),
+            borrowed(a_state), borrowed(a_noise), borrowed(lp),
+        )  # fmt: skip
         n = s_noise.shape[1]
         obs = np.empty(obs_size(n))
         q, rate = np.empty(n), np.empty(n)

@@ -97,6 +97,7 @@ def test_compiled_twin_counts_a_massless_body_with_rotational_inertia():
 def test_the_twins_views_are_its_scratch_in_c_order_and_the_scratch_is_checked():
     import numba
 
+    from delta_arc._borrow import keep_alive
     from delta_arc.dynamics.nominal import pinocchio_twin as tw
 
     @numba.njit
@@ -106,7 +107,7 @@ def test_the_twins_views_are_its_scratch_in_c_order_and_the_scratch_is_checked()
         block, at = tw._take(work, at, (2, 3))
         tw._carved(work, at)
         head[0], block[1, 2] = 1.0, 5.0
-        tw._keep_alive(work)
+        keep_alive(work)
         return work
 
     np.testing.assert_array_equal(carve(7), [1.0, 0, 0, 0, 0, 0, 5.0])  # row 1, column 2

@@ -30,10 +30,10 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba.core import cgutils, types
+from numba.core import types
 from numba.extending import intrinsic
-from numba.np.arrayobj import make_array, populate_array
 
+from delta_arc._borrow import borrowed_view, keep_alive
 from delta_arc._jit import kernel
 from delta_arc.errors import ModelError
 from delta_arc.robot.kinematics import (
@@ -232,72 +232,16 @@ def export_robot(nominal) -> tuple[np.ndarray, np.ndarray]:
     return _pack(model, ints, floats, n, len(nominal._frame_list))
 
 
-@intrinsic
-def _unrefcounted_view(typingctx, base, at, shape):  # pragma: no cover - compiled
-    """``base[at:at + prod(shape)]`` as a C-contiguous array of ``shape``, not reference-counted.
-
-    A borrowed view: numba counts references to a view's memory with an atomic increment at
-    each assignment and call and a decrement at its end, and reshapes a slice through a C
-    helper; in the five-bar's twin, a 4-joint model evaluated a few times a call, the two took
-    a fifth of its time (``perf``). The twin carves its scratch and reads its model's arrays
-    through such views; each lives only within the call whose arrays it views.
-
-    Unchecked, for its compile cost (a check that raises, at each of its thirty call sites,
-    made the twin's compile 13 s -> 19 s): the model's arrays are laid out by `_pack` from the
-    same fields the kernels read, and each kernel checks its scratch once (`_carved`).
-    """
-    nd = len(shape) if isinstance(shape, types.BaseTuple) else 0
-    if not (isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C" and nd):
-        return None
-    result = base.copy(ndim=nd, layout="C")
-
-    def codegen(context, builder, signature, args):
-        base_type, at_type, shape_type = signature.args
-        array = make_array(base_type)(context, builder, value=args[0])
-        offset = context.cast(builder, args[1], at_type, types.intp)
-        dims = [
-            context.cast(builder, d, t, types.intp)
-            for d, t in zip(cgutils.unpack_tuple(builder, args[2], nd), shape_type, strict=True)
-        ]
-        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(array.data.type.pointee))
-        strides, stride = [], itemsize
-        for d in reversed(dims):
-            strides.insert(0, stride)
-            stride = builder.mul(stride, d)
-        view = make_array(signature.return_type)(context, builder)
-        populate_array(
-            view, data=builder.gep(array.data, [offset]), shape=dims, strides=strides,
-            itemsize=itemsize, meminfo=None,
-        )  # fmt: skip
-        return view._getvalue()
-
-    return result(base, at, shape), codegen
-
-
-@intrinsic
-def _keep_alive(typingctx, array):  # pragma: no cover - compiled
-    """A use of ``array`` that emits nothing: numba frees an array after its last use.
-
-    Views of `_unrefcounted_view` do not hold their base; a kernel that carves views out of
-    an array it allocated calls this on the array where its views are last used.
-    """
-
-    def codegen(context, builder, signature, args):
-        return context.get_dummy_value()
-
-    return types.none(array), codegen
-
-
 @kernel(inline="always")
 def _ints_as(pi, k, shape):  # pragma: no cover - compiled
     """The model's int field ``k`` as an array of ``shape``."""
-    return _unrefcounted_view(pi, pi[_HEADER + k], shape)
+    return borrowed_view(pi, pi[_HEADER + k], shape)
 
 
 @kernel(inline="always")
 def _floats_as(pi, pf, k, shape):  # pragma: no cover - compiled
     """The model's float field ``k`` as an array of ``shape``."""
-    return _unrefcounted_view(pf, pi[_HEADER + _NI + k], shape)
+    return borrowed_view(pf, pi[_HEADER + _NI + k], shape)
 
 
 @kernel(inline="always")
@@ -349,7 +293,7 @@ def _take(work, at, shape):  # pragma: no cover - compiled
     size = 1
     for d in shape:
         size *= d
-    return _unrefcounted_view(work, at, shape), at + size
+    return borrowed_view(work, at, shape), at + size
 
 
 @kernel(inline="always")
@@ -920,7 +864,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
                 for c in range(nv):
                     acc += armature[c] * smat[c, j] * smat[c, k]
                 mass[j, k] += acc
-    _keep_alive(work)  # the views carved out of it end here
+    keep_alive(work)  # the views carved out of it end here
     return STATUS_OK
 
 
@@ -958,7 +902,7 @@ def pin_terms(delta, rate, geo, pi, pf, mass, cor, grav):  # pragma: no cover - 
         )  # fmt: skip
         _loop_jacobian(pi, pf, orot, opos, jac, points, kmat)
         status = _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav)
-    _keep_alive(work)  # the views carved out of it end here
+    keep_alive(work)  # the views carved out of it end here
     return status
 
 
@@ -1063,7 +1007,7 @@ def complete(delta, pi, pf, q, orot, opos, jac, points, kmat):  # pragma: no cov
     for r in range(npas):
         loop, axis = rows[r] // 3, rows[r] % 3
         gap = max(gap, abs(points[2 * loop + 1, axis] - points[2 * loop, axis]))
-    _keep_alive(work)  # the views carved out of it end here
+    keep_alive(work)  # the views carved out of it end here
     return STATUS_OK if gap <= CLOSURE_TOLERANCE else STATUS_NOT_CLOSED
 
 
@@ -1086,7 +1030,7 @@ def robot_terms(delta, rate, fparams, iparams, mass, cor, grav):  # pragma: no c
     status = complete(delta, iparams, fparams, q, orot, opos, jac, points, kmat)
     if status == STATUS_OK:
         status = _reduce_at(rate, iparams, fparams, orot, opos, jac, points, kmat, mass, cor, grav)
-    _keep_alive(work)  # the views carved out of it end here
+    keep_alive(work)  # the views carved out of it end here
     return status
 
 
