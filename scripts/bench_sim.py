@@ -22,7 +22,8 @@ each repeat timing the short run, the long run and bare physics one after the ot
 machine's speed drifts from minute to minute: a slow minute then cannot fall on bare physics
 alone); the times are the fastest of the repeats and ``whole/bare`` is their ratio; each
 repeat's own ratio is printed after the table's columns, for the spread (a repeat's marginal is
-the difference of two noisy times, so it scatters more). Also printed: ``mj_step`` alone at a
+the difference of two noisy times, so it scatters more). Six repeats by default: with three, the
+fastest of each still moved by 0.02 of the ratio from call to call within an hour here. Also printed: ``mj_step`` alone at a
 constant torque (``mujoco.mj_step(m, d, nstep)``), the former reference.
 
 Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
@@ -32,7 +33,7 @@ its plant (the same path, bit for bit, as for the Delta) in the same process; th
 bare / loop, from the fastest of each, as for the Delta.
 
 Usage:
-    python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 3] [--cases REGEX]
+    python scripts/bench_sim.py [--short 2] [--long 12] [--repeats 6] [--cases REGEX]
                                 [--five-bar | --five-bar-only] [--five-bar-rate HZ]
                                 [--five-bar-long 42]
 """
@@ -207,7 +208,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", type=float, default=2.0, help="the shorter run [s]")
     parser.add_argument("--long", type=float, default=12.0, help="the longer run [s]")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per case (fastest kept)")
+    parser.add_argument("--repeats", type=int, default=6, help="runs per case (fastest kept)")
     parser.add_argument("--cases", default="", help="only the cases whose name matches")
     parser.add_argument("--five-bar", action="store_true", help="also the five-bar's figures")
     parser.add_argument("--five-bar-only", action="store_true", help="only the five-bar's")
