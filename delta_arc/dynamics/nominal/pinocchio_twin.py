@@ -668,20 +668,17 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
         for k in range(na):
             acc += smat[c, k] * rate[k]
         qdot[c] = acc
-    # Body velocities v_i = J_i qdot (each continuing its parent's sum, as A below), then dJ
-    # columns v_i x J_c for the joint's own columns.
-    parent = _ints(pi, _PARENT, nj)
-    idx_v, nvj = _ints(pi, _IDX_V, nj), _ints(pi, _NVJ, nj)
+    # Body velocities v_i = J_i qdot, then dJ columns v_i x J_c for the joint's own columns.
     ov, at = _take(work, at, (nj, 6))
-    for r in range(6):
-        ov[0, r] = 0.0
+    ov[:] = 0.0
     for i in range(1, nj):
-        up = parent[i]
-        for r in range(6):
-            ov[i, r] = ov[up, r]
-        for c in range(idx_v[i], idx_v[i] + nvj[i]):
+        for n in range(width):
+            c = support[i, n]
+            if c < 0:
+                break
             for r in range(6):
                 ov[i, r] += jac[r, c] * qdot[c]
+    idx_v, nvj = _ints(pi, _IDX_V, nj), _ints(pi, _NVJ, nj)
     djac, at = _take(work, at, (6, nv))
     for i in range(1, nj):
         vx, vy, vz, wx, wy, wz = ov[i, 0], ov[i, 1], ov[i, 2], ov[i, 3], ov[i, 4], ov[i, 5]
@@ -757,6 +754,7 @@ def _reduce_at(rate, pi, pf, orot, opos, jac, points, kmat, mass, cor, grav):  #
     t33, at = _take(work, at, (2, 3, 3))
     _carved(work, at)
     tmp, ic = t33[0], t33[1]
+    parent = _ints(pi, _PARENT, nj)
     for k in range(2 * na):
         for r in range(6):
             chain[k, r] = 0.0
