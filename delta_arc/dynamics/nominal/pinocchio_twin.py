@@ -411,26 +411,24 @@ def _lu_solve(lu, piv, b):  # pragma: no cover - compiled
             for c in range(m):
                 b[k, c], b[piv[k], c] = b[piv[k], c], b[k, c]
     for k in range(n):
-        rows = piv[2 * n + k]
-        while rows:
-            r = _lowest_bit(rows)
-            rows &= rows - 1
-            f = lu[r, k]
-            if f != 0.0:
-                for c in range(m):
-                    b[r, c] -= f * b[k, c]
+        _subtract_row(lu, b, k, piv[2 * n + k])
     for k in range(n - 1, -1, -1):
         inv = 1.0 / lu[k, k]
         for c in range(m):
             b[k, c] *= inv
-        rows = piv[3 * n + k]
-        while rows:
-            r = _lowest_bit(rows)
-            rows &= rows - 1
-            f = lu[r, k]
-            if f != 0.0:
-                for c in range(m):
-                    b[r, c] -= f * b[k, c]
+        _subtract_row(lu, b, k, piv[3 * n + k])
+
+
+@kernel(inline="always")
+def _subtract_row(lu, b, k, rows):  # pragma: no cover - compiled
+    """``b[r] -= lu[r, k] b[k]`` for each row r of the bit mask ``rows`` (`_lu_solve`)."""
+    while rows:
+        r = _lowest_bit(rows)
+        rows &= rows - 1
+        f = lu[r, k]
+        if f != 0.0:
+            for c in range(b.shape[1]):
+                b[r, c] -= f * b[k, c]
 
 
 @kernel
