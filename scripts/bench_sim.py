@@ -23,8 +23,9 @@ machine's speed drifts from minute to minute: a slow minute then cannot fall on 
 alone); the times are the fastest of the repeats and ``whole/bare`` is their ratio; each
 repeat's own ratio is printed after the table's columns, for the spread (a repeat's marginal is
 the difference of two noisy times, so it scatters more). Six repeats by default: with three, the
-fastest of each still moved by 0.02 of the ratio from call to call within an hour here. Also printed: ``mj_step`` alone at a
-constant torque (``mujoco.mj_step(m, d, nstep)``), the former reference.
+fastest of each still moved by 0.02 of the ratio from call to call within an hour here. Also
+printed: ``mj_step`` alone at a constant torque (``mujoco.mj_step(m, d, nstep)``), the former
+reference.
 
 Then, for the five-bar (``--five-bar``; ``--five-bar-only`` prints just that): the whole loop
 of ``da.run`` on its shipped scenario (computed torque on its Pinocchio-derived model, the
