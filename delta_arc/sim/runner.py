@@ -391,17 +391,14 @@ class _ReferenceAhead:
     block's reference (a trajectory's `reference`, whatever Python computes it) is ready when the
     block ends, and ``timing["reference_s"]`` is what the loop still waits for it. The samples
     are the same either way: a trajectory is a function of the times it is given. The Python
-    loop holds the GIL, so there the reference is sampled in turn, as before.
+    loop holds the GIL, so there the reference is sampled in turn, as before. The thread is a
+    daemon: a trajectory that never returns cannot keep the process from exiting on Ctrl-C.
     """
 
     def __init__(self, run: Any, threaded: bool) -> None:
         self.run = run
-        self.pool = None
-        if threaded and run.ticks > BLOCK_TICKS:
-            from concurrent.futures import ThreadPoolExecutor
-
-            self.pool = ThreadPoolExecutor(1, thread_name_prefix="delta-arc-reference")
-        self.next: tuple[int, Any] | None = None
+        self.threaded = threaded and run.ticks > BLOCK_TICKS
+        self.next: tuple[int, _Sampling] | None = None
 
     def _sample(self, k0: int, n: int) -> JointReference:
         run = self.run
@@ -412,15 +409,41 @@ class _ReferenceAhead:
         pending, self.next = self.next, None
         ref = pending[1].result() if pending and pending[0] == k0 else self._sample(k0, n)
         k1 = k0 + n
-        if self.pool is not None and k1 < self.run.ticks:
-            n1 = min(BLOCK_TICKS, self.run.ticks - k1)
-            self.next = (k1, self.pool.submit(self._sample, k1, n1))
+        if self.threaded and k1 < self.run.ticks:
+            self.next = (k1, _Sampling(self._sample, k1, min(BLOCK_TICKS, self.run.ticks - k1)))
         return ref
 
     def close(self) -> None:
         """Waits for a reference still being sampled (a run that stopped early drops it)."""
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+        if self.next is not None:
+            self.next[1].thread.join()  # before another run may use the same trajectory
+            self.next = None
+
+
+class _Sampling:
+    """``fn(*args)`` on a daemon thread; `result` waits for it (and raises what it raised)."""
+
+    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+        import threading
+
+        self.value: Any = None
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(
+            target=self._run, args=(fn, args), name="delta-arc-reference", daemon=True
+        )
+        self.thread.start()
+
+    def _run(self, fn: Callable[..., Any], args: tuple) -> None:
+        try:
+            self.value = fn(*args)
+        except BaseException as exc:  # handed to the loop, which raises it at that block
+            self.error = exc
+
+    def result(self) -> Any:
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+        return self.value
 
 
 class _Divergence(Exception):

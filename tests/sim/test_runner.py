@@ -208,6 +208,16 @@ def test_the_next_blocks_reference_is_sampled_ahead_on_a_thread_and_gives_the_sa
     assert all(c[0] == "MainThread" for c in calls)
     assert_same_logs(ahead.log, in_turn.log)
 
+    def failing(self, t, geometry):  # the path's check passes; the third block's sample fails
+        if t[0] > 0.9:
+            raise RuntimeError("sampled on the thread")
+        return sample(self, t, geometry)
+
+    monkeypatch.setattr(runner._CompiledEngine, "releases_gil", True)
+    monkeypatch.setattr(Trajectory, "reference", failing)
+    with pytest.raises(RuntimeError, match="sampled on the thread"):  # raised at that block
+        runner.run(s)
+
 
 def test_compiled_loop_reports_a_divergence_like_the_python_loop():
     s = paper(**{"run.duration": 1.0, "run.control_rate_hz": 1000.0, **TWO_STEPS})
