@@ -20,9 +20,19 @@ from numba.np.arrayobj import make_array, populate_array
 __all__ = ["borrowed", "borrowed_view", "keep_alive"]
 
 
-def _borrow(context, builder, array_type, value):
-    array = make_array(array_type)(context, builder, value=value)
-    view = make_array(array_type)(context, builder)
+def _borrowable(t) -> bool:
+    return isinstance(t, types.Array) or (
+        isinstance(t, types.BaseTuple) and all(_borrowable(item) for item in t)
+    )
+
+
+def _borrow(context, builder, t, value):
+    if isinstance(t, types.BaseTuple):
+        items = cgutils.unpack_tuple(builder, value, len(t))
+        views = [_borrow(context, builder, ti, item) for ti, item in zip(t, items, strict=True)]
+        return context.make_tuple(builder, t, views)
+    array = make_array(t)(context, builder, value=value)
+    view = make_array(t)(context, builder)
     populate_array(
         view, data=array.data, shape=array.shape, strides=array.strides,
         itemsize=array.itemsize, meminfo=None,
@@ -32,25 +42,14 @@ def _borrow(context, builder, array_type, value):
 
 @intrinsic
 def borrowed(typingctx, value):  # pragma: no cover - compiled
-    """``value`` (an array, or a tuple of arrays) borrowed: not reference-counted (module doc)."""
-    if isinstance(value, types.Array):
+    """``value`` (an array, or a tuple of arrays and such tuples) borrowed (module doc)."""
+    if not _borrowable(value):
+        return None
 
-        def codegen(context, builder, signature, args):
-            return _borrow(context, builder, signature.args[0], args[0])
+    def codegen(context, builder, signature, args):
+        return _borrow(context, builder, signature.args[0], args[0])
 
-        return value(value), codegen
-    if isinstance(value, types.BaseTuple) and all(isinstance(t, types.Array) for t in value):
-
-        def codegen_tuple(context, builder, signature, args):
-            items = cgutils.unpack_tuple(builder, args[0], len(signature.args[0]))
-            views = [
-                _borrow(context, builder, t, item)
-                for t, item in zip(signature.args[0], items, strict=True)
-            ]
-            return context.make_tuple(builder, signature.return_type, views)
-
-        return value(value), codegen_tuple
-    return None
+    return value(value), codegen
 
 
 @intrinsic

@@ -34,3 +34,16 @@ def _carved(n):
 
 def test_a_borrowed_view_is_the_slice_in_c_order():
     assert _carved(8) == 5.0 * 100.0 + 4.0
+
+
+@numba.njit
+def _nested(outer):
+    (a, (b, c)) = borrowed(outer)
+    c[0] = a[0] + b[1]
+    return c[0]
+
+
+def test_a_tuple_of_arrays_and_tuples_is_borrowed_whole():
+    outer = (np.array([1.0]), (np.array([0.0, 2.0]), np.zeros(1)))  # as the plant's arrays come
+    assert _nested(outer) == 3.0
+    assert outer[1][1][0] == 3.0

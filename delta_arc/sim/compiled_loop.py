@@ -158,19 +158,12 @@ def block_runner(plant_kernels):
         c_state, c_signals, n_signals, s_params, s_state, s_noise, a_params, a_state, a_noise,
         dt, substeps, lp, record_qpos, rows, out,
     ):  # fmt: skip  # pragma: no cover - compiled
-        # The arguments borrowed (the caller holds them): no reference counting in the loop.
-        pa, pi, pf, limits, ref, rows, out = (
-            borrowed(pa), borrowed(pi), borrowed(pf), borrowed(limits), borrowed(ref),
-            borrowed(rows), borrowed(out),
-        )  # fmt: skip
-        nom_f, nom_i, c_params, c_state, c_signals = (
-            borrowed(nom_f), borrowed(nom_i), borrowed(c_params), borrowed(c_state),
-            borrowed(c_signals),
-        )  # fmt: skip
-        s_params, s_state, s_noise, a_params, a_state, a_noise, lp = (
-            borrowed(s_params), borrowed(s_state), borrowed(s_noise), borrowed(a_params),
-            borrowed(a_state), borrowed(a_noise), borrowed(lp),
-        )  # fmt: skip
+        # The arrays borrowed (the caller holds them): no reference counting in the loop.
+        (pa, pi, pf, limits, ref, rows, out, nom_f, nom_i, c_params, c_state, c_signals,
+         s_params, s_state, s_noise, a_params, a_state, a_noise, lp) = borrowed((
+            pa, pi, pf, limits, ref, rows, out, nom_f, nom_i, c_params, c_state, c_signals,
+            s_params, s_state, s_noise, a_params, a_state, a_noise, lp,
+        ))  # fmt: skip
         n = s_noise.shape[1]
         obs = np.empty(obs_size(n))
         q, rate = np.empty(n), np.empty(n)

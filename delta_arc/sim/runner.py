@@ -397,26 +397,26 @@ class _ReferenceAhead:
 
     def __init__(self, run: Any, threaded: bool) -> None:
         self.run = run
-        self.threaded = threaded and run.ticks > BLOCK_TICKS
-        self.next: tuple[int, _Sampling] | None = None
+        self.threaded = threaded
+        self.next: _Sampling | None = None  # the next block's, being sampled
 
     def _sample(self, k0: int, n: int) -> JointReference:
         run = self.run
         return run.trajectory.reference((k0 + np.arange(n)) * run.dt, run.kinematics)
 
     def reference(self, k0: int, n: int) -> JointReference:
-        """Block ``k0``'s reference (n ticks); starts sampling the next block's."""
+        """Block ``k0``'s reference (n ticks; the blocks in order); starts the next block's."""
         pending, self.next = self.next, None
-        ref = pending[1].result() if pending and pending[0] == k0 else self._sample(k0, n)
+        ref = pending.result() if pending is not None else self._sample(k0, n)
         k1 = k0 + n
         if self.threaded and k1 < self.run.ticks:
-            self.next = (k1, _Sampling(self._sample, k1, min(BLOCK_TICKS, self.run.ticks - k1)))
+            self.next = _Sampling(self._sample, k1, min(BLOCK_TICKS, self.run.ticks - k1))
         return ref
 
     def close(self) -> None:
         """Waits for a reference still being sampled (a run that stopped early drops it)."""
         if self.next is not None:
-            self.next[1].thread.join()  # before another run may use the same trajectory
+            self.next.thread.join()  # before another run may use the same trajectory
             self.next = None
 
 
