@@ -22,7 +22,7 @@ __all__ = ["borrowed", "borrowed_view", "keep_alive"]
 
 def _borrowable(t) -> bool:
     return isinstance(t, types.Array) or (
-        isinstance(t, types.BaseTuple) and all(_borrowable(item) for item in t)
+        isinstance(t, types.BaseTuple) and all(_borrowable(item) for item in t.types)
     )
 
 
