@@ -13,6 +13,8 @@ arrays the kernel keeps alive itself (`keep_alive`).
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
@@ -20,9 +22,9 @@ from numba.np.arrayobj import make_array, populate_array
 __all__ = ["borrowed", "borrowed_view", "keep_alive"]
 
 
-def _borrowable(t) -> bool:
+def _borrowable(t: Any) -> bool:  # a numba type
     return isinstance(t, types.Array) or (
-        isinstance(t, types.BaseTuple) and all(_borrowable(item) for item in t.types)
+        isinstance(t, types.BaseTuple) and all(_borrowable(item) for item in cast(Any, t))
     )
 
 
