@@ -3,9 +3,9 @@
 Python handles a signal only between bytecodes, on the main thread: while the main thread is
 inside a numba kernel that never returns, Ctrl-C, SIGTERM and SIGHUP are noted and never acted
 on (and where the kernel holds the GIL, no Python thread runs either; the block of ticks
-releases it for the thread that samples the next reference). `arm` therefore installs a
-C-level handler for those signals, a few lines of LLVM IR compiled with llvmlite (numba's
-backend; about 0.1 s).
+releases it for the thread that samples the next reference and logs the last block). `arm`
+therefore installs a C-level handler for those signals, a few lines of LLVM IR compiled with
+llvmlite (numba's backend; about 0.1 s).
 It passes each signal on to Python (``PyErr_SetInterruptEx``: the run stops as an
 interrupted run when the kernel returns) and starts an alarm of `GRACE_S` seconds, which the
 Python-level handlers `disarm` as soon as they run. If the alarm fires, the compiled code did

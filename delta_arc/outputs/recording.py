@@ -509,6 +509,10 @@ class RecordingWriter:
         ConfigError: If there is nowhere to send the recording or a setting is invalid.
     """
 
+    #: The runner may append from its second thread (`delta_arc.sim.runner.Sink`): Rerun's
+    #: recording streams take data from any thread.
+    thread_safe = True
+
     def __init__(
         self,
         path: str | Path | None = None,

@@ -594,6 +594,7 @@ class _TimedSink:
 
     def __init__(self, sink: Any) -> None:
         self.sink, self.seconds = sink, 0.0
+        self.thread_safe = bool(getattr(sink, "thread_safe", False))
 
     def append(self, block: RunLog) -> None:
         start = time.perf_counter()

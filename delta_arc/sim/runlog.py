@@ -453,6 +453,9 @@ class LogWriter:
         OutputError: If the stream cannot be created (or already exists).
     """
 
+    #: The runner may append from its second thread (`delta_arc.sim.runner.Sink`).
+    thread_safe = True
+
     def __init__(self, path: str | Path, meta: dict[str, Any] | None = None) -> None:
         self.path = Path(path)
         self.stream = stream_path(self.path)

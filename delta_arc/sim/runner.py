@@ -34,6 +34,7 @@ scenario, same log, bit for bit.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import time as _time
 from abc import ABC, abstractmethod
@@ -240,7 +241,13 @@ class RunResult:
 
 
 class Sink(Protocol):
-    """Where a run's blocks go as it runs (the streamed log, a recording, a live viewer)."""
+    """Where a run's blocks go as it runs (the streamed log, a recording, a live viewer).
+
+    A sink's calls come one at a time and in order. A sink with a true ``thread_safe``
+    attribute takes each block on the compiled loop's second thread as soon as the block's log
+    is made, while the next block runs; the others take it on the loop's thread after the next
+    block ran (`_Ahead`).
+    """
 
     def append(self, block: RunLog) -> None:
         """Takes a block of consecutive ticks (``block.size`` rows, at the stored rate)."""
@@ -384,63 +391,188 @@ SUMMARY_KEYS = (
 TIMING_PARTS = ("reference_s", "stages_s", "block_s", "metrics_s", "log_s", "sinks_s")
 
 
-class _ReferenceAhead:
-    """The reference of each block, the next one sampled on a thread while this one runs.
+class _Ahead:
+    """A second thread's work while a block runs: the next block's reference, the last one's log.
 
-    The compiled block releases the GIL (`compiled_loop.block_runner`): on a second core the next
-    block's reference (a trajectory's `reference`, whatever Python computes it) is ready when the
-    block ends, and ``timing["reference_s"]`` is what the loop still waits for it. The samples
-    are the same either way: a trajectory is a function of the times it is given. The Python
-    loop holds the GIL, so there the reference is sampled in turn, as before. The thread is a
-    daemon: a trajectory that never returns cannot keep the process from exiting on Ctrl-C.
+    The compiled block releases the GIL (`compiled_loop.block_runner`). Meanwhile, on a second
+    core, a worker thread samples the next block's reference (a trajectory's `reference`,
+    whatever Python computes it) and turns the last block's rows into its log block (the kept
+    log's rows, the running metrics), then hands it to the sinks that are ``thread_safe`` (the
+    streamed log, the recording). The engine writes the blocks into two row buffers in turn
+    (`_Engine.rows`), so the block running never writes the rows being read. The other sinks
+    (a live viewer, a user's) take a block on the loop's own thread, after the next block ran.
+    A sink's calls come one at a time and in order either way. ``timing`` counts what the loop
+    still waits for: ``reference_s`` for the reference; ``log_s``, ``metrics_s`` and
+    ``sinks_s`` for the log block, split at the worker's clock readings.
+
+    The results are the same either way: a trajectory is a function of the times it is given,
+    and each log block is made from its own rows, in order. The Python loop holds the GIL, so
+    there everything runs in turn, as before. The worker is a daemon: a trajectory that never
+    returns cannot keep the process from exiting on Ctrl-C.
     """
 
-    def __init__(self, run: Any, threaded: bool) -> None:
-        self.run = run
-        self.threaded = threaded
-        self.next: _Sampling | None = None  # the next block's, being sampled
+    def __init__(self, run: Any, threaded: bool, emit: Callable[..., Any]) -> None:
+        self.run, self.emit = run, emit
+        self.worker = _Worker() if threaded else None
+        beside = [bool(threaded and getattr(s, "thread_safe", False)) for s in run.sinks]
+        self.beside = [s for s, b in zip(run.sinks, beside, strict=True) if b]
+        self.after = [s for s, b in zip(run.sinks, beside, strict=True) if not b]
+        self.sample: _Task | None = None  # the next block's reference, being sampled
+        self.handed: _Task | None = None  # the last block's log block, being made
+        self.pending: tuple | None = None  # the last block's rows, to hand to the worker
+        self.done = 0  # the ticks whose log block every sink has had
 
     def _sample(self, k0: int, n: int) -> JointReference:
         run = self.run
         return run.trajectory.reference((k0 + np.arange(n)) * run.dt, run.kinematics)
 
+    def _make(self, rows: np.ndarray, k0: int, ref: JointReference) -> tuple:
+        """The block's log block (`_Run._emit`), given to the thread-safe sinks; its phases."""
+        start = _time.perf_counter()
+        stored, done, (made, measured) = self.emit(rows, k0, ref)
+        logged = _time.perf_counter()
+        if stored.size:
+            for sink in self.beside:
+                sink.append(stored)
+        phases = (
+            ("log_s", start, made), ("metrics_s", made, measured), ("log_s", measured, logged),
+            ("sinks_s", logged, _time.perf_counter()),
+        )  # fmt: skip
+        return stored, done, phases
+
     def reference(self, k0: int, n: int) -> JointReference:
-        """Block ``k0``'s reference (n ticks; the blocks in order); starts the next block's."""
-        pending, self.next = self.next, None
-        ref = pending.result() if pending is not None else self._sample(k0, n)
-        k1 = k0 + n
-        if self.threaded and k1 < self.run.ticks:
-            self.next = _Sampling(self._sample, k1, min(BLOCK_TICKS, self.run.ticks - k1))
+        """Block ``k0``'s reference (n ticks; the blocks in order)."""
+        start = _time.perf_counter()
+        task, self.sample = self.sample, None
+        ref = task.result() if task is not None else self._sample(k0, n)
+        self.run.timing["reference_s"] += _time.perf_counter() - start
         return ref
 
+    def hand_off(self, k1: int) -> None:
+        """Before the block ending at tick ``k1``: hands over the next sample and the last log."""
+        if self.worker is None:
+            return
+        if self.pending is not None:
+            self.handed, self.pending = self.worker.submit(self._make, *self.pending), None
+        ticks = self.run.ticks
+        if k1 < ticks:
+            self.sample = self.worker.submit(self._sample, k1, min(BLOCK_TICKS, ticks - k1))
+
+    def took(self, rows: np.ndarray, k0: int, ref: JointReference) -> int:
+        """A block ran into ``rows``: its log block now, or the last one's while the next runs.
+
+        Returns:
+            The ticks every sink has had.
+        """
+        self.collect()
+        self.pending = (rows, k0, ref)
+        if self.worker is None:
+            self.flush()
+        return self.done
+
+    def collect(self) -> None:
+        """Waits for the log block the worker is making; hands it to the other sinks."""
+        task, self.handed = self.handed, None
+        if task is not None:
+            start = _time.perf_counter()
+            stored, done, phases = task.result()
+            _split_wait(self.run.timing, start, _time.perf_counter(), phases)
+            self._to_sinks(stored, done)
+
+    def flush(self) -> int:
+        """Every block's log block made and given to the sinks; the ticks they have had."""
+        self.collect()
+        if self.pending is not None:
+            block, self.pending = self.pending, None
+            start = _time.perf_counter()
+            stored, done, phases = self._make(*block)
+            _split_wait(self.run.timing, start, _time.perf_counter(), phases)
+            self._to_sinks(stored, done)
+        return self.done
+
+    def _to_sinks(self, stored: RunLog, done: int) -> None:
+        if stored.size and self.after:
+            start = _time.perf_counter()
+            for sink in self.after:
+                sink.append(stored)
+            self.run.timing["sinks_s"] += _time.perf_counter() - start
+        self.done = done
+
     def close(self) -> None:
-        """Waits for a reference still being sampled (a run that stopped early drops it)."""
-        if self.next is not None:
-            self.next.thread.join()  # before another run may use the same trajectory
-            self.next = None
+        """Stops the worker once it is done (a run that stopped early drops its last sample).
+
+        A log block still being made (Ctrl-C landed while the loop waited for it) is finished
+        and kept, as are its rows in the kept log; only the other sinks miss it.
+        """
+        if self.worker is None:
+            return
+        task, self.handed = self.handed, None
+        self.worker.close()  # before another run may use the same trajectory
+        if task is not None and task.error is None:
+            self.done = task.value[1]
 
 
-class _Sampling:
-    """``fn(*args)`` on a daemon thread; `result` waits for it (and raises what it raised)."""
+def _split_wait(timing: dict, start: float, end: float, phases: tuple) -> None:
+    """Adds the loop's wait ``start .. end`` for a log block to the parts of its ``phases``.
 
-    def __init__(self, fn: Callable[..., Any], *args: Any) -> None:
+    ``phases``: ``(part, from, to)`` clock readings of the work; a wait outside them (the
+    worker picking the task up) counts as ``log_s``.
+    """
+    outside = end - start
+    for part, lo, hi in phases:
+        share = max(0.0, min(end, hi) - max(start, lo))
+        timing[part] += share
+        outside -= share
+    timing["log_s"] += max(0.0, outside)
+
+
+class _Worker:
+    """A daemon thread running the tasks handed to it, in order."""
+
+    def __init__(self) -> None:
+        import queue
         import threading
 
-        self.value: Any = None
-        self.error: BaseException | None = None
-        self.thread = threading.Thread(
-            target=self._run, args=(fn, args), name="delta-arc-reference", daemon=True
-        )
+        self.queue: Any = queue.SimpleQueue()
+        self.thread = threading.Thread(target=self._loop, name="delta-arc-ahead", daemon=True)
         self.thread.start()
 
-    def _run(self, fn: Callable[..., Any], args: tuple) -> None:
+    def _loop(self) -> None:
+        while (task := self.queue.get()) is not None:
+            task.run()
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> _Task:
+        task = _Task(fn, args)
+        self.queue.put(task)
+        return task
+
+    def close(self) -> None:
+        """Waits for the tasks handed to it, then stops."""
+        self.queue.put(None)
+        self.thread.join()
+
+
+class _Task:
+    """``fn(*args)`` run by a `_Worker`; `result` waits for it (and raises what it raised)."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple) -> None:
+        import threading
+
+        self.fn, self.args = fn, args
+        self.value: Any = None
+        self.error: BaseException | None = None
+        self.finished = threading.Event()
+
+    def run(self) -> None:
         try:
-            self.value = fn(*args)
+            self.value = self.fn(*self.args)
         except BaseException as exc:  # handed to the loop, which raises it at that block
             self.error = exc
+        finally:
+            self.finished.set()
 
     def result(self) -> Any:
-        self.thread.join()
+        self.finished.wait()
         if self.error is not None:
             raise self.error
         return self.value
@@ -683,29 +815,32 @@ class _Run:
         )
         divergence: SimulationDiverged | None = None
         interrupted = closed_pipe = False
-        done = 0
-        ahead = _ReferenceAhead(self, engine.releases_gil)
+        emit = functools.partial(self._emit, metrics, kept, keep_every)
+        ahead = _Ahead(self, engine.releases_gil, emit)
         start = clock()  # the simulate phase: everything per block, the sinks included
         try:
             for k0 in range(0, self.ticks, BLOCK_TICKS):
                 n = min(BLOCK_TICKS, self.ticks - k0)
-                t0 = clock()
                 ref = ahead.reference(k0, n)
                 t1 = clock()
                 noise = (self.sensing.draw(n), self.actuation.draw(n))
+                ahead.hand_off(k0 + n)
                 t2 = clock()
-                timing["reference_s"] += t1 - t0
                 timing["stages_s"] += t2 - t1
                 try:
                     engine.block(k0, ref, *noise)
                 except (_Divergence, KeyboardInterrupt, BrokenPipeError):
                     timing["block_s"] += clock() - t2
-                    done = self._emit(engine, k0, ref, metrics, kept, keep_every)
+                    ahead.took(engine.rows[: engine.rows_written], k0, ref)
+                    ahead.flush()
                     raise
                 timing["block_s"] += clock() - t2
-                done = self._emit(engine, k0, ref, metrics, kept, keep_every)
-                if self.progress is not None:
+                done = ahead.took(engine.rows[: engine.rows_written], k0, ref)
+                if self.progress is not None and done:
                     self.progress("simulate", done, self.ticks)
+            done = ahead.flush()
+            if self.progress is not None and done:
+                self.progress("simulate", done, self.ticks)
             t0 = clock()
             engine.final_check(self.ticks)
             timing["block_s"] += clock() - t0
@@ -717,6 +852,7 @@ class _Run:
             interrupted = closed_pipe = True
         finally:
             ahead.close()
+        done = ahead.done
         wall = clock() - start
         engine.finish()
         final_time = done * self.dt if divergence is None else divergence.time
@@ -755,38 +891,34 @@ class _Run:
         log.meta["summary"] = summary
         return RunResult(log, summary, divergence, interrupted, closed_pipe)
 
-    def _emit(self, engine, k0: int, ref: JointReference, metrics, kept, keep_every) -> int:
-        """The rows the engine wrote for this block, as a log block: metrics, sinks, kept.
+    def _emit(
+        self, metrics: Metrics, kept: LogBuffer | None, keep_every: int, rows: np.ndarray, k0: int,
+        ref: JointReference,
+    ) -> tuple[RunLog, int, tuple[float, float]]:  # fmt: skip
+        """A block's rows as its log block: the metrics, the kept log (`_Ahead`'s work).
 
         ``kept`` (None: keep nothing) gets every ``keep_every``-th stored row.
+
+        Returns:
+            The block at the stored rate (for the sinks), the ticks done after it, and the clock
+            when its log was made and when its metrics were.
         """
-        rows = engine.rows_written
-        if not rows:
-            return k0
-        clock, timing = _time.perf_counter, self.timing
-        t0 = clock()
+        n = len(rows)
         # Every row kept (the default): the block is written straight into the kept log's rows.
         in_place = kept is not None and self.log_every == 1 and keep_every == 1
-        into = kept.next_rows(rows) if in_place else None
-        block = self._block_log(engine.rows[:rows], ref, rows, into)
-        t1 = clock()
+        into = kept.next_rows(n) if kept is not None and in_place and n else None
+        block = self._block_log(rows, ref, n, into)
+        made = _time.perf_counter()
         metrics.update(block)
-        t2 = clock()
-        timing["metrics_s"] += t2 - t1
+        measured = _time.perf_counter()
         stored = block.every(self.log_every, offset=(-k0) % self.log_every)
-        if stored.size:
-            for sink in self.sinks:
-                sink.append(stored)
-            t3 = clock()
-            timing["sinks_s"] += t3 - t2
+        if kept is not None and stored.size:
             if in_place:
-                kept.commit(rows)
-            elif kept is not None:
+                kept.commit(n)
+            else:
                 every = self.log_every * keep_every
                 kept.append(stored if keep_every == 1 else block.every(every, (-k0) % every))
-            t2 = t3
-        timing["log_s"] += (t1 - t0) + (clock() - t2)
-        return k0 + rows
+        return stored, k0 + n, (made, measured)
 
     def _home(self) -> np.ndarray:
         """The start without ``[initial]``: the robot's keyframe (the Delta's home angles)."""
@@ -904,7 +1036,10 @@ def compiled_unsupported(plant: Plant, controller: Controller) -> str | None:
 
 
 class _Engine(ABC):
-    """Runs blocks of ticks into ``rows`` (the `compiled_loop.row_layout` of the run)."""
+    """Runs blocks of ticks into ``rows`` (the `compiled_loop.row_layout` of the run).
+
+    ``rows`` is the last block's buffer: the compiled engine writes two in turn (`_Ahead`).
+    """
 
     #: Whether `block` releases the GIL while it runs (other threads run meanwhile).
     releases_gil = False
@@ -1089,6 +1224,8 @@ class _CompiledEngine(_Engine):
         self.out = np.zeros(2)
         self.loop_params = np.array([run.limit, run.rs.max_torque])
         self.zero_noise = np.zeros((BLOCK_TICKS, run.n))
+        #: Two row buffers, written in turn: `_Ahead` reads one block's while the next runs.
+        self.buffers = (self.rows, np.full_like(self.rows, np.nan))
         self.fn = cl.block_runner(plant_form.kernels)
         self.step: Any = None  # the controller's and the model's NativeKernel, from `prepare`
         self.terms: Any = None
@@ -1187,6 +1324,7 @@ class _CompiledEngine(_Engine):
     ) -> None:
         n = len(ref.t)
         m = self.r.n
+        self.rows = self.buffers[self.buffers[0] is self.rows]  # the other one
         table = self.ref
         table[:n, 0] = ref.t
         table[:n, 1 : 1 + m] = ref.delta

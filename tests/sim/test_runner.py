@@ -182,31 +182,59 @@ def test_the_blocks_row_offsets_are_the_row_layouts(n, n_signals):
     assert cl.row_offsets(n, n_signals) == tuple(starts)
 
 
-def test_the_next_blocks_reference_is_sampled_ahead_on_a_thread_and_gives_the_same_log(
+def test_a_second_thread_samples_the_next_reference_and_logs_the_last_block_the_same(
     monkeypatch,
 ):
     import threading
 
     from delta_arc.trajectory.base import Trajectory
 
-    calls = []
-    sample = Trajectory.reference
+    calls, logged = [], []
+    sample, block_log = Trajectory.reference, runner._Run._block_log
 
     def recorded(self, t, geometry):
         calls.append((threading.current_thread().name, round(float(t[0]) / 0.00025), len(t)))
         return sample(self, t, geometry)
 
+    def logged_block(self, rows, ref, n, into=None):
+        logged.append((threading.current_thread().name, round(float(ref.t[0]) / 0.00025), n))
+        return block_log(self, rows, ref, n, into)
+
+    class Sink:
+        def __init__(self, thread_safe):
+            self.thread_safe, self.blocks = thread_safe, []
+
+        def append(self, block):
+            self.blocks.append((threading.current_thread().name, block["t"].copy()))
+
+        def close(self, summary):
+            pass
+
     monkeypatch.setattr(Trajectory, "reference", recorded)
+    monkeypatch.setattr(runner._Run, "_block_log", logged_block)
     s = paper(**{"run.duration": 1.1, **TWO_STEPS, "run.loop": "compiled"})  # 4400 ticks
-    ahead = runner.run(s)
+    sinks = [Sink(thread_safe=False), Sink(thread_safe=True)]
+    ahead = runner.run(s, sinks=sinks)
     threaded, calls[:] = list(calls), []
-    monkeypatch.setattr(runner._CompiledEngine, "releases_gil", False)  # sampled in turn
+    threaded_logs, logged[:] = list(logged), []
+    monkeypatch.setattr(runner._CompiledEngine, "releases_gil", False)  # everything in turn
     in_turn = runner.run(s)
     blocks = [(0, 4400), (0, 2000), (2000, 2000), (4000, 400)]  # the path's check, the blocks
     assert [c[1:] for c in threaded] == [c[1:] for c in calls] == blocks
     assert [c[0] == "MainThread" for c in threaded] == [True, True, False, False]
-    assert all(c[0] == "MainThread" for c in calls)
+    # The last block's log is made after the loop, on the loop's thread.
+    assert [c[1:] for c in threaded_logs] == [c[1:] for c in logged] == blocks[1:]
+    assert [c[0] == "MainThread" for c in threaded_logs] == [False, False, True]
+    assert all(c[0] == "MainThread" for c in calls + logged)
     assert_same_logs(ahead.log, in_turn.log)
+    # Every block in order; a thread-safe sink takes it where it is made, the other on the loop's.
+    assert [name == "MainThread" for name, _ in sinks[0].blocks] == [True, True, True]
+    assert [name == "MainThread" for name, _ in sinks[1].blocks] == [False, False, True]
+    for sink in sinks:
+        np.testing.assert_array_equal(np.concatenate([t for _, t in sink.blocks]), ahead.log["t"])
+    timing = ahead.summary["timing"]  # what the loop waited for: disjoint parts of its time
+    assert all(timing[k] >= 0.0 for k in runner.TIMING_PARTS)
+    assert sum(timing[k] for k in runner.TIMING_PARTS) <= ahead.summary["wall_time_s"]
 
     def failing(self, t, geometry):  # the path's check passes; the third block's sample fails
         if t[0] > 0.9:
@@ -216,6 +244,16 @@ def test_the_next_blocks_reference_is_sampled_ahead_on_a_thread_and_gives_the_sa
     monkeypatch.setattr(runner._CompiledEngine, "releases_gil", True)
     monkeypatch.setattr(Trajectory, "reference", failing)
     with pytest.raises(RuntimeError, match="sampled on the thread"):  # raised at that block
+        runner.run(s)
+    monkeypatch.setattr(Trajectory, "reference", sample)
+
+    def failing_log(self, rows, ref, n, into=None):
+        if ref.t[0] > 0.0:
+            raise RuntimeError("logged on the thread")
+        return block_log(self, rows, ref, n, into)
+
+    monkeypatch.setattr(runner._Run, "_block_log", failing_log)
+    with pytest.raises(RuntimeError, match="logged on the thread"):
         runner.run(s)
 
 
