@@ -5,7 +5,8 @@ For each case (the paper scenario at the default rates, 4 kHz over two 0.125 ms 
 - **whole loop**: the marginal wall time of ``delta_arc.run`` per simulated second, a
   ``--long`` run minus a ``--short`` one (so setting up, compiling and loading cancel out):
   everything a user waits for per simulated second (the reference, the stages' noise, the
-  block of ticks, the metrics, the log; no sink);
+  block of ticks, the metrics, the log; no sink); the compiled loop samples the reference and
+  makes the log on a second thread while a block runs (``taskset -c 0`` keeps it to one core);
 - **bare physics on the same path**: a compiled loop of MuJoCo's ``mj_step`` alone, replaying
   the long run's applied torques with the plant's uncertainty, so it follows the run's path bit
   for bit (checked), timed over the same marginal stretch, in the same process;
