@@ -325,21 +325,21 @@ def test_a_python_controller_runs_in_the_python_loop_and_compiled_is_refused_wit
 def nan_step(obs, mass, cor, grav, params, state, dt, tau, signals):
     for k in range(3):
         tau[k] = grav[k]
-    if obs[0] >= 0.01:
+    if obs[0] >= params[1]:
         tau[int(params[0])] = math.nan
 
 
 class NanAfter10ms(KernelController):
-    """Gravity compensation whose torque turns nan in one slot after 10 ms."""
+    """Gravity compensation whose torque turns nan in one slot after 10 ms (or ``after`` s)."""
 
     kernel = nan_step
 
-    def __init__(self, model, slot):
+    def __init__(self, model, slot, after=0.01):
         super().__init__(model)
-        self.slot = slot
+        self.slot, self.after = slot, after
 
     def kernel_params(self):
-        return np.array([float(self.slot)])
+        return np.array([float(self.slot), self.after])
 
 
 @pytest.mark.parametrize("slot", [0, 1, 2])
@@ -354,6 +354,47 @@ def test_a_nan_torque_in_any_slot_is_a_divergence_in_both_loops(slot):
         assert r.summary["diverged"] and r.summary["diverged_at_s"] == pytest.approx(0.01)
         assert r.summary["divergence_reason"].startswith("torque nan N m > run.max_torque")
     assert_same_logs(results[0].log, results[1].log)
+
+
+@numba.njit(cache=True)
+def nan_pd_step(obs, mass, cor, grav, params, state, dt, tau, signals):
+    for k in range(3):  # PD on the reference plus gravity: tracks the paper's path
+        r, r_dot = obs[1 + k] - obs[7 + k], obs[4 + k] - obs[10 + k]
+        tau[k] = grav[k] - 200.0 * r - 20.0 * r_dot
+    if obs[0] >= params[1]:
+        tau[int(params[0])] = math.nan
+
+
+class PDNanAfter(NanAfter10ms):
+    """A tracking PD whose torque turns nan in one slot after ``after`` s."""
+
+    kernel = nan_pd_step
+
+
+def test_a_divergence_in_a_later_block_reaches_every_sink_and_the_log_as_in_the_python_loop():
+    # 4 kHz: the torque turns nan in the third block, while the second thread has the second.
+    s = paper(**{"run.duration": 1.5, **TWO_STEPS})
+    model = runner.build_nominal(s)
+    results, sinks = [], []
+    for loop in ("compiled", "python"):
+        both = [_Blocks(), _Blocks()]
+        both[1].thread_safe = True
+        results.append(
+            runner.run(
+                s.with_overrides({"run.loop": loop}), controller=PDNanAfter(model, 1, 1.1),
+                sinks=both,
+            )
+        )  # fmt: skip
+        sinks += both
+    for r in results:
+        assert r.summary["diverged_at_s"] == pytest.approx(1.1)
+        assert r.summary["final_time_s"] == pytest.approx(1.1)
+    assert results[0].log.size == 4401  # the row of the nan torque is written
+    assert_same_logs(results[0].log, results[1].log)
+    for sink in sinks:
+        np.testing.assert_array_equal(
+            np.concatenate([b["t"] for b in sink.blocks]), results[0].log["t"]
+        )
 
 
 def test_a_run_shorter_than_one_tick_is_refused_before_it_runs():
