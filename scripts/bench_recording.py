@@ -4,9 +4,15 @@ Prints the write time of `write_recording` (one shot, after the run) and of `Run
 during the run (one `append` per ``--append-every`` seconds of simulated time), the file size,
 and the overhead relative to ``--sim-seconds`` of simulation when given.
 
+With ``--streamed-run``: the simulate phase (``summary["wall_time_s"]``) of the paper run of
+``--seconds`` with a `RecordingWriter` streamed as a sink against the same run without one,
+alternating, the fastest of ``--repeat`` each (the compiled loop hands the recording its blocks
+on its second thread).
+
 Usage:
     python scripts/bench_recording.py
     python scripts/bench_recording.py --seconds 10 --rate 2000 --sim-seconds 6.5
+    python scripts/bench_recording.py --streamed-run --seconds 10
 """
 
 from __future__ import annotations
@@ -31,7 +37,13 @@ def main() -> None:
     parser.add_argument(
         "--sim-seconds", type=float, help="wall time the run took to simulate, for the overhead"
     )
+    parser.add_argument(
+        "--streamed-run", action="store_true", help="time a paper run with the recording as a sink"
+    )
     args = parser.parse_args()
+    if args.streamed_run:
+        streamed_run(args.seconds, args.repeat)
+        return
 
     log = recording.synthetic_log(args.seconds, args.rate)
     ticks = len(log)
@@ -73,6 +85,27 @@ def main() -> None:
             f"overhead vs {args.sim_seconds:g} s of simulation: {after:.1f} % (after), "
             f"{during:.1f} % (incremental); target <= 15 %"
         )
+
+
+def streamed_run(seconds: float, repeat: int) -> None:
+    """Prints the paper run's simulate phase with and without the recording streamed."""
+    import delta_arc as da
+    from delta_arc.sim import runner
+
+    scenario = da.load_scenario("paper").with_overrides({"run.duration": seconds})
+    runner.run(scenario.with_overrides({"run.duration": 0.05}), record_qpos=True)  # warm
+    alone, streamed = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeat):
+            alone.append(runner.run(scenario, record_qpos=True).summary["wall_time_s"])
+            with recording.RecordingWriter(Path(tmp) / f"run{k}.rrd") as writer:
+                result = runner.run(scenario, record_qpos=True, sinks=[writer])
+            streamed.append(result.summary["wall_time_s"])
+    a, b = min(alone), min(streamed)
+    print(
+        f"paper run of {seconds:g} s, simulate phase (fastest of {repeat}): no sink {a:.2f} s, "
+        f"recording streamed {b:.2f} s (+{b - a:.2f} s, {100 * (b / a - 1):.0f} %)"
+    )
 
 
 if __name__ == "__main__":
