@@ -301,7 +301,10 @@ def test_view_replays_a_run_in_a_real_window_that_shows_the_robot(xvfb, tmp_path
     display, screen = xvfb
     run_dir = tmp_path / "run"
     synthetic_log(0.5, 2000.0).save(run_dir / "log.npz")
-    command = [sys.executable, "-m", "delta_arc", "view", str(run_dir), "--viewer-speed", "0.25"]
+    # At a tenth of real time the window shows the replay for 5 s: under a loaded machine's
+    # software rendering (the suite's other worker compiling) a quarter, 2 s, left the polled
+    # screen a single frame of the robot, half drawn.
+    command = [sys.executable, "-m", "delta_arc", "view", str(run_dir), "--viewer-speed", "0.1"]
     shot = tmp_path / "last.png"
     command += ["--exit-at-end", "--screenshot", str(shot)]
     code, err, img = _watch_screen(command, display, screen)
@@ -335,7 +338,7 @@ def test_simulate_viewer_shows_the_run_in_a_real_window(xvfb, tmp_path) -> None:
         "--quiet",
         "--viewer",
         "--viewer-speed",
-        "0.25",
+        "0.1",  # 3 s in the window, as for `view` above
         "--screenshot",
         str(tmp_path / "last.png"),
     ]
