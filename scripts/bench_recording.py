@@ -104,7 +104,7 @@ def streamed_run(seconds: float, repeat: int) -> None:
     a, b = min(alone), min(streamed)
     print(
         f"paper run of {seconds:g} s, simulate phase (fastest of {repeat}): no sink {a:.2f} s, "
-        f"recording streamed {b:.2f} s (+{b - a:.2f} s, {100 * (b / a - 1):.0f} %)"
+        f"recording streamed {b:.2f} s ({b - a:+.2f} s, {100 * (b / a - 1):+.0f} %)"
     )
 
 

@@ -243,10 +243,10 @@ class RunResult:
 class Sink(Protocol):
     """Where a run's blocks go as it runs (the streamed log, a recording, a live viewer).
 
-    A sink's calls come one at a time and in order. A sink with a true ``thread_safe``
-    attribute takes each block on the compiled loop's second thread as soon as the block's log
-    is made, while the next block runs; the others take it on the loop's thread after the next
-    block ran (`_Ahead`).
+    A sink's calls come one at a time and in order. In the compiled loop, a sink with a true
+    ``thread_safe`` attribute takes each block on the loop's second thread as soon as the
+    block's log is made, while the next block runs; the others take it on the loop's thread
+    after the next block ran (`_Ahead`). The Python loop hands each block over as it ends.
     """
 
     def append(self, block: RunLog) -> None:
