@@ -414,13 +414,12 @@ class _Ahead:
     def __init__(self, run: Any, threaded: bool, emit: Callable[..., Any]) -> None:
         self.run, self.emit = run, emit
         self.worker = _Worker() if threaded else None
-        beside = [bool(threaded and getattr(s, "thread_safe", False)) for s in run.sinks]
-        self.beside = [s for s, b in zip(run.sinks, beside, strict=True) if b]
-        self.after = [s for s, b in zip(run.sinks, beside, strict=True) if not b]
+        self.beside = [s for s in run.sinks if threaded and getattr(s, "thread_safe", False)]
+        self.after = [s for s in run.sinks if all(s is not b for b in self.beside)]
         self.sample: _Task | None = None  # the next block's reference, being sampled
         self.handed: _Task | None = None  # the last block's log block, being made
         self.pending: tuple | None = None  # the last block's rows, to hand to the worker
-        self.done = 0  # the ticks whose log block every sink has had
+        self.done = 0  # the ticks whose log block every sink has had (and the progress shown)
 
     def _sample(self, k0: int, n: int) -> JointReference:
         run = self.run
@@ -458,45 +457,44 @@ class _Ahead:
         if k1 < ticks:
             self.sample = self.worker.submit(self._sample, k1, min(BLOCK_TICKS, ticks - k1))
 
-    def took(self, rows: np.ndarray, k0: int, ref: JointReference) -> int:
-        """A block ran into ``rows``: its log block now, or the last one's while the next runs.
-
-        Returns:
-            The ticks every sink has had.
-        """
+    def took(self, rows: np.ndarray, k0: int, ref: JointReference) -> None:
+        """A block ran into ``rows``: its log block now, or the last one's while the next runs."""
         self.collect()
         self.pending = (rows, k0, ref)
         if self.worker is None:
             self.flush()
-        return self.done
 
     def collect(self) -> None:
         """Waits for the log block the worker is making; hands it to the other sinks."""
         task, self.handed = self.handed, None
         if task is not None:
-            start = _time.perf_counter()
-            stored, done, phases = task.result()
-            _split_wait(self.run.timing, start, _time.perf_counter(), phases)
-            self._to_sinks(stored, done)
+            self._deliver(task.result)
 
-    def flush(self) -> int:
-        """Every block's log block made and given to the sinks; the ticks they have had."""
+    def flush(self) -> None:
+        """Every block's log block made and given to the sinks (`done` counts them)."""
         self.collect()
         if self.pending is not None:
             block, self.pending = self.pending, None
-            start = _time.perf_counter()
-            stored, done, phases = self._make(*block)
-            _split_wait(self.run.timing, start, _time.perf_counter(), phases)
-            self._to_sinks(stored, done)
-        return self.done
+            self._deliver(functools.partial(self._make, *block))
+
+    def _deliver(self, log_block: Callable[[], tuple]) -> None:
+        """Waits for ``log_block()`` (the worker's, or made now), timed, then the other sinks."""
+        start = _time.perf_counter()
+        stored, done, phases = log_block()
+        _split_wait(self.run.timing, start, _time.perf_counter(), phases)
+        self._to_sinks(stored, done)
 
     def _to_sinks(self, stored: RunLog, done: int) -> None:
+        """The other sinks take the block; the progress display is told the ticks done."""
+        run = self.run
         if stored.size and self.after:
             start = _time.perf_counter()
             for sink in self.after:
                 sink.append(stored)
-            self.run.timing["sinks_s"] += _time.perf_counter() - start
-        self.done = done
+            run.timing["sinks_s"] += _time.perf_counter() - start
+        advanced, self.done = done > self.done, done
+        if run.progress is not None and advanced:
+            run.progress("simulate", done, run.ticks)
 
     def close(self) -> None:
         """Stops the worker once it is done (a run that stopped early drops its last sample).
@@ -835,12 +833,8 @@ class _Run:
                     ahead.flush()
                     raise
                 timing["block_s"] += clock() - t2
-                done = ahead.took(engine.rows[: engine.rows_written], k0, ref)
-                if self.progress is not None and done:
-                    self.progress("simulate", done, self.ticks)
-            done = ahead.flush()
-            if self.progress is not None and done:
-                self.progress("simulate", done, self.ticks)
+                ahead.took(engine.rows[: engine.rows_written], k0, ref)
+            ahead.flush()
             t0 = clock()
             engine.final_check(self.ticks)
             timing["block_s"] += clock() - t0
