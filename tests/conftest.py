@@ -18,6 +18,14 @@ import threading
 
 import pytest
 
+# Headless offscreen rendering in every worker, whatever imports mujoco first. MuJoCo picks its
+# GL backend once, when first imported (delta_arc/outputs/render.py): a test module imported
+# during collection that imports mujoco (through delta_arc.sim, say) before one that sets
+# MUJOCO_GL left a worker with GLFW and no display, and an in-process Renderer failed there
+# (the five-bar's frame, when only tests/sim, tests/cli and tests/outputs ran). This conftest
+# is imported before any test module, in the controlling process and in each worker.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 _WARM_UP: dict[str, object] = {}
 
 

@@ -4,24 +4,19 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
-# Before mujoco is imported, if this module is the first to import it (see delta_arc/render.py);
-# in a full run other modules import mujoco first and render_video falls back to a subprocess.
-os.environ.setdefault("MUJOCO_GL", "egl")
+import imageio_ffmpeg
+import numpy as np
+import pytest
 
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import textwrap  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import imageio_ffmpeg  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from delta_arc.cli import main  # noqa: E402
-from delta_arc.errors import ConfigError, DependencyError, UnknownNameError  # noqa: E402
-from delta_arc.outputs import render  # noqa: E402
-from delta_arc.outputs.recording import synthetic_log  # noqa: E402
+from delta_arc.cli import main
+from delta_arc.errors import ConfigError, DependencyError, UnknownNameError
+from delta_arc.outputs import render
+from delta_arc.outputs.recording import synthetic_log
 
 SMALL = render.VideoSettings(fps=30.0, width=160, height=120)
 

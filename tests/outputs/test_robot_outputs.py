@@ -8,17 +8,14 @@ Stewart platform's run is drawn with its own MJCF (and the scene beside it), nev
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
+import pytest
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-import delta_arc as da  # noqa: E402
-from delta_arc.outputs import render, run_dir, viewer  # noqa: E402
-from delta_arc.robot import loading, mjcf  # noqa: E402
-from delta_arc.sim.runlog import RunLog, bytes_per_tick  # noqa: E402
+import delta_arc as da
+from delta_arc.outputs import render, run_dir, viewer
+from delta_arc.robot import loading, mjcf
+from delta_arc.sim.runlog import RunLog, bytes_per_tick
 
 
 @pytest.fixture(scope="module")
