@@ -114,6 +114,8 @@ def main() -> None:
             timing = summary.get("timing", {})
             parts = ", ".join(f"{k.removesuffix('_s')} {v:.1f} s" for k, v in timing.items())
             print(f"  timing: {parts}")
+            speed = f"{summary['wall_time_s']:.2f} s, {summary['realtime_factor']:.1f} x real time"
+            print(f"  simulate phase (wall_time_s): {speed}")
             print(f"  rms_joint_error_rad_after_1s: {summary['rms_joint_error_rad_after_1s']!r}")
         wall, status = run_command(commands[1], clone, env, base / "command2.log")
         lines = (base / "command2.log").read_text().splitlines()
