@@ -73,24 +73,33 @@ def pytest_configure(config: pytest.Config) -> None:
     thread.start()
 
 
-#: The test files that take longest (CPU-seconds on a 2-core machine, as measured), heaviest
-#: first. Each worker runs whole files (``--dist loadfile``) in the order collected, so these go
-#: first and the two workers end together, instead of one running a long file alone at the end.
+#: The test files that take longest (seconds, their tests' durations summed, in a full run of
+#: the suite on a 2-core machine with the kernels cached), heaviest first, down to 4 s. Each
+#: worker runs whole files (``--dist loadfile``) in the order collected, so these go first and
+#: the two workers end together, instead of one running a long file alone at the end (unlisted,
+#: test_examples.py and test_notebook.py came last and left the other worker idle for 7 s).
 _LONGEST_FIRST = (
-    "tests/cli/test_cli_faults.py",  # 42
-    "tests/test_jit.py",  # 28: compiles in fresh processes
-    "tests/studies/test_robustness.py",  # 27
-    "tests/studies/test_sweep.py",  # 20
-    "tests/studies/test_reproduce.py",  # 17
-    "tests/dynamics/test_fidelity.py",  # 15
-    "tests/outputs/test_render.py",  # 14
-    "tests/outputs/test_recording.py",  # 14
-    "tests/outputs/test_viewer.py",  # 14
+    "tests/cli/test_cli_faults.py",  # 49
+    "tests/test_jit.py",  # 23: compiles in fresh processes
+    "tests/studies/test_robustness.py",  # 22
+    "tests/studies/test_sweep.py",  # 18
+    "tests/outputs/test_viewer.py",  # 18
+    "tests/dynamics/test_fidelity.py",  # 17
+    "tests/studies/test_reproduce.py",  # 14
+    "tests/outputs/test_render.py",  # 12
+    "tests/outputs/test_recording.py",  # 12
     "tests/sim/test_runner.py",  # 12
-    "tests/sim/test_callback.py",  # 10
-    "tests/outputs/test_interact.py",  # 9
+    "tests/outputs/test_interact.py",  # 8
+    "tests/test_readme.py",  # 8
     "tests/cli/test_cli_bad_inputs.py",  # 7
-    "tests/test_readme.py",  # 7
+    "tests/sim/test_paper_unchanged.py",  # 6
+    "tests/cli/test_cli_simulate.py",  # 6
+    "tests/studies/test_compare.py",  # 6
+    "tests/test_examples.py",  # 5
+    "tests/sim/test_callback.py",  # 5
+    "tests/studies/test_sweep_plugins.py",  # 5
+    "tests/test_notebook.py",  # 4
+    "tests/outputs/test_run_dir.py",  # 4
 )
 
 
