@@ -35,7 +35,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
 
 
 def quick_start_commands(readme: str) -> list[str]:
@@ -49,6 +48,8 @@ def quick_start_commands(readme: str) -> list[str]:
 
 def bare_us_per_tick() -> float:
     """``mj_step`` alone on the Delta at the paper's rates, us per control tick (2 steps)."""
+    if str(ROOT / "scripts") not in sys.path:
+        sys.path.insert(0, str(ROOT / "scripts"))
     from bench_sim import constant_torque_steps_per_second
 
     return 2e6 / constant_torque_steps_per_second(1 / 8000, seconds=1.0)

@@ -5,14 +5,19 @@ ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
 
 
-def quick_start_commands():
-    section = README.split("## Quick start", 1)[1].split("\n## ", 1)[0]
-    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
-    return [line for line in block.splitlines() if line.strip()]
+def _bench_suite():
+    """scripts/bench_suite.py, which runs the quick start as it reads it from the README."""
+    import importlib.util
+
+    path = ROOT / "scripts" / "bench_suite.py"
+    spec = importlib.util.spec_from_file_location("bench_suite", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_quick_start_is_exactly_two_commands_and_ci_runs_the_test_one():
-    commands = quick_start_commands()
+    commands = _bench_suite().quick_start_commands(README)
     assert len(commands) == 2
     assert "delta-arc simulate" in commands[0] and "pytest" in commands[1]
     ci = (ROOT / ".ci" / "run").read_text()

@@ -414,8 +414,11 @@ class _Ahead:
     def __init__(self, run: Any, threaded: bool, emit: Callable[..., Any]) -> None:
         self.run, self.emit = run, emit
         self.worker = _Worker() if threaded else None
-        self.beside = [s for s in run.sinks if threaded and getattr(s, "thread_safe", False)]
-        self.after = [s for s in run.sinks if all(s is not b for b in self.beside)]
+        self.beside: list[Sink] = []  # the thread-safe sinks, fed on the worker
+        self.after: list[Sink] = []  # the others, fed on the loop's thread
+        for sink in run.sinks:
+            beside = threaded and getattr(sink, "thread_safe", False)
+            (self.beside if beside else self.after).append(sink)
         self.sample: _Task | None = None  # the next block's reference, being sampled
         self.handed: _Task | None = None  # the last block's log block, being made
         self.pending: tuple | None = None  # the last block's rows, to hand to the worker
